@@ -1,0 +1,1 @@
+//! safespec facade
