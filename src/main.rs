@@ -1,1 +1,40 @@
-fn main() {}
+//! The `safespec` command line: a thin shell over the library crates.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod cmd;
+
+/// safespec — safety specs for reinforcement learning.
+///
+/// Exit codes: 0 all good, 1 a safety property is violated, 2 invalid input or usage.
+#[derive(Debug, Parser)]
+#[command(name = "safespec", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Parse and check specs; print `ok: FILE` or located diagnostics.
+    Check(cmd::check::Args),
+    /// Format specs canonically (comments are kept); `--check` only reports.
+    Fmt(cmd::fmt::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { safespec::exit::INVALID } else { safespec::exit::OK };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let code = match &cli.command {
+        Command::Check(a) => cmd::check::run(a),
+        Command::Fmt(a) => cmd::fmt::run(a),
+    };
+    ExitCode::from(code)
+}

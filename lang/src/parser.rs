@@ -8,7 +8,6 @@ use pest::Parser;
 use std::sync::OnceLock;
 
 mod generated {
-    #![expect(missing_docs, reason = "pest_derive generates the Rule enum without docs")]
     /// The pest parser generated from `grammar.pest`.
     #[derive(pest_derive::Parser)]
     #[grammar = "grammar.pest"]

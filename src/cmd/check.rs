@@ -1,0 +1,46 @@
+//! `safespec check FILE...`: parse and check specs, print diagnostics.
+
+use super::io;
+use safespec::exit;
+use safespec::lang;
+use safespec::render::{self, ErrorFormat};
+
+/// Arguments of `check`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Spec files to check (`-` for standard input).
+    #[arg(required = true)]
+    pub files: Vec<String>,
+    /// How to print diagnostics.
+    #[arg(long, value_enum, default_value_t)]
+    pub error_format: ErrorFormat,
+    /// Treat warnings as errors.
+    #[arg(long)]
+    pub deny_warnings: bool,
+}
+
+/// Check every file; exit 0 when all are valid, 2 otherwise.
+pub fn run(args: &Args) -> u8 {
+    let mut code = exit::OK;
+    for file in &args.files {
+        let src = match io::read_text(file) {
+            Ok(s) => s,
+            Err(msg) => {
+                io::stderr(&render::file_error(file, &msg, args.error_format));
+                code = exit::INVALID;
+                continue;
+            }
+        };
+        let checked = lang::check_source(&src);
+        if !checked.diagnostics.is_empty() {
+            io::stderr(&render::render(&checked.diagnostics, file, &src, args.error_format, io::stderr_is_tty()));
+        }
+        let warned = args.deny_warnings && !checked.diagnostics.is_empty();
+        if checked.has_errors() || warned {
+            code = exit::INVALID;
+        } else {
+            io::stdout(&format!("ok: {file}\n"));
+        }
+    }
+    code
+}

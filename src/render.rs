@@ -1,0 +1,57 @@
+//! Rendering diagnostics for humans (miette, with source snippets) and machines (JSON lines).
+
+use safespec_lang::diagnostics::{Diagnostic, Report};
+use std::fmt::Write as _;
+
+/// How diagnostics are printed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ErrorFormat {
+    /// Snippets with labels and help lines (rustc style).
+    #[default]
+    Human,
+    /// One JSON object per diagnostic per line.
+    Json,
+}
+
+/// Render diagnostics for `file` (with source `src`) in the chosen format. Colour is used only
+/// when `color` is true; the width is fixed so that output is reproducible.
+pub fn render(diags: &[Diagnostic], file: &str, src: &str, format: ErrorFormat, color: bool) -> String {
+    let mut out = String::new();
+    match format {
+        ErrorFormat::Json => {
+            for d in diags {
+                let j = d.to_json(file, src);
+                out.push_str(&serde_json::to_string(&j).unwrap_or_default());
+                out.push('\n');
+            }
+        }
+        ErrorFormat::Human => {
+            let theme = if color { miette::GraphicalTheme::unicode() } else { miette::GraphicalTheme::unicode_nocolor() };
+            let handler = miette::GraphicalReportHandler::new_themed(theme).with_width(100).with_links(false);
+            for d in diags {
+                let report = Report { diagnostic: d, source: miette::NamedSource::new(file, src.to_string()) };
+                let mut s = String::new();
+                if handler.render_report(&mut s, &report).is_err() {
+                    s = format!("{}: {}\n", d.code, d.message);
+                }
+                let _ = writeln!(out, "{}", s.trim_end());
+                out.push('\n');
+            }
+        }
+    }
+    out
+}
+
+/// A diagnostic about a whole file (unreadable, not UTF-8), rendered without a snippet.
+pub fn file_error(file: &str, message: &str, format: ErrorFormat) -> String {
+    match format {
+        ErrorFormat::Json => {
+            let v = serde_json::json!({
+                "file": file, "code": "safespec::E0002", "severity": "error", "message": message,
+                "line": 0, "column": 0, "end_line": 0, "end_column": 0, "label": "", "help": "check the path and that the file is UTF-8 text",
+            });
+            format!("{v}\n")
+        }
+        ErrorFormat::Human => format!("  × {message}\n  ╰─ {file}\n  help: check the path and that the file is UTF-8 text\n[safespec::E0002]\n\n"),
+    }
+}
