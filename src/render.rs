@@ -52,6 +52,8 @@ pub fn file_error(file: &str, message: &str, format: ErrorFormat) -> String {
             });
             format!("{v}\n")
         }
-        ErrorFormat::Human => format!("  × {message}\n  ╰─ {file}\n  help: check the path and that the file is UTF-8 text\n[safespec::E0002]\n\n"),
+        ErrorFormat::Human => {
+            format!("  × {message}\n  ╰─ {file}\n  help: check the path and that the file is UTF-8 text\n[safespec::E0002]\n\n")
+        }
     }
 }

@@ -83,7 +83,17 @@ struct Ctx {
 
 impl Ctx {
     const fn constant(what: &'static str) -> Ctx {
-        Ctx { what, constant: true, state: false, next: false, action: false, param: false, theta: false, atoms: false, discrete_params: false }
+        Ctx {
+            what,
+            constant: true,
+            state: false,
+            next: false,
+            action: false,
+            param: false,
+            theta: false,
+            atoms: false,
+            discrete_params: false,
+        }
     }
     const fn new(what: &'static str) -> Ctx {
         Ctx { constant: false, ..Ctx::constant(what) }
@@ -318,7 +328,14 @@ impl<'a> Checker<'a> {
                 }
                 ItemKind::Param { name, unit, .. } => {
                     if self.declare(name, Sym::Param(self.params.len())) {
-                        self.params.push(Param { name: name.name.clone(), lo: 0.0, hi: 0.0, true_value: None, unit: unit.clone(), span: name.span });
+                        self.params.push(Param {
+                            name: name.name.clone(),
+                            lo: 0.0,
+                            hi: 0.0,
+                            true_value: None,
+                            unit: unit.clone(),
+                            span: name.span,
+                        });
                     }
                 }
                 ItemKind::Unsafe { name, pred } | ItemKind::Goal { name, pred } => {
@@ -362,7 +379,13 @@ impl<'a> Checker<'a> {
                 let mut seen: Vec<String> = Vec::new();
                 for (vi, v) in variants.iter().enumerate() {
                     if seen.contains(&v.name) {
-                        self.error(Code::Duplicate, v.span, format!("enum value `{}` is listed twice", v.name), "listed again here", "remove the repeated value");
+                        self.error(
+                            Code::Duplicate,
+                            v.span,
+                            format!("enum value `{}` is listed twice", v.name),
+                            "listed again here",
+                            "remove the repeated value",
+                        );
                         continue;
                     }
                     seen.push(v.name.clone());
@@ -470,7 +493,9 @@ impl<'a> Checker<'a> {
                         sv.unit = unit.clone();
                     }
                     let init_v = match init {
-                        Some(e) => self.const_expr(e, "an initial value").and_then(|v| self.fit_domain(v, &domain, ty, e.span, &name.name, "initial value")),
+                        Some(e) => self
+                            .const_expr(e, "an initial value")
+                            .and_then(|v| self.fit_domain(v, &domain, ty, e.span, &name.name, "initial value")),
                         None if self.kind == ModelKind::Discrete => Some(match domain {
                             Domain::Bool => Value::Bool(false),
                             Domain::Int { lo, .. } => Value::Int(lo),
@@ -554,7 +579,13 @@ impl<'a> Checker<'a> {
             (t, v) if v.ty() == t => v,
             (t, v) => {
                 let (tn, vn) = (type_name(t, &self.enums), type_name(v.ty(), &self.enums));
-                self.error(Code::TypeMismatch, span, format!("{what} of `{var}` must be {tn}, found {vn}"), format!("this is {vn}"), format!("give `{var}` a value of type {tn}"));
+                self.error(
+                    Code::TypeMismatch,
+                    span,
+                    format!("{what} of `{var}` must be {tn}, found {vn}"),
+                    format!("this is {vn}"),
+                    format!("give `{var}` a value of type {tn}"),
+                );
                 return None;
             }
         };
@@ -590,7 +621,13 @@ impl<'a> Checker<'a> {
         match typed.kind {
             ExprKind::Lit(v) => Some(v),
             _ => {
-                self.error(Code::NotConstant, e.span, format!("{what} must be a constant"), "not constant", "use literals and constants only");
+                self.error(
+                    Code::NotConstant,
+                    e.span,
+                    format!("{what} must be a constant"),
+                    "not constant",
+                    "use literals and constants only",
+                );
                 None
             }
         }
@@ -602,7 +639,13 @@ impl<'a> Checker<'a> {
             Some(x) => Some(x),
             None => {
                 let vn = type_name(v.ty(), &self.enums);
-                self.error(Code::TypeMismatch, e.span, format!("{what} must be a number, found {vn}"), format!("this is {vn}"), "write a number here");
+                self.error(
+                    Code::TypeMismatch,
+                    e.span,
+                    format!("{what} must be a number, found {vn}"),
+                    format!("this is {vn}"),
+                    "write a number here",
+                );
                 None
             }
         }
@@ -614,7 +657,13 @@ impl<'a> Checker<'a> {
             Value::Int(k) => Some(k),
             v => {
                 let vn = type_name(v.ty(), &self.enums);
-                self.error(Code::TypeMismatch, e.span, format!("{what} must be an integer, found {vn}"), format!("this is {vn}"), "write an integer literal (without a decimal point) or use floor()/ceil()");
+                self.error(
+                    Code::TypeMismatch,
+                    e.span,
+                    format!("{what} must be an integer, found {vn}"),
+                    format!("this is {vn}"),
+                    "write an integer literal (without a decimal point) or use floor()/ceil()",
+                );
                 None
             }
         }
@@ -659,7 +708,13 @@ impl<'a> Checker<'a> {
     fn expect_num(&mut self, e: &Expr, what: &str) -> bool {
         if !is_num(e.ty) {
             let fnm = type_name(e.ty, &self.enums);
-            self.error(Code::TypeMismatch, e.span, format!("{what} must be a number, found {fnm}"), format!("this is {fnm}"), format!("{what} needs a numeric expression"));
+            self.error(
+                Code::TypeMismatch,
+                e.span,
+                format!("{what} must be a number, found {fnm}"),
+                format!("this is {fnm}"),
+                format!("{what} needs a numeric expression"),
+            );
             return false;
         }
         true
@@ -701,14 +756,26 @@ impl<'a> Checker<'a> {
                     match text.parse::<i64>() {
                         Ok(k) => lit(Value::Int(k), span),
                         Err(_) => {
-                            self.error(Code::ConstEval, span, format!("integer literal {text} is too large"), "too large", "use a real literal (with a decimal point)");
+                            self.error(
+                                Code::ConstEval,
+                                span,
+                                format!("integer literal {text} is too large"),
+                                "too large",
+                                "use a real literal (with a decimal point)",
+                            );
                             return None;
                         }
                     }
                 } else if value.is_finite() {
                     lit(Value::Real(*value), span)
                 } else {
-                    self.error(Code::ConstEval, span, format!("number {text} is not finite"), "overflows to infinity", "use a smaller number");
+                    self.error(
+                        Code::ConstEval,
+                        span,
+                        format!("number {text} is not finite"),
+                        "overflows to infinity",
+                        "use a smaller number",
+                    );
                     return None;
                 }
             }
@@ -853,7 +920,13 @@ impl<'a> Checker<'a> {
                     Func::Floor | Func::Ceil => Type::Int,
                     Func::Mod => {
                         if !all_int {
-                            self.error(Code::TypeMismatch, span, "`mod` needs integer arguments", "non-integer argument", "round the arguments with floor() first");
+                            self.error(
+                                Code::TypeMismatch,
+                                span,
+                                "`mod` needs integer arguments",
+                                "non-integer argument",
+                                "round the arguments with floor() first",
+                            );
                             return None;
                         }
                         Type::Int
@@ -876,7 +949,13 @@ impl<'a> Checker<'a> {
                     Type::Real
                 } else {
                     let (an, bn) = (type_name(a.ty, &self.enums), type_name(b.ty, &self.enums));
-                    self.error(Code::TypeMismatch, b.span, format!("the branches of `if` have different types: {an} and {bn}"), format!("this is {bn}"), format!("make both branches {an}"));
+                    self.error(
+                        Code::TypeMismatch,
+                        b.span,
+                        format!("the branches of `if` have different types: {an} and {bn}"),
+                        format!("this is {bn}"),
+                        format!("make both branches {an}"),
+                    );
                     return None;
                 };
                 Expr { kind: ExprKind::If(Box::new(c), Box::new(a), Box::new(b)), ty, span }
@@ -900,9 +979,15 @@ impl<'a> Checker<'a> {
                 if !fine {
                     let (an, bn) = (type_name(a.ty, &self.enums), type_name(b.ty, &self.enums));
                     self.diags.push(
-                        Diagnostic::new(Code::BadOperands, span, format!("cannot compare {an} with {bn}"), format!("{an} `{}` {bn}", op.as_str()), "compare values of the same type")
-                            .with_related(a.span, format!("this is {an}"))
-                            .with_related(b.span, format!("this is {bn}")),
+                        Diagnostic::new(
+                            Code::BadOperands,
+                            span,
+                            format!("cannot compare {an} with {bn}"),
+                            format!("{an} `{}` {bn}", op.as_str()),
+                            "compare values of the same type",
+                        )
+                        .with_related(a.span, format!("this is {an}"))
+                        .with_related(b.span, format!("this is {bn}")),
                     );
                     return None;
                 }
@@ -912,11 +997,21 @@ impl<'a> Checker<'a> {
                 if !(is_num(a.ty) && is_num(b.ty)) {
                     let (an, bn) = (type_name(a.ty, &self.enums), type_name(b.ty, &self.enums));
                     let is_cmp = matches!(op, BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge);
-                    let help = if is_cmp { "order comparisons need numbers; use `==` or `!=` for bools and enum values" } else { "arithmetic needs numbers on both sides" };
+                    let help = if is_cmp {
+                        "order comparisons need numbers; use `==` or `!=` for bools and enum values"
+                    } else {
+                        "arithmetic needs numbers on both sides"
+                    };
                     self.diags.push(
-                        Diagnostic::new(Code::BadOperands, span, format!("operator `{}` cannot be applied to {an} and {bn}", op.as_str()), "unsuitable operands", help)
-                            .with_related(a.span, format!("this is {an}"))
-                            .with_related(b.span, format!("this is {bn}")),
+                        Diagnostic::new(
+                            Code::BadOperands,
+                            span,
+                            format!("operator `{}` cannot be applied to {an} and {bn}", op.as_str()),
+                            "unsuitable operands",
+                            help,
+                        )
+                        .with_related(a.span, format!("this is {an}"))
+                        .with_related(b.span, format!("this is {bn}")),
                     );
                     return None;
                 }
@@ -1007,7 +1102,13 @@ impl<'a> Checker<'a> {
             Sym::Formula(i) => {
                 let (fname, body) = self.formulas.get(i).copied()?;
                 if self.formula_state.get(i).copied().unwrap_or(false) {
-                    self.error(Code::Cycle, body.span, format!("formula `{}` depends on itself", fname.name), "refers back to the formula", "break the cycle");
+                    self.error(
+                        Code::Cycle,
+                        body.span,
+                        format!("formula `{}` depends on itself", fname.name),
+                        "refers back to the formula",
+                        "break the cycle",
+                    );
                     return None;
                 }
                 if let Some(s) = self.formula_state.get_mut(i) {
@@ -1062,7 +1163,14 @@ impl<'a> Checker<'a> {
             observation_noise: 0.0,
             seed: 0,
         };
-        let mut classifier = Classifier { kernel: Kernel::Rbf { gamma: None }, c_unsafe: 50.0, c_safe: 1.0, fn_target: 0.0, exclusion_radius: 0.0, calibration: 0.2 };
+        let mut classifier = Classifier {
+            kernel: Kernel::Rbf { gamma: None },
+            c_unsafe: 50.0,
+            c_safe: 1.0,
+            fn_target: 0.0,
+            exclusion_radius: 0.0,
+            calibration: 0.2,
+        };
         let mut search = Search { iterations: 10, trust_region: 0.5, regularization: 1.0, margin: 0.0, samples: 32 };
         let mut once: BTreeMap<&'static str, Span> = BTreeMap::new();
         let mut policy = None;
@@ -1089,8 +1197,14 @@ impl<'a> Checker<'a> {
                 let key = if b == "simulate" { "dynamics" } else { b };
                 if let Some(prev) = once.get(key) {
                     self.diags.push(
-                        Diagnostic::new(Code::DuplicateBlock, head, format!("`{b}` may appear only once"), "appears again here", format!("merge the two into one `{b}`"))
-                            .with_related(*prev, "first here"),
+                        Diagnostic::new(
+                            Code::DuplicateBlock,
+                            head,
+                            format!("`{b}` may appear only once"),
+                            "appears again here",
+                            format!("merge the two into one `{b}`"),
+                        )
+                        .with_related(*prev, "first here"),
                     );
                     continue;
                 }
@@ -1152,11 +1266,19 @@ impl<'a> Checker<'a> {
 
         // Whole-model rules.
         if self.states.is_empty() {
-            self.error(Code::NoState, spec.name.span, "the spec declares no state variables", "no state", "add e.g. `state x: real in [0, 1]`");
+            self.error(
+                Code::NoState,
+                spec.name.span,
+                "the spec declares no state variables",
+                "no state",
+                "add e.g. `state x: real in [0, 1]`",
+            );
         }
         for sv in self.states.clone() {
             let bad = match (kind, &sv.domain) {
-                (ModelKind::Discrete, Domain::Real { .. }) => Some(("a real state variable", "discrete models need bool, bounded int or enum state variables")),
+                (ModelKind::Discrete, Domain::Real { .. }) => {
+                    Some(("a real state variable", "discrete models need bool, bounded int or enum state variables"))
+                }
                 (ModelKind::Continuous, Domain::Bool | Domain::Int { .. } | Domain::Enum(_)) => {
                     Some(("a discrete state variable", "continuous models need `real in [a, b]` state variables"))
                 }
@@ -1189,7 +1311,13 @@ impl<'a> Checker<'a> {
             );
         }
         if kind == ModelKind::Continuous && !self.actions.iter().any(|a| matches!(a, Action::Var { .. })) && !has_scene {
-            self.error(Code::NoActions, spec.name.span, "the continuous model has no action variable", "no actions", "add e.g. `action u: real in [0, 1]`");
+            self.error(
+                Code::NoActions,
+                spec.name.span,
+                "the continuous model has no action variable",
+                "no actions",
+                "add e.g. `action u: real in [0, 1]`",
+            );
         }
 
         // Predicates.
@@ -1265,11 +1393,18 @@ impl<'a> Checker<'a> {
                     Some(i)
                 }
                 Some((sym, _)) => {
-                    self.error(Code::WrongKind, a.span, format!("`{}` is {}, not an action label", a.name, sym.describe()), "not an action label", format!("declare it with `action {}`", a.name));
+                    self.error(
+                        Code::WrongKind,
+                        a.span,
+                        format!("`{}` is {}, not an action label", a.name, sym.describe()),
+                        "not an action label",
+                        format!("declare it with `action {}`", a.name),
+                    );
                     None
                 }
                 None => {
-                    let labels: Vec<String> = self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
+                    let labels: Vec<String> =
+                        self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
                     let help = match did_you_mean(&a.name, labels.iter().map(String::as_str)) {
                         Some(s) => format!("did you mean `{s}`?"),
                         None => format!("declare it with `action {}`", a.name),
@@ -1295,7 +1430,13 @@ impl<'a> Checker<'a> {
                     let x = v.as_f64().unwrap_or(f64::NAN);
                     if !(0.0..=1.0).contains(&x) {
                         let span = b.prob.as_ref().map(|p| p.span).unwrap_or(b.span);
-                        self.error(Code::ProbabilityRange, span, format!("probability {x} is outside [0, 1]"), "not a probability", "branch probabilities must lie between 0 and 1");
+                        self.error(
+                            Code::ProbabilityRange,
+                            span,
+                            format!("probability {x} is outside [0, 1]"),
+                            "not a probability",
+                            "branch probabilities must lie between 0 and 1",
+                        );
                         ok = false;
                     }
                     const_sum = const_sum.map(|s| s + x);
@@ -1313,7 +1454,8 @@ impl<'a> Checker<'a> {
         }
         if let Some(s) = const_sum {
             if (s - 1.0).abs() > 1e-9 && ok {
-                let span = cmd.branches.first().map(|b| b.span).unwrap_or(cmd.span).join(cmd.branches.last().map(|b| b.span).unwrap_or(cmd.span));
+                let span =
+                    cmd.branches.first().map(|b| b.span).unwrap_or(cmd.span).join(cmd.branches.last().map(|b| b.span).unwrap_or(cmd.span));
                 self.error(
                     Code::ProbabilitySum,
                     span,
@@ -1363,8 +1505,14 @@ impl<'a> Checker<'a> {
             };
             if let Some(prev) = seen.get(&i) {
                 self.diags.push(
-                    Diagnostic::new(Code::DoubleAssignment, a.span, format!("`{}'` is assigned twice", a.target.name), "assigned again here", "assign each variable at most once")
-                        .with_related(*prev, "first assigned here"),
+                    Diagnostic::new(
+                        Code::DoubleAssignment,
+                        a.span,
+                        format!("`{}'` is assigned twice", a.target.name),
+                        "assigned again here",
+                        "assign each variable at most once",
+                    )
+                    .with_related(*prev, "first assigned here"),
                 );
                 ok = false;
                 continue;
@@ -1377,8 +1525,18 @@ impl<'a> Checker<'a> {
             };
             if !fits {
                 let (tn, vn) = (type_name(sv.ty, &self.enums), type_name(value.ty, &self.enums));
-                let help = if sv.ty == Type::Int && value.ty == Type::Real { "integer variables need integer values: round with floor() or ceil()".to_string() } else { format!("give `{}` a value of type {tn}", sv.name) };
-                self.error(Code::TypeMismatch, value.span, format!("`{}` is {tn} but is assigned {vn}", sv.name), format!("this is {vn}"), help);
+                let help = if sv.ty == Type::Int && value.ty == Type::Real {
+                    "integer variables need integer values: round with floor() or ceil()".to_string()
+                } else {
+                    format!("give `{}` a value of type {tn}", sv.name)
+                };
+                self.error(
+                    Code::TypeMismatch,
+                    value.span,
+                    format!("`{}` is {tn} but is assigned {vn}", sv.name),
+                    format!("this is {vn}"),
+                    help,
+                );
                 ok = false;
                 continue;
             }
@@ -1453,13 +1611,26 @@ impl<'a> Checker<'a> {
                     Some(s) => format!("did you mean `{s}`?"),
                     None => format!("`{}` takes: {}", sig.name, sig.args.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")),
                 };
-                self.error(Code::SceneArgument, a.key.span, format!("scene `{}` has no argument `{}`", sig.name, a.key.name), "unknown argument", help);
+                self.error(
+                    Code::SceneArgument,
+                    a.key.span,
+                    format!("scene `{}` has no argument `{}`", sig.name, a.key.name),
+                    "unknown argument",
+                    help,
+                );
                 ok = false;
                 continue;
             }
             if let Some(prev) = seen.get(a.key.name.as_str()) {
                 self.diags.push(
-                    Diagnostic::new(Code::SceneArgument, a.key.span, format!("argument `{}` is given twice", a.key.name), "given again here", "give each argument once").with_related(*prev, "first given here"),
+                    Diagnostic::new(
+                        Code::SceneArgument,
+                        a.key.span,
+                        format!("argument `{}` is given twice", a.key.name),
+                        "given again here",
+                        "give each argument once",
+                    )
+                    .with_related(*prev, "first given here"),
                 );
                 ok = false;
                 continue;
@@ -1489,14 +1660,25 @@ impl<'a> Checker<'a> {
         if let Some(n) = name {
             if let Some(prev) = existing.iter().find(|r| r.name.as_deref() == Some(n.name.as_str())) {
                 self.diags.push(
-                    Diagnostic::new(Code::Duplicate, n.span, format!("reward `{}` is declared twice", n.name), "declared again here", "rename one of the rewards").with_related(prev.span, "first declared here"),
+                    Diagnostic::new(
+                        Code::Duplicate,
+                        n.span,
+                        format!("reward `{}` is declared twice", n.name),
+                        "declared again here",
+                        "rename one of the rewards",
+                    )
+                    .with_related(prev.span, "first declared here"),
                 );
                 return None;
             }
         }
         let body = match body {
             ast::RewardBody::Expr(e) => {
-                let ctx = if self.kind == ModelKind::Discrete { Ctx::new("a reward").state() } else { Ctx::new("a reward").state().action().next().param() };
+                let ctx = if self.kind == ModelKind::Discrete {
+                    Ctx::new("a reward").state()
+                } else {
+                    Ctx::new("a reward").state().action().next().param()
+                };
                 let e = self.expr(e, ctx)?;
                 if !self.expect_num(&e, "a reward") {
                     return None;
@@ -1532,7 +1714,9 @@ impl<'a> Checker<'a> {
                             }
                         },
                     };
-                    let g = self.expr(&it.guard, Ctx::new("a reward guard").state()).filter(|g| self.expect_ty(g, Type::Bool, "a reward guard"));
+                    let g = self
+                        .expr(&it.guard, Ctx::new("a reward guard").state())
+                        .filter(|g| self.expect_ty(g, Type::Bool, "a reward guard"));
                     let v = self.expr(&it.value, Ctx::new("a reward value").state()).filter(|v| self.expect_num(v, "a reward value"));
                     match (g, v) {
                         (Some(guard), Some(value)) => out.push(RewardItem { action, guard, value }),
@@ -1553,7 +1737,13 @@ impl<'a> Checker<'a> {
         let ok = if allow_zero { v >= 0.0 } else { v > 0.0 };
         if !ok {
             let bound = if allow_zero { "≥ 0" } else { "> 0" };
-            self.error(Code::OutOfRange, e.span, format!("{what} must be {bound}, found {v}"), format!("must be {bound}"), format!("use a value {bound}"));
+            self.error(
+                Code::OutOfRange,
+                e.span,
+                format!("{what} must be {bound}, found {v}"),
+                format!("must be {bound}"),
+                format!("use a value {bound}"),
+            );
             return None;
         }
         Some(v)
@@ -1570,7 +1760,13 @@ impl<'a> Checker<'a> {
                             Some(i)
                         }
                         Some((sym, _)) => {
-                            self.error(Code::WrongKind, param.span, format!("`{}` is {}, not a parameter", param.name, sym.describe()), "only parameters are sampled", format!("declare it with `param {}: real in [a, b]`", param.name));
+                            self.error(
+                                Code::WrongKind,
+                                param.span,
+                                format!("`{}` is {}, not a parameter", param.name, sym.describe()),
+                                "only parameters are sampled",
+                                format!("declare it with `param {}: real in [a, b]`", param.name),
+                            );
                             None
                         }
                         None => {
@@ -1579,14 +1775,27 @@ impl<'a> Checker<'a> {
                                 Some(s) => format!("did you mean `{s}`?"),
                                 None => "only declared parameters can be sampled".to_string(),
                             };
-                            self.error(Code::Undefined, param.span, format!("parameter `{}` is not declared", param.name), "unknown parameter", help);
+                            self.error(
+                                Code::Undefined,
+                                param.span,
+                                format!("parameter `{}` is not declared", param.name),
+                                "unknown parameter",
+                                help,
+                            );
                             None
                         }
                     };
                     let key = format!("sample:{}", param.name);
                     if let Some(prev) = seen.get(&key) {
                         self.diags.push(
-                            Diagnostic::new(Code::DuplicateBlock, *span, format!("sampling of `{}` is given twice", param.name), "given again here", "give one sampling per parameter").with_related(*prev, "first given here"),
+                            Diagnostic::new(
+                                Code::DuplicateBlock,
+                                *span,
+                                format!("sampling of `{}` is given twice", param.name),
+                                "given again here",
+                                "give one sampling per parameter",
+                            )
+                            .with_related(*prev, "first given here"),
                         );
                         continue;
                     }
@@ -1611,7 +1820,13 @@ impl<'a> Checker<'a> {
                             ast::VerdictSyntax::Fraction(e) => match self.const_real(e, "a verdict fraction") {
                                 Some(s) if s > 0.0 && s <= 1.0 => Verdict::Fraction(s),
                                 Some(s) => {
-                                    self.error(Code::OutOfRange, e.span, format!("verdict fraction {s} must lie in (0, 1]"), "not in (0, 1]", "s_min is the fraction of instances that must agree the state is safe, e.g. 0.7");
+                                    self.error(
+                                        Code::OutOfRange,
+                                        e.span,
+                                        format!("verdict fraction {s} must lie in (0, 1]"),
+                                        "not in (0, 1]",
+                                        "s_min is the fraction of instances that must agree the state is safe, e.g. 0.7",
+                                    );
                                     Verdict::All
                                 }
                                 None => Verdict::All,
@@ -1635,7 +1850,13 @@ impl<'a> Checker<'a> {
                                     }
                                 }
                             }
-                            Some((sym, _)) => self.error(Code::WrongKind, r.key.span, format!("`{}` is {}; perturbation radii are per state variable", r.key.name, sym.describe()), "not a state variable", "list state variables only"),
+                            Some((sym, _)) => self.error(
+                                Code::WrongKind,
+                                r.key.span,
+                                format!("`{}` is {}; perturbation radii are per state variable", r.key.name, sym.describe()),
+                                "not a state variable",
+                                "list state variables only",
+                            ),
                             None => self.undefined(&r.key.name, r.key.span, "perturbation radius"),
                         }
                     }
@@ -1660,7 +1881,10 @@ impl<'a> Checker<'a> {
 
     fn once_in(&mut self, seen: &mut HashMap<String, Span>, key: &str, span: Span) -> bool {
         if let Some(prev) = seen.get(key) {
-            self.diags.push(Diagnostic::new(Code::DuplicateBlock, span, format!("`{key}` is set twice"), "set again here", format!("set `{key}` once")).with_related(*prev, "first set here"));
+            self.diags.push(
+                Diagnostic::new(Code::DuplicateBlock, span, format!("`{key}` is set twice"), "set again here", format!("set `{key}` once"))
+                    .with_related(*prev, "first set here"),
+            );
             return false;
         }
         seen.insert(key.to_string(), span);
@@ -1695,7 +1919,13 @@ impl<'a> Checker<'a> {
                 "kernel" => match &s.value.kind {
                     ast::ExprKind::Var(w) if w == "rbf" => linear = false,
                     ast::ExprKind::Var(w) if w == "linear" => linear = true,
-                    _ => self.error(Code::BadSettingValue, s.value.span, "kernel must be `rbf` or `linear`", "unknown kernel", "write `kernel = rbf` or `kernel = linear`"),
+                    _ => self.error(
+                        Code::BadSettingValue,
+                        s.value.span,
+                        "kernel must be `rbf` or `linear`",
+                        "unknown kernel",
+                        "write `kernel = rbf` or `kernel = linear`",
+                    ),
                 },
                 "gamma" => gamma = self.positive(&s.value, "γ", false),
                 "c_unsafe" => {
@@ -1713,7 +1943,13 @@ impl<'a> Checker<'a> {
                         if (0.0..1.0).contains(&v) {
                             cl.fn_target = v;
                         } else {
-                            self.error(Code::OutOfRange, s.value.span, format!("fn_target {v} must lie in [0, 1)"), "not in [0, 1)", "the false-negative target is a rate; safespec's default is 0");
+                            self.error(
+                                Code::OutOfRange,
+                                s.value.span,
+                                format!("fn_target {v} must lie in [0, 1)"),
+                                "not in [0, 1)",
+                                "the false-negative target is a rate; safespec's default is 0",
+                            );
                         }
                     }
                 }
@@ -1727,7 +1963,13 @@ impl<'a> Checker<'a> {
                         if v > 0.0 && v < 1.0 {
                             cl.calibration = v;
                         } else {
-                            self.error(Code::OutOfRange, s.value.span, format!("calibration fraction {v} must lie in (0, 1)"), "not in (0, 1)", "the share of data held out to set the threshold, e.g. 0.2");
+                            self.error(
+                                Code::OutOfRange,
+                                s.value.span,
+                                format!("calibration fraction {v} must lie in (0, 1)"),
+                                "not in (0, 1)",
+                                "the share of data held out to set the threshold, e.g. 0.2",
+                            );
                         }
                     }
                 }
@@ -1774,14 +2016,26 @@ impl<'a> Checker<'a> {
         match body {
             ast::PolicyBody::Tabular => {
                 if self.kind == ModelKind::Continuous {
-                    self.error(Code::WrongModelKind, head, "`policy tabular` needs a discrete model", "tabular policy in a continuous model", "write `policy { theta …; u = expr }` for continuous actions");
+                    self.error(
+                        Code::WrongModelKind,
+                        head,
+                        "`policy tabular` needs a discrete model",
+                        "tabular policy in a continuous model",
+                        "write `policy { theta …; u = expr }` for continuous actions",
+                    );
                     return None;
                 }
                 Some(Policy::Tabular)
             }
             ast::PolicyBody::Params(items) => {
                 if self.kind == ModelKind::Discrete {
-                    self.error(Code::WrongModelKind, head, "parameterised policies need continuous actions", "expression policy in a discrete model", "use `policy tabular` for discrete models");
+                    self.error(
+                        Code::WrongModelKind,
+                        head,
+                        "parameterised policies need continuous actions",
+                        "expression policy in a discrete model",
+                        "use `policy tabular` for discrete models",
+                    );
                     return None;
                 }
                 let mut theta = Vec::new();
@@ -1794,7 +2048,11 @@ impl<'a> Checker<'a> {
                         ast::PolicyItem::Theta(ss) => {
                             for s in ss {
                                 let v = self.const_real(&s.value, "an initial θ value");
-                                if self.symbols.get(&s.key.name).is_some_and(|(sym, sp)| matches!(sym, Sym::Theta(_)) && sp.start == s.key.span.start) {
+                                if self
+                                    .symbols
+                                    .get(&s.key.name)
+                                    .is_some_and(|(sym, sp)| matches!(sym, Sym::Theta(_)) && sp.start == s.key.span.start)
+                                {
                                     theta.push((s.key.name.clone(), v.unwrap_or(0.0)));
                                 }
                                 ok &= v.is_some();
@@ -1805,7 +2063,13 @@ impl<'a> Checker<'a> {
                             let idx = match self.symbols.get(&s.key.name).copied() {
                                 Some((Sym::ActionVar(i), _)) => Some(i),
                                 Some((sym, _)) => {
-                                    self.error(Code::PolicyAction, s.key.span, format!("`{}` is {}; a policy assigns action variables", s.key.name, sym.describe()), "not an action variable", "assign each continuous action, e.g. `u = th0 + th1 * x`");
+                                    self.error(
+                                        Code::PolicyAction,
+                                        s.key.span,
+                                        format!("`{}` is {}; a policy assigns action variables", s.key.name, sym.describe()),
+                                        "not an action variable",
+                                        "assign each continuous action, e.g. `u = th0 + th1 * x`",
+                                    );
                                     None
                                 }
                                 None => {
@@ -1824,7 +2088,16 @@ impl<'a> Checker<'a> {
                                 continue;
                             }
                             if let Some(prev) = assigned.get(&i) {
-                                self.diags.push(Diagnostic::new(Code::DoubleAssignment, s.key.span, format!("policy assigns `{}` twice", s.key.name), "assigned again here", "assign each action once").with_related(*prev, "first assigned here"));
+                                self.diags.push(
+                                    Diagnostic::new(
+                                        Code::DoubleAssignment,
+                                        s.key.span,
+                                        format!("policy assigns `{}` twice", s.key.name),
+                                        "assigned again here",
+                                        "assign each action once",
+                                    )
+                                    .with_related(*prev, "first assigned here"),
+                                );
                                 ok = false;
                                 continue;
                             }
@@ -1839,7 +2112,13 @@ impl<'a> Checker<'a> {
                 for (i, a) in self.actions.clone().iter().enumerate() {
                     if let Action::Var { name, .. } = a {
                         if !assigned.contains_key(&i) && ok {
-                            self.error(Code::PolicyAction, head, format!("the policy does not set action `{name}`"), format!("`{name}` missing"), format!("add `{name} = …` inside the policy block"));
+                            self.error(
+                                Code::PolicyAction,
+                                head,
+                                format!("the policy does not set action `{name}`"),
+                                format!("`{name}` missing"),
+                                format!("add `{name} = …` inside the policy block"),
+                            );
                             ok = false;
                         }
                     }
@@ -1867,7 +2146,13 @@ impl<'a> Checker<'a> {
                     Some(d) => {
                         let v = self.const_real(d, "a discount factor")?;
                         if !(v > 0.0 && v <= 1.0) {
-                            self.error(Code::OutOfRange, d.span, format!("discount factor {v} must lie in (0, 1]"), "not in (0, 1]", "typical values are 0.9 to 1");
+                            self.error(
+                                Code::OutOfRange,
+                                d.span,
+                                format!("discount factor {v} must lie in (0, 1]"),
+                                "not in (0, 1]",
+                                "typical values are 0.9 to 1",
+                            );
                             return None;
                         }
                         v
@@ -1895,7 +2180,13 @@ impl<'a> Checker<'a> {
                 continue;
             };
             if out.iter().any(|(j, _)| *j == i) {
-                self.error(Code::BadStart, s.key.span, format!("`{}` is given twice in one start state", s.key.name), "given again", "give each variable once");
+                self.error(
+                    Code::BadStart,
+                    s.key.span,
+                    format!("`{}` is given twice in one start state", s.key.name),
+                    "given again",
+                    "give each variable once",
+                );
                 ok = false;
                 continue;
             }
@@ -1911,7 +2202,13 @@ impl<'a> Checker<'a> {
                 };
                 if v < lo || v > hi {
                     let name = sv.name.clone();
-                    self.error(Code::BadStart, s.value.span, format!("start value {v} of `{name}` lies outside its range [{lo}, {hi}]"), "outside the range", format!("use a value in [{lo}, {hi}]"));
+                    self.error(
+                        Code::BadStart,
+                        s.value.span,
+                        format!("start value {v} of `{name}` lies outside its range [{lo}, {hi}]"),
+                        "outside the range",
+                        format!("use a value in [{lo}, {hi}]"),
+                    );
                     ok = false;
                     continue;
                 }
@@ -1933,7 +2230,16 @@ impl<'a> Checker<'a> {
             let name = match &p.name {
                 Some(id) => {
                     if let Some(prev) = names.get(&id.name) {
-                        self.diags.push(Diagnostic::new(Code::Duplicate, id.span, format!("property `{}` is declared twice", id.name), "declared again here", "give each property its own name").with_related(*prev, "first declared here"));
+                        self.diags.push(
+                            Diagnostic::new(
+                                Code::Duplicate,
+                                id.span,
+                                format!("property `{}` is declared twice", id.name),
+                                "declared again here",
+                                "give each property its own name",
+                            )
+                            .with_related(*prev, "first declared here"),
+                        );
                         continue;
                     }
                     names.insert(id.name.clone(), id.span);
@@ -1968,7 +2274,13 @@ impl<'a> Checker<'a> {
                         }
                     };
                     if !discrete {
-                        self.error(Code::WrongModelKind, head, "probability properties need a discrete model", "Pmax/Pmin in a continuous model", "continuous specs check `heldout fn == 0` and `policy safe`");
+                        self.error(
+                            Code::WrongModelKind,
+                            head,
+                            "probability properties need a discrete model",
+                            "Pmax/Pmin in a continuous model",
+                            "continuous specs check `heldout fn == 0` and `policy safe`",
+                        );
                         continue;
                     }
                     match (path, b) {
@@ -1991,7 +2303,13 @@ impl<'a> Checker<'a> {
                             }
                         },
                         None if rewards.is_empty() => {
-                            self.error(Code::Undefined, head, "the property needs a reward but the spec declares none", "no reward", "add `reward …` to the spec");
+                            self.error(
+                                Code::Undefined,
+                                head,
+                                "the property needs a reward but the spec declares none",
+                                "no reward",
+                                "add `reward …` to the spec",
+                            );
                             None
                         }
                         None => Some(0),
@@ -1999,7 +2317,13 @@ impl<'a> Checker<'a> {
                     let t = self.expr(target, ctx).filter(|t| self.expect_ty(t, Type::Bool, "a reward target"));
                     let b = self.const_real(bound, "a reward bound");
                     if !discrete {
-                        self.error(Code::WrongModelKind, head, "expected-reward properties need a discrete model", "Rmax/Rmin in a continuous model", "use an `objective` for continuous models");
+                        self.error(
+                            Code::WrongModelKind,
+                            head,
+                            "expected-reward properties need a discrete model",
+                            "Rmax/Rmin in a continuous model",
+                            "use an `objective` for continuous models",
+                        );
                         continue;
                     }
                     match (idx, t, b) {
@@ -2014,7 +2338,13 @@ impl<'a> Checker<'a> {
                         None => Some(None),
                     };
                     if discrete {
-                        self.error(Code::WrongModelKind, head, "`heldout` properties need a continuous model", "held-out check in a discrete model", "discrete models are verified exactly: use `Pmax(F unsafe) <= b`");
+                        self.error(
+                            Code::WrongModelKind,
+                            head,
+                            "`heldout` properties need a continuous model",
+                            "held-out check in a discrete model",
+                            "discrete models are verified exactly: use `Pmax(F unsafe) <= b`",
+                        );
                         continue;
                     }
                     match (b, g) {
@@ -2041,7 +2371,13 @@ impl<'a> Checker<'a> {
     fn prob_bound(&mut self, bound: &ast::Expr) -> Option<f64> {
         let b = self.const_real(bound, "a probability bound")?;
         if !(0.0..=1.0).contains(&b) {
-            self.error(Code::BoundRange, bound.span, format!("probability bound {b} is outside [0, 1]"), "not a probability", "probability bounds lie between 0 and 1");
+            self.error(
+                Code::BoundRange,
+                bound.span,
+                format!("probability bound {b} is outside [0, 1]"),
+                "not a probability",
+                "probability bounds lie between 0 and 1",
+            );
             return None;
         }
         Some(b)

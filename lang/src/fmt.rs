@@ -390,7 +390,9 @@ fn property(p: &Property) -> String {
             let op = if *opt == Opt::Max { "Pmax" } else { "Pmin" };
             let path = match path {
                 PathFormula::Eventually { bound: None, target } => format!("F {}", expr(target)),
-                PathFormula::Eventually { bound: Some(k), target } => format!("F <= {} {}", expr_prec(k, 10), guard_leading_minus(expr(target))),
+                PathFormula::Eventually { bound: Some(k), target } => {
+                    format!("F <= {} {}", expr_prec(k, 10), guard_leading_minus(expr(target)))
+                }
                 PathFormula::Until { stay, target } => format!("{} U {}", expr(stay), expr(target)),
             };
             format!("{op}({path}) {} {}", cmp.as_str(), expr(bound))

@@ -82,12 +82,26 @@ fn rule_name(rule: &Rule) -> Option<&'static str> {
         Rule::op_add | Rule::op_sub | Rule::op_mul | Rule::op_div | Rule::op_pow => "an arithmetic operator",
         Rule::op_and | Rule::op_or | Rule::op_implies => "a logical operator",
         Rule::op_eq | Rule::op_ne | Rule::op_lt | Rule::op_le | Rule::op_gt | Rule::op_ge => "a comparison",
-        Rule::const_decl | Rule::formula_decl | Rule::state_decl | Rule::action_decl | Rule::param_decl
-        | Rule::delta_decl | Rule::transitions | Rule::dynamics | Rule::simulate | Rule::reward_decl
-        | Rule::unsafe_decl | Rule::goal_decl | Rule::label_decl | Rule::ensemble | Rule::classifier
-        | Rule::search_block | Rule::policy | Rule::objective | Rule::start_decl | Rule::verify => {
-            "a declaration (state, action, param, const, transitions, dynamics, unsafe, …)"
-        }
+        Rule::const_decl
+        | Rule::formula_decl
+        | Rule::state_decl
+        | Rule::action_decl
+        | Rule::param_decl
+        | Rule::delta_decl
+        | Rule::transitions
+        | Rule::dynamics
+        | Rule::simulate
+        | Rule::reward_decl
+        | Rule::unsafe_decl
+        | Rule::goal_decl
+        | Rule::label_decl
+        | Rule::ensemble
+        | Rule::classifier
+        | Rule::search_block
+        | Rule::policy
+        | Rule::objective
+        | Rule::start_decl
+        | Rule::verify => "a declaration (state, action, param, const, transitions, dynamics, unsafe, …)",
         _ => return None,
     })
 }
@@ -711,10 +725,8 @@ mod tests {
 
     #[test]
     fn command_with_probabilities() {
-        let spec = parse(
-            "spec s state e: {a, b} init a action go transitions { [go] e == a -> 0.25: (e' = b) + 1 - 0.25: true }",
-        )
-        .expect("parses");
+        let spec = parse("spec s state e: {a, b} init a action go transitions { [go] e == a -> 0.25: (e' = b) + 1 - 0.25: true }")
+            .expect("parses");
         let ItemKind::Transitions { commands } = &spec.items[2].kind else { panic!("transitions") };
         assert_eq!(commands[0].branches.len(), 2);
         assert!(commands[0].branches[1].updates.is_empty());

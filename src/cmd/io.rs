@@ -31,7 +31,9 @@ pub fn stderr_is_tty() -> bool {
 pub fn read_text(path: &str) -> Result<String, String> {
     if path == "-" {
         let mut s = String::new();
-        return std::io::Read::read_to_string(&mut std::io::stdin(), &mut s).map(|_| s).map_err(|e| format!("cannot read standard input: {e}"));
+        return std::io::Read::read_to_string(&mut std::io::stdin(), &mut s)
+            .map(|_| s)
+            .map_err(|e| format!("cannot read standard input: {e}"));
     }
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read `{path}`: {e}"))?;
     String::from_utf8(bytes).map_err(|e| format!("`{path}` is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()))
