@@ -147,6 +147,7 @@ struct Checker<'a> {
     params: Vec<Param>,
     thetas: Vec<String>,
     kind: ModelKind,
+    kind_known: bool,
 }
 
 fn type_name(t: Type, enums: &[EnumType]) -> String {
@@ -185,6 +186,7 @@ impl<'a> Checker<'a> {
             params: Vec::new(),
             thetas: Vec::new(),
             kind: ModelKind::Discrete,
+            kind_known: true,
         }
     }
 
@@ -273,6 +275,7 @@ impl<'a> Checker<'a> {
             (Some(_), None) => self.kind = ModelKind::Discrete,
             (None, Some(_)) => self.kind = ModelKind::Continuous,
             (None, None) => {
+                self.kind_known = false;
                 self.error(
                     Code::NoBehaviour,
                     self.spec.name.span,
@@ -480,7 +483,12 @@ impl<'a> Checker<'a> {
                             Some(Domain::Enum(enum_i - 1))
                         }
                     };
-                    let Some(domain) = domain else { continue };
+                    // A failed range (already reported) becomes unbounded so that it causes no
+                    // follow-on errors.
+                    let domain = domain.unwrap_or(match ty {
+                        ast::VarType::Int { .. } => Domain::Int { lo: i64::MIN, hi: i64::MAX },
+                        _ => Domain::Real { lo: f64::NEG_INFINITY, hi: f64::INFINITY },
+                    });
                     let ty = match domain {
                         Domain::Bool => Type::Bool,
                         Domain::Int { .. } => Type::Int,
@@ -876,6 +884,10 @@ impl<'a> Checker<'a> {
                         None => format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", ")),
                     };
                     self.error(Code::UnknownFunction, f.span, format!("unknown function `{}`", f.name), "not a built-in function", help);
+                    // Still check the arguments: their own errors and uses count.
+                    for a in args {
+                        let _ = self.expr(a, ctx);
+                    }
                     return None;
                 };
                 let (min, max) = func.arity();
@@ -892,6 +904,9 @@ impl<'a> Checker<'a> {
                         format!("{} argument(s)", args.len()),
                         format!("call it as `{}` with {want} argument(s)", f.name),
                     );
+                    for a in args {
+                        let _ = self.expr(a, ctx);
+                    }
                     return None;
                 }
                 let mut typed = Vec::new();
@@ -981,12 +996,11 @@ impl<'a> Checker<'a> {
                     self.diags.push(
                         Diagnostic::new(
                             Code::BadOperands,
-                            span,
-                            format!("cannot compare {an} with {bn}"),
-                            format!("{an} `{}` {bn}", op.as_str()),
+                            a.span,
+                            format!("cannot compare {an} with {bn} using `{}`", op.as_str()),
+                            format!("this is {an}"),
                             "compare values of the same type",
                         )
-                        .with_related(a.span, format!("this is {an}"))
                         .with_related(b.span, format!("this is {bn}")),
                     );
                     return None;
@@ -1005,12 +1019,11 @@ impl<'a> Checker<'a> {
                     self.diags.push(
                         Diagnostic::new(
                             Code::BadOperands,
-                            span,
+                            a.span,
                             format!("operator `{}` cannot be applied to {an} and {bn}", op.as_str()),
-                            "unsuitable operands",
+                            format!("this is {an}"),
                             help,
                         )
-                        .with_related(a.span, format!("this is {an}"))
                         .with_related(b.span, format!("this is {bn}")),
                     );
                     return None;
@@ -1275,6 +1288,9 @@ impl<'a> Checker<'a> {
             );
         }
         for sv in self.states.clone() {
+            if !self.kind_known {
+                break;
+            }
             let bad = match (kind, &sv.domain) {
                 (ModelKind::Discrete, Domain::Real { .. }) => {
                     Some(("a real state variable", "discrete models need bool, bounded int or enum state variables"))
@@ -1290,6 +1306,9 @@ impl<'a> Checker<'a> {
             }
         }
         for a in self.actions.clone() {
+            if !self.kind_known {
+                break;
+            }
             if let (ModelKind::Discrete, Action::Var { name, span, .. }) = (kind, &a) {
                 self.error(
                     Code::VarKindMismatch,

@@ -218,7 +218,10 @@ impl Printer<'_> {
                                 Some(None) => "[] ".to_string(),
                                 Some(Some(a)) => format!("[{}] ", a.name),
                             };
-                            self.line(1, &format!("{a}{} : {}", expr(&it.guard), expr(&it.value)));
+                            // Without brackets a guard starting with `-` would continue the
+                            // previous item's value.
+                            let guard = if it.action.is_none() { guard_leading_minus(expr(&it.guard)) } else { expr(&it.guard) };
+                            self.line(1, &format!("{a}{guard} : {}", expr(&it.value)));
                             self.trailing(it.span.end);
                         }
                         self.close(end);
@@ -315,7 +318,8 @@ impl Printer<'_> {
             }
             ItemKind::Start { values } => {
                 let v: Vec<String> = values.iter().map(setting).collect();
-                self.line(0, &format!("start {{ {} }}", v.join(", ")));
+                let inner = if v.is_empty() { "{}".to_string() } else { format!("{{ {} }}", v.join(", ")) };
+                self.line(0, &format!("start {inner}"));
             }
             ItemKind::Verify { properties } => {
                 self.line(0, "verify {");

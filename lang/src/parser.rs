@@ -227,9 +227,46 @@ fn inner<'i>(p: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
     p.into_inner().filter(|q| !is_kw(q.as_rule()))
 }
 
+/// The span of a pair without the whitespace and comments pest's implicit skipping leaves at
+/// its end (a rule ending in `x*` or `x?` swallows the skip before the failed repetition).
 fn span_of(p: &Pair<'_, Rule>) -> Span {
     let s = p.as_span();
-    Span::new(s.start(), s.end())
+    Span::new(s.start(), trim_end(s.get_input(), s.start(), s.end()))
+}
+
+fn trim_end(src: &str, start: usize, mut end: usize) -> usize {
+    loop {
+        let text = src.get(start..end).unwrap_or("");
+        let trimmed = text.trim_end();
+        let mut e = start + trimmed.len();
+        let line_start = trimmed.rfind('\n').map(|i| i + 1).unwrap_or(0);
+        let last_line = trimmed.get(line_start..).unwrap_or("");
+        if let Some(pos) = line_comment_start(last_line) {
+            e = start + line_start + pos;
+        } else if trimmed.ends_with("*/") {
+            if let Some(pos) = trimmed.rfind("/*") {
+                e = start + pos;
+            }
+        }
+        if e >= end {
+            return end;
+        }
+        end = e;
+    }
+}
+
+/// Byte offset of a `//` outside string literals in one line.
+fn line_comment_start(line: &str) -> Option<usize> {
+    let mut in_string = false;
+    let bytes = line.as_bytes();
+    for (i, b) in bytes.iter().enumerate() {
+        match b {
+            b'"' => in_string = !in_string,
+            b'/' if !in_string && bytes.get(i + 1) == Some(&b'/') => return Some(i),
+            _ => {}
+        }
+    }
+    None
 }
 
 fn ident(p: Pair<'_, Rule>) -> Ident {
