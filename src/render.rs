@@ -53,7 +53,15 @@ pub fn file_error(file: &str, message: &str, format: ErrorFormat) -> String {
             format!("{v}\n")
         }
         ErrorFormat::Human => {
-            format!("  × {message}\n  ╰─ {file}\n  help: check the path and that the file is UTF-8 text\n[safespec::E0002]\n\n")
+            let d = miette::MietteDiagnostic::new(message.to_string())
+                .with_code("safespec::E0002")
+                .with_help("check the path and that the file is UTF-8 text");
+            let handler = miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor()).with_width(100);
+            let mut s = String::new();
+            if handler.render_report(&mut s, &d).is_err() {
+                s = format!("safespec::E0002: {message}");
+            }
+            format!("{}\n\n", s.trim_end())
         }
     }
 }
