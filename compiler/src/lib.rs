@@ -6,4 +6,8 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
+pub mod analytic;
+pub mod ensemble;
+pub mod expr;
+pub mod observe;
 pub mod sim;

@@ -2,6 +2,7 @@
 //! (state, action, parameter instance) to an [`Outcome`]. Ensembles, perturbation sampling,
 //! learning and policy search only ever talk to this trait.
 
+use crate::expr::Interval;
 use thiserror::Error;
 
 /// The result of simulating one step (or one episode, for physics scenes).
@@ -55,4 +56,31 @@ pub trait Simulator: Send + Sync {
     fn param_names(&self) -> &[String];
     /// Simulate one step from `state` under `action` with parameter values `params`.
     fn step(&self, state: &[f64], action: &[f64], params: &[f64]) -> Result<Outcome, SimError>;
+
+    /// The interval view of this simulator, when it has one (expression dynamics do; physics
+    /// scenes do not). It enables the `sound` verdict, sound safe-action intervals and
+    /// box-narrowing parameter pruning. Default: none.
+    fn interval(&self) -> Option<&dyn IntervalSimulator> {
+        None
+    }
+}
+
+/// What interval evaluation proves about one step over a box of inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoxSafety {
+    /// Safe for every point of the box.
+    Safe,
+    /// Unsafe for every point of the box.
+    Unsafe,
+    /// Neither could be proven (mixed, or evaluation may fail somewhere).
+    Unknown,
+}
+
+/// One step evaluated over boxes (outward-rounded interval arithmetic): every exact outcome for
+/// a point of the input boxes is enclosed by the result.
+pub trait IntervalSimulator: Send + Sync {
+    /// Classify the step over `state × action × params` boxes.
+    fn classify(&self, state: &[Interval], action: &[Interval], params: &[Interval]) -> BoxSafety;
+    /// An enclosure of the next state over the boxes, or `None` when evaluation may fail.
+    fn next_box(&self, state: &[Interval], action: &[Interval], params: &[Interval]) -> Option<Vec<Interval>>;
 }

@@ -1,0 +1,225 @@
+//! Safe action sets for continuous actions.
+//!
+//! For one action variable and a simulator with an interval view, the safe set is a union of
+//! closed intervals found by bisecting the action range: an interval is kept only when interval
+//! arithmetic *proves* it safe (for one instance in `all` / `fraction` mode, for the whole
+//! plausible parameter box in `sound` mode), so a reported interval never contains an unsafe
+//! action for the parameters it was proven for. Pieces narrower than the tolerance that cannot be
+//! proven are dropped (cautious). `all` intersects the per-instance sets; `fraction >= s` keeps
+//! actions covered by at least ⌈s·n⌉ instance sets. For several action variables, or simulators
+//! without an interval view, the set is *sampled*: grid points judged one by one, reported as
+//! points, never as intervals.
+
+use super::sound::{decide, SoundLimits, SoundVerdict};
+use super::{Ensemble, EnsembleError};
+use crate::expr::Interval;
+use crate::sim::{IntervalSimulator, Simulator};
+use rayon::prelude::*;
+use safespec_lang::model::Verdict;
+
+/// How a safe action set was computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Bisection with interval proofs over the action range.
+    Intervals,
+    /// Judged at grid points only.
+    Sampled,
+}
+
+/// Tuning of the safe-action search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionSettings {
+    /// Smallest action interval worth splitting, relative to the action range.
+    pub rel_tolerance: f64,
+    /// At most this many action sub-intervals examined per parameter box.
+    pub max_pieces: usize,
+    /// Grid points for sampled sets: per axis for one action, in total for several.
+    pub samples: usize,
+}
+
+impl Default for ActionSettings {
+    fn default() -> Self {
+        ActionSettings { rel_tolerance: 1e-9, max_pieces: 20_000, samples: 4096 }
+    }
+}
+
+/// The safe actions of one state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafeActions {
+    /// How the set was computed.
+    pub method: Method,
+    /// Which verdict rule labelled it.
+    pub verdict: Verdict,
+    /// For [`Method::Intervals`]: disjoint sorted closed intervals of safe actions.
+    pub intervals: Option<Vec<Interval>>,
+    /// For [`Method::Sampled`]: the safe grid points.
+    pub samples: Vec<Vec<f64>>,
+}
+
+impl SafeActions {
+    /// The largest safe action (one action variable only).
+    pub fn max_safe(&self) -> Option<f64> {
+        match &self.intervals {
+            Some(iv) => iv.last().map(|i| i.hi),
+            None => self
+                .samples
+                .iter()
+                .filter_map(|s| s.first().copied())
+                .reduce(f64::max)
+                .filter(|_| self.samples.iter().all(|s| s.len() == 1)),
+        }
+    }
+
+    /// The safe action nearest to `target` (Euclidean), if any action is safe.
+    pub fn nearest(&self, target: &[f64]) -> Option<Vec<f64>> {
+        if let (Some(iv), [t]) = (&self.intervals, target) {
+            return iv.iter().map(|i| t.clamp(i.lo, i.hi)).min_by(|a, b| (a - t).abs().total_cmp(&(b - t).abs())).map(|v| vec![v]);
+        }
+        let dist = |s: &[f64]| s.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+        self.samples.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))).cloned()
+    }
+
+    /// True when no action is safe.
+    pub fn is_empty(&self) -> bool {
+        self.intervals.as_ref().map_or(self.samples.is_empty(), Vec::is_empty)
+    }
+}
+
+/// Merge sorted-or-not closed intervals into disjoint sorted ones.
+pub fn merge(mut v: Vec<Interval>) -> Vec<Interval> {
+    v.sort_by(|a, b| a.lo.total_cmp(&b.lo));
+    let mut out: Vec<Interval> = Vec::with_capacity(v.len());
+    for i in v {
+        match out.last_mut() {
+            Some(last) if i.lo <= last.hi => last.hi = last.hi.max(i.hi),
+            _ => out.push(i),
+        }
+    }
+    out
+}
+
+/// Points covered by at least `k` of the interval sets (closed intervals, `k ≥ 1`).
+pub fn covered_by_at_least(sets: &[Vec<Interval>], k: usize) -> Vec<Interval> {
+    let mut events: Vec<(f64, i32)> = Vec::new();
+    for s in sets {
+        for i in s {
+            events.push((i.lo, 1));
+            events.push((i.hi, -1));
+        }
+    }
+    // Starts before ends at the same coordinate: closed intervals touching at a point overlap.
+    events.sort_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)));
+    let k = i64::try_from(k.max(1)).unwrap_or(i64::MAX);
+    let mut count = 0i64;
+    let mut start = None;
+    let mut out = Vec::new();
+    for (x, d) in events {
+        count += i64::from(d);
+        if d > 0 && count == k && start.is_none() {
+            start = Some(x);
+        }
+        if d < 0 && count == k - 1 {
+            if let Some(s) = start.take() {
+                out.push(Interval { lo: s, hi: x });
+            }
+        }
+    }
+    merge(out)
+}
+
+/// The proven-safe part of `range` for `state` and every parameter in `params`.
+pub fn proven_safe_intervals(
+    isim: &dyn IntervalSimulator,
+    sim: &dyn Simulator,
+    state: &[f64],
+    range: Interval,
+    params: &[Interval],
+    settings: ActionSettings,
+) -> Vec<Interval> {
+    let tol = settings.rel_tolerance * range.width().max(f64::MIN_POSITIVE);
+    let limits = SoundLimits { min_rel_width: 1e-6, budget: 64 };
+    let mut out = Vec::new();
+    let mut stack = vec![range];
+    let mut pieces = 0usize;
+    while let Some(a) = stack.pop() {
+        pieces += 1;
+        if pieces > settings.max_pieces {
+            break;
+        }
+        match decide(isim, sim, state, &[a], params, limits) {
+            SoundVerdict::Safe => out.push(a),
+            SoundVerdict::Unsafe { everywhere: true, .. } => {}
+            _ => {
+                if a.width() > tol {
+                    let (l, r) = a.split();
+                    stack.push(r);
+                    stack.push(l);
+                }
+            }
+        }
+    }
+    merge(out)
+}
+
+fn grid(bounds: &[Interval], total: usize) -> Vec<Vec<f64>> {
+    let d = bounds.len().max(1);
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "small positive counts")]
+    let per = ((total as f64).powf(1.0 / d as f64).floor() as usize).max(2);
+    let mut pts: Vec<Vec<f64>> = vec![Vec::new()];
+    for b in bounds {
+        let mut next = Vec::new();
+        for p in &pts {
+            for k in 0..per {
+                #[expect(clippy::cast_precision_loss, reason = "small counts")]
+                let t = k as f64 / (per - 1) as f64;
+                let mut q = p.clone();
+                q.push(if k + 1 == per { b.hi } else { b.lo + t * (b.hi - b.lo) });
+                next.push(q);
+            }
+        }
+        pts = next;
+    }
+    pts
+}
+
+/// The safe actions of `state` over the action box `actions`, as the ensemble judges them.
+pub fn safe_actions(
+    ens: &Ensemble<'_>,
+    state: &[f64],
+    actions: &[Interval],
+    settings: ActionSettings,
+) -> Result<SafeActions, EnsembleError> {
+    let verdict = ens.verdict;
+    if let (Some(isim), [range]) = (ens.sim.interval(), actions) {
+        let sets: Vec<Vec<Interval>> = if verdict == Verdict::Sound {
+            vec![proven_safe_intervals(isim, ens.sim, state, *range, &ens.bounds, settings)]
+        } else {
+            ens.instances
+                .par_iter()
+                .map(|p| {
+                    let b: Vec<Interval> = p.iter().map(|v| Interval::point(*v)).collect();
+                    proven_safe_intervals(isim, ens.sim, state, *range, &b, settings)
+                })
+                .collect()
+        };
+        let n = sets.len();
+        let k = match verdict {
+            Verdict::All | Verdict::Sound => n,
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "small counts")]
+            Verdict::Fraction(s) => ((s * n as f64 - 1e-9).ceil().max(1.0) as usize).min(n),
+        };
+        let intervals = if n == 0 { Vec::new() } else { covered_by_at_least(&sets, k) };
+        return Ok(SafeActions { method: Method::Intervals, verdict, intervals: Some(intervals), samples: Vec::new() });
+    }
+    if verdict == Verdict::Sound && ens.sim.interval().is_none() {
+        return Err(EnsembleError::SoundUnavailable);
+    }
+    let total = if actions.len() == 1 { settings.samples.min(1025) } else { settings.samples };
+    let mut samples = Vec::new();
+    for a in grid(actions, total) {
+        if ens.judge(state, &a)?.safe {
+            samples.push(a);
+        }
+    }
+    Ok(SafeActions { method: Method::Sampled, verdict, intervals: None, samples })
+}

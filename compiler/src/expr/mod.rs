@@ -1,0 +1,12 @@
+//! Compiled expressions: checked [`safespec_lang::model::Expr`]s lowered to allocation-free
+//! register [`Program`]s over any [`Scalar`] (plain `f64`, or forward-mode [`Dual`] numbers for
+//! derivatives with respect to actions and policy parameters), plus an outward-rounded
+//! [`interval`] evaluator used by the sound verdict and by parameter pruning.
+
+pub mod interval;
+pub mod program;
+pub mod scalar;
+
+pub use interval::{BoolSet, Interval};
+pub use program::{CompileError, Layout, Program, RunError, RunErrorKind, StateRef};
+pub use scalar::{Dual, Scalar};
