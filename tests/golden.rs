@@ -23,7 +23,8 @@ fn check(path: &str) -> (i32, String, String) {
 fn golden_diagnostics() {
     let bless = std::env::var_os("SAFESPEC_BLESS").is_some();
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
-    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "safe")).collect();
+    let mut files: Vec<_> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "safe")).collect();
     files.sort();
     assert!(files.len() >= 30, "the corpus needs at least 30 bad specs, found {}", files.len());
     let mut seen_codes = BTreeSet::new();

@@ -293,29 +293,32 @@ impl<'a> Checker<'a> {
         for item in &spec.items {
             match &item.kind {
                 ItemKind::Const { name, ty, value } => {
-                    if self.declare(name, Sym::Const(self.consts.len())) {
-                        self.consts.push((name, *ty, value));
-                        self.const_vals.push(Lazy::Todo);
+                    if !self.declare(name, Sym::Const(self.consts.len())) {
+                        continue;
                     }
+                    self.consts.push((name, *ty, value));
+                    self.const_vals.push(Lazy::Todo);
                 }
                 ItemKind::Formula { name, value } => {
-                    if self.declare(name, Sym::Formula(self.formulas.len())) {
-                        self.formulas.push((name, value));
-                        self.formula_state.push(false);
+                    if !self.declare(name, Sym::Formula(self.formulas.len())) {
+                        continue;
                     }
+                    self.formulas.push((name, value));
+                    self.formula_state.push(false);
                 }
                 ItemKind::State { name, .. } => {
                     // Types are resolved in `declare_types` (ranges may use constants).
-                    if self.declare(name, Sym::State(self.states.len())) {
-                        self.states.push(StateVar {
-                            name: name.name.clone(),
-                            domain: Domain::Bool,
-                            ty: Type::Bool,
-                            init: None,
-                            unit: None,
-                            span: name.span,
-                        });
+                    if !self.declare(name, Sym::State(self.states.len())) {
+                        continue;
                     }
+                    self.states.push(StateVar {
+                        name: name.name.clone(),
+                        domain: Domain::Bool,
+                        ty: Type::Bool,
+                        init: None,
+                        unit: None,
+                        span: name.span,
+                    });
                 }
                 ItemKind::ActionLabels { names } => {
                     for n in names {
@@ -325,21 +328,23 @@ impl<'a> Checker<'a> {
                     }
                 }
                 ItemKind::ActionVar { name, unit, .. } => {
-                    if self.declare(name, Sym::ActionVar(self.actions.len())) {
-                        self.actions.push(Action::Var { name: name.name.clone(), lo: 0.0, hi: 0.0, unit: unit.clone(), span: name.span });
+                    if !self.declare(name, Sym::ActionVar(self.actions.len())) {
+                        continue;
                     }
+                    self.actions.push(Action::Var { name: name.name.clone(), lo: 0.0, hi: 0.0, unit: unit.clone(), span: name.span });
                 }
                 ItemKind::Param { name, unit, .. } => {
-                    if self.declare(name, Sym::Param(self.params.len())) {
-                        self.params.push(Param {
-                            name: name.name.clone(),
-                            lo: 0.0,
-                            hi: 0.0,
-                            true_value: None,
-                            unit: unit.clone(),
-                            span: name.span,
-                        });
+                    if !self.declare(name, Sym::Param(self.params.len())) {
+                        continue;
                     }
+                    self.params.push(Param {
+                        name: name.name.clone(),
+                        lo: 0.0,
+                        hi: 0.0,
+                        true_value: None,
+                        unit: unit.clone(),
+                        span: name.span,
+                    });
                 }
                 ItemKind::Unsafe { name, pred } | ItemKind::Goal { name, pred } => {
                     let kind = if matches!(item.kind, ItemKind::Unsafe { .. }) { PredKind::Unsafe } else { PredKind::Goal };
@@ -1302,7 +1307,7 @@ impl<'a> Checker<'a> {
             };
             if let Some((what, help)) = bad {
                 let kn = if discrete { "discrete" } else { "continuous" };
-                self.error(Code::VarKindMismatch, sv.span, format!("`{}` is {what} in a {kn} model", sv.name), format!("{what}"), help);
+                self.error(Code::VarKindMismatch, sv.span, format!("`{}` is {what} in a {kn} model", sv.name), what.to_string(), help);
             }
         }
         for a in self.actions.clone() {

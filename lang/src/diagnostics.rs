@@ -92,7 +92,47 @@ pub enum Code {
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 39] = [Code::Syntax, Code::Unreadable, Code::Duplicate, Code::Undefined, Code::WrongKind, Code::UnknownFunction, Code::UnknownScene, Code::UnknownSetting, Code::DuplicateBlock, Code::Cycle, Code::TypeMismatch, Code::BadOperands, Code::Arity, Code::BadSettingValue, Code::EmptyInterval, Code::OutOfRange, Code::ProbabilityRange, Code::ProbabilitySum, Code::DeltaRange, Code::NotConstant, Code::ConstEval, Code::BadCount, Code::BoundRange, Code::PrimeNonState, Code::PrimeNotAllowed, Code::DoubleAssignment, Code::ParamInDiscrete, Code::MixedModel, Code::VarKindMismatch, Code::MissingDynamics, Code::NoUnsafe, Code::NoBehaviour, Code::WrongModelKind, Code::SceneArgument, Code::PolicyAction, Code::BadStart, Code::NoState, Code::NoActions, Code::Unused];
+    pub const ALL: [Code; 39] = [
+        Code::Syntax,
+        Code::Unreadable,
+        Code::Duplicate,
+        Code::Undefined,
+        Code::WrongKind,
+        Code::UnknownFunction,
+        Code::UnknownScene,
+        Code::UnknownSetting,
+        Code::DuplicateBlock,
+        Code::Cycle,
+        Code::TypeMismatch,
+        Code::BadOperands,
+        Code::Arity,
+        Code::BadSettingValue,
+        Code::EmptyInterval,
+        Code::OutOfRange,
+        Code::ProbabilityRange,
+        Code::ProbabilitySum,
+        Code::DeltaRange,
+        Code::NotConstant,
+        Code::ConstEval,
+        Code::BadCount,
+        Code::BoundRange,
+        Code::PrimeNonState,
+        Code::PrimeNotAllowed,
+        Code::DoubleAssignment,
+        Code::ParamInDiscrete,
+        Code::MixedModel,
+        Code::VarKindMismatch,
+        Code::MissingDynamics,
+        Code::NoUnsafe,
+        Code::NoBehaviour,
+        Code::WrongModelKind,
+        Code::SceneArgument,
+        Code::PolicyAction,
+        Code::BadStart,
+        Code::NoState,
+        Code::NoActions,
+        Code::Unused,
+    ];
 
     /// The stable code, e.g. `safespec::E0102`.
     pub fn as_str(self) -> &'static str {

@@ -106,7 +106,7 @@ impl Printer<'_> {
         if self.out.ends_with('\n') {
             self.out.pop();
         }
-        self.out.push_str("  ");
+        self.out.push(' ');
         self.out.push_str(&text);
         self.out.push('\n');
     }

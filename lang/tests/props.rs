@@ -57,12 +57,14 @@ fn expr() -> impl Strategy<Value = Expr> {
         prop_oneof![
             (prop::sample::select(vec![UnOp::Neg, UnOp::Not]), inner.clone())
                 .prop_map(|(op, a)| Expr::synthetic(ExprKind::Unary(op, Box::new(a)))),
-            (binop(), inner.clone(), inner.clone())
-                .prop_map(|(op, a, b)| Expr::synthetic(ExprKind::Binary(op, Box::new(a), Box::new(b)))),
+            (binop(), inner.clone(), inner.clone()).prop_map(|(op, a, b)| Expr::synthetic(ExprKind::Binary(op, Box::new(a), Box::new(b)))),
             (prop::sample::select(vec!["min", "max", "ln", "exp", "foo"]), prop::collection::vec(inner.clone(), 1..3))
                 .prop_map(|(f, args)| Expr::synthetic(ExprKind::Call(Ident::synthetic(f), args))),
-            (inner.clone(), inner.clone(), inner)
-                .prop_map(|(c, a, b)| Expr::synthetic(ExprKind::If(Box::new(c), Box::new(a), Box::new(b)))),
+            (inner.clone(), inner.clone(), inner).prop_map(|(c, a, b)| Expr::synthetic(ExprKind::If(
+                Box::new(c),
+                Box::new(a),
+                Box::new(b)
+            ))),
         ]
     })
 }
@@ -89,8 +91,11 @@ fn var_type() -> impl Strategy<Value = VarType> {
 }
 
 fn command() -> impl Strategy<Value = Command> {
-    let branch = (prop::option::of(expr()), prop::collection::vec(assignment(), 0..3))
-        .prop_map(|(prob, updates)| Branch { prob, updates, span: Span::default() });
+    let branch = (prop::option::of(expr()), prop::collection::vec(assignment(), 0..3)).prop_map(|(prob, updates)| Branch {
+        prob,
+        updates,
+        span: Span::default(),
+    });
     // `true + p: …` always parses as one branch with probability `true + p`, so a branch
     // without a probability followed by others is not a tree the parser can produce.
     (prop::option::of(ident()), expr(), prop::collection::vec(branch, 1..3), expr()).prop_map(|(action, guard, mut branches, p)| {
@@ -110,13 +115,14 @@ fn property() -> impl Strategy<Value = Property> {
         (prop::option::of(expr()), expr()).prop_map(|(bound, target)| PathFormula::Eventually { bound, target }),
         (expr(), expr()).prop_map(|(stay, target)| PathFormula::Until { stay, target }),
     ];
-    let kind = prop_oneof![
-        (opt.clone(), path, cmp.clone(), expr()).prop_map(|(opt, path, cmp, bound)| PropertyKind::Prob { opt, path, cmp, bound }),
-        (opt, prop::option::of(ident()), expr(), cmp.clone(), expr())
-            .prop_map(|(opt, reward, target, cmp, bound)| PropertyKind::Reward { opt, reward, target, cmp, bound }),
-        (cmp, expr(), prop::option::of(expr())).prop_map(|(cmp, bound, grid)| PropertyKind::Heldout { cmp, bound, grid }),
-        prop::option::of(expr()).prop_map(|horizon| PropertyKind::PolicySafe { horizon }),
-    ];
+    let kind =
+        prop_oneof![
+            (opt.clone(), path, cmp.clone(), expr()).prop_map(|(opt, path, cmp, bound)| PropertyKind::Prob { opt, path, cmp, bound }),
+            (opt, prop::option::of(ident()), expr(), cmp.clone(), expr())
+                .prop_map(|(opt, reward, target, cmp, bound)| PropertyKind::Reward { opt, reward, target, cmp, bound }),
+            (cmp, expr(), prop::option::of(expr())).prop_map(|(cmp, bound, grid)| PropertyKind::Heldout { cmp, bound, grid }),
+            prop::option::of(expr()).prop_map(|horizon| PropertyKind::PolicySafe { horizon }),
+        ];
     (prop::option::of(ident()), kind).prop_map(|(name, kind)| Property { name, kind, span: Span::default() })
 }
 
@@ -139,8 +145,12 @@ fn ensemble_item() -> impl Strategy<Value = EnsembleItem> {
 }
 
 fn item_kind() -> impl Strategy<Value = ItemKind> {
-    let reward_item = (prop::option::of(prop::option::of(ident())), expr(), expr())
-        .prop_map(|(action, guard, value)| RewardItem { action, guard, value, span: Span::default() });
+    let reward_item = (prop::option::of(prop::option::of(ident())), expr(), expr()).prop_map(|(action, guard, value)| RewardItem {
+        action,
+        guard,
+        value,
+        span: Span::default(),
+    });
     let policy_item = prop_oneof![
         prop::collection::vec(setting(), 1..3).prop_map(PolicyItem::Theta),
         setting().prop_map(PolicyItem::Action),
@@ -153,8 +163,13 @@ fn item_kind() -> impl Strategy<Value = ItemKind> {
         (ident(), var_type(), prop::option::of(expr()), unit()).prop_map(|(name, ty, init, unit)| ItemKind::State { name, ty, init, unit }),
         prop::collection::vec(ident(), 1..4).prop_map(|names| ItemKind::ActionLabels { names }),
         (ident(), expr(), expr(), unit()).prop_map(|(name, lo, hi, unit)| ItemKind::ActionVar { name, lo, hi, unit }),
-        (ident(), expr(), expr(), prop::option::of(expr()), unit())
-            .prop_map(|(name, lo, hi, true_value, unit)| ItemKind::Param { name, lo, hi, true_value, unit }),
+        (ident(), expr(), expr(), prop::option::of(expr()), unit()).prop_map(|(name, lo, hi, true_value, unit)| ItemKind::Param {
+            name,
+            lo,
+            hi,
+            true_value,
+            unit
+        }),
         expr().prop_map(|value| ItemKind::Delta { value }),
         prop::collection::vec(command(), 0..3).prop_map(|commands| ItemKind::Transitions { commands }),
         prop::collection::vec(assignment(), 0..3).prop_map(|assignments| ItemKind::Dynamics { assignments }),
@@ -180,10 +195,8 @@ fn item_kind() -> impl Strategy<Value = ItemKind> {
 }
 
 fn spec() -> impl Strategy<Value = Spec> {
-    (ident(), prop::collection::vec(item_kind(), 0..8)).prop_map(|(name, kinds)| Spec {
-        name,
-        items: kinds.into_iter().map(|kind| Item { kind, span: Span::default() }).collect(),
-    })
+    (ident(), prop::collection::vec(item_kind(), 0..8))
+        .prop_map(|(name, kinds)| Spec { name, items: kinds.into_iter().map(|kind| Item { kind, span: Span::default() }).collect() })
 }
 
 fn example_specs() -> Vec<String> {
