@@ -21,6 +21,14 @@ enum Command {
     Check(cmd::check::Args),
     /// Format specs canonically (comments are kept); `--check` only reports.
     Fmt(cmd::fmt::Args),
+    /// One step of every plausible parameter instance and the ensemble's cautious verdict.
+    Simulate(cmd::simulate::Args),
+    /// The actions the cautious ensemble judges safe in a state; the largest and nearest one.
+    SafeActions(cmd::safe_actions::Args),
+    /// Narrow the plausible parameters by observed transitions.
+    Prune(cmd::prune::Args),
+    /// Play the real system (parameters at their `true` values) and write observations.
+    SampleObservations(cmd::sample_observations::Args),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +43,10 @@ fn main() -> ExitCode {
     let code = match &cli.command {
         Command::Check(a) => cmd::check::run(a),
         Command::Fmt(a) => cmd::fmt::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::SafeActions(a) => cmd::safe_actions::run(a),
+        Command::Prune(a) => cmd::prune::run(a),
+        Command::SampleObservations(a) => cmd::sample_observations::run(a),
     };
     ExitCode::from(code)
 }

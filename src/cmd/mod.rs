@@ -1,5 +1,10 @@
 //! One module per subcommand; each is a thin shell over library calls.
 
+pub mod cautious;
 pub mod check;
 pub mod fmt;
 pub mod io;
+pub mod prune;
+pub mod safe_actions;
+pub mod sample_observations;
+pub mod simulate;
