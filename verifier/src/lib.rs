@@ -1,1 +1,14 @@
-//! placeholder
+//! # safespec-verifier
+//!
+//! Exact verification of explicit discrete MDPs ([`safespec_compiler::mdp::Mdp`]): graph
+//! pre-computations ([`graph`]), strongly connected and end components ([`scc`]), sound
+//! numerical solution with interval iteration and exact fallbacks ([`solve`]), the seed's
+//! safety classes and shields with a global guarantee ([`classes`]), policy checks with
+//! counterexamples ([`policy`]) and property reports ([`check`]).
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
+
+pub mod check;
+pub mod graph;
+pub mod scc;
+pub mod solve;

@@ -1,0 +1,42 @@
+//! # safespec-prism
+//!
+//! Imports PRISM-language DTMCs and MDPs into the safespec spec language: modules with
+//! bounded `int` / `bool` variables, guarded commands with probabilistic updates, module
+//! renaming, synchronous composition on action labels (flattened statically into one command
+//! per combination of synchronising commands), constants (with `--const` overrides), formulas,
+//! labels and reward structures. The result is a [`safespec_lang::ast::Spec`], so imported
+//! models go through the same checker as hand-written specs. Constructs outside this subset
+//! (CTMCs, `init … endinit`, `system … endsystem`, clocks, players) are located errors.
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
+
+mod parse;
+mod translate;
+
+pub use translate::{import, Imported, ModelType};
+
+/// An import error at a byte range of the PRISM source.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct PrismError {
+    /// What is wrong.
+    pub message: String,
+    /// Byte offset where it starts.
+    pub start: usize,
+    /// Byte offset one past its end.
+    pub end: usize,
+}
+
+impl PrismError {
+    pub(crate) fn new(message: impl Into<String>, start: usize, end: usize) -> Self {
+        PrismError { message: message.into(), start, end }
+    }
+
+    /// 1-based line and column of the start in `src`.
+    pub fn line_col(&self, src: &str) -> (usize, usize) {
+        let upto = src.get(..self.start.min(src.len())).unwrap_or("");
+        let line = upto.matches('\n').count() + 1;
+        let col = upto.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        (line, col)
+    }
+}

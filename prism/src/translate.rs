@@ -1,0 +1,421 @@
+//! The intermediate PRISM form → a safespec [`Spec`]: module renaming, static synchronous
+//! product of commands, identifier sanitising, constants with overrides.
+
+use crate::parse::{self, Cmd, File, ModuleBody, VarDecl};
+use crate::PrismError;
+use safespec_lang::ast::{
+    Assignment, BinOp, Branch, Command, Expr, ExprKind, Ident, Item, ItemKind, RewardBody, RewardItem, ScalarType, Span, Spec, VarType,
+};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+/// The PRISM model type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelType {
+    /// `mdp` / `nondeterministic`.
+    Mdp,
+    /// `dtmc` / `probabilistic`: imported as an MDP; identical when guards do not overlap.
+    Dtmc,
+}
+
+/// An imported model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Imported {
+    /// The spec, ready for [`safespec_lang::fmt::format_spec`] and the checker.
+    pub spec: Spec,
+    /// `(PRISM label name, safespec label name)`.
+    pub labels: Vec<(String, String)>,
+    /// The declared model type.
+    pub model_type: ModelType,
+    /// Non-fatal remarks (e.g. DTMC semantics).
+    pub warnings: Vec<String>,
+}
+
+const RESERVED: &[&str] = &[
+    "spec",
+    "const",
+    "formula",
+    "state",
+    "action",
+    "param",
+    "delta",
+    "transitions",
+    "dynamics",
+    "simulate",
+    "reward",
+    "unsafe",
+    "goal",
+    "label",
+    "ensemble",
+    "classifier",
+    "search",
+    "policy",
+    "objective",
+    "start",
+    "verify",
+    "init",
+    "true",
+    "false",
+    "in",
+    "real",
+    "int",
+    "bool",
+    "if",
+    "then",
+    "else",
+    "unit",
+    "theta",
+    "noise",
+    "tabular",
+    "minimize",
+    "maximize",
+    "return",
+    "F",
+    "U",
+    "Pmax",
+    "Pmin",
+    "Rmax",
+    "Rmin",
+    "heldout",
+    "fn",
+    "safe",
+    "grid",
+    "horizon",
+    "discount",
+    "latin",
+    "sobol",
+    "verdict",
+    "fraction",
+    "perturb",
+    "radius",
+    "observation_noise",
+    "seed",
+    "corners",
+    "all",
+    "sound",
+];
+
+fn sanitize(name: &str) -> String {
+    let mut s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert(0, '_');
+    }
+    if RESERVED.contains(&s.as_str()) {
+        s.push('_');
+    }
+    s
+}
+
+fn syn(kind: ExprKind) -> Expr {
+    Expr { kind, span: Span::default() }
+}
+
+fn item(kind: ItemKind) -> Item {
+    Item { kind, span: Span::default() }
+}
+
+/// Rename identifiers in an expression (`f` returns the new name).
+fn map_vars(e: &Expr, f: &dyn Fn(&str) -> String) -> Expr {
+    let kind = match &e.kind {
+        ExprKind::Var(v) => ExprKind::Var(f(v)),
+        ExprKind::Primed(v) => ExprKind::Primed(f(v)),
+        ExprKind::Unary(o, a) => ExprKind::Unary(*o, Box::new(map_vars(a, f))),
+        ExprKind::Binary(o, a, b) => ExprKind::Binary(*o, Box::new(map_vars(a, f)), Box::new(map_vars(b, f))),
+        ExprKind::Call(n, args) => ExprKind::Call(n.clone(), args.iter().map(|a| map_vars(a, f)).collect()),
+        ExprKind::If(c, a, b) => ExprKind::If(Box::new(map_vars(c, f)), Box::new(map_vars(a, f)), Box::new(map_vars(b, f))),
+        k => k.clone(),
+    };
+    Expr { kind, span: e.span }
+}
+
+struct FlatModule {
+    vars: Vec<VarDecl>,
+    commands: Vec<Cmd>,
+}
+
+fn rename_module(base: &FlatModule, pairs: &[(String, String)]) -> FlatModule {
+    let map: HashMap<&str, &str> = pairs.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
+    let f = |n: &str| map.get(n).map_or_else(|| n.to_string(), |m| (*m).to_string());
+    FlatModule {
+        vars: base
+            .vars
+            .iter()
+            .map(|v| VarDecl {
+                name: f(&v.name),
+                range: v.range.as_ref().map(|(a, b)| (map_vars(a, &f), map_vars(b, &f))),
+                init: v.init.as_ref().map(|i| map_vars(i, &f)),
+            })
+            .collect(),
+        commands: base
+            .commands
+            .iter()
+            .map(|c| Cmd {
+                action: c.action.as_ref().map(|a| f(a)),
+                guard: map_vars(&c.guard, &f),
+                updates: c
+                    .updates
+                    .iter()
+                    .map(|(p, asg)| (p.as_ref().map(|p| map_vars(p, &f)), asg.iter().map(|(n, e)| (f(n), map_vars(e, &f))).collect()))
+                    .collect(),
+                loc: c.loc,
+            })
+            .collect(),
+    }
+}
+
+fn and(a: Expr, b: Expr) -> Expr {
+    syn(ExprKind::Binary(BinOp::And, Box::new(a), Box::new(b)))
+}
+
+fn mul(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
+    match (a, b) {
+        (None, x) | (x, None) => x,
+        (Some(a), Some(b)) => Some(syn(ExprKind::Binary(BinOp::Mul, Box::new(a), Box::new(b)))),
+    }
+}
+
+type Update = (Option<Expr>, Vec<(String, Expr)>);
+
+/// Synchronous product of commands (one per module), as (guard, updates).
+fn product(cmds: &[&Cmd]) -> Result<(Expr, Vec<Update>), PrismError> {
+    let mut guard: Option<Expr> = None;
+    let mut updates: Vec<Update> = vec![(None, Vec::new())];
+    for c in cmds {
+        guard = Some(match guard {
+            None => c.guard.clone(),
+            Some(g) => and(g, c.guard.clone()),
+        });
+        let mut next = Vec::new();
+        for (p, asg) in &updates {
+            for (q, bsg) in &c.updates {
+                if let Some((n, _)) = bsg.iter().find(|(n, _)| asg.iter().any(|(m, _)| m == n)) {
+                    return Err(PrismError::new(format!("variable {n} is updated by two synchronising commands"), c.loc.0, c.loc.1));
+                }
+                let mut all = asg.clone();
+                all.extend(bsg.iter().cloned());
+                next.push((mul(p.clone(), q.clone()), all));
+            }
+        }
+        updates = next;
+    }
+    Ok((guard.unwrap_or_else(|| syn(ExprKind::Bool(true))), updates))
+}
+
+/// Import PRISM source. `consts` are `NAME=value` overrides (values in PRISM syntax).
+pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismError> {
+    let file: File = parse::parse_file(src)?;
+    let mut warnings = Vec::new();
+    let model_type = match &file.model_type {
+        None => ModelType::Mdp,
+        Some((t, _)) if t == "mdp" || t == "nondeterministic" => ModelType::Mdp,
+        Some((t, _)) if t == "dtmc" || t == "probabilistic" => {
+            warnings.push("DTMC imported as an MDP: states where several commands are enabled become nondeterministic choices (PRISM would choose uniformly)".into());
+            ModelType::Dtmc
+        }
+        Some((t, l)) => return Err(PrismError::new(format!("model type `{t}` is not supported (only dtmc and mdp)"), l.0, l.1)),
+    };
+    // Raw identifier → safespec identifier, unique.
+    let mut names: BTreeMap<String, String> = BTreeMap::new();
+    let mut used: BTreeSet<String> = BTreeSet::new();
+    let mut declare = |raw: &str, names: &mut BTreeMap<String, String>| {
+        if names.contains_key(raw) {
+            return;
+        }
+        let mut s = sanitize(raw);
+        while used.contains(&s) {
+            s.push('_');
+        }
+        used.insert(s.clone());
+        names.insert(raw.to_string(), s);
+    };
+    // Modules, with renaming resolved.
+    let mut flat: Vec<(String, FlatModule)> = Vec::new();
+    let mut file = file;
+    for m in std::mem::take(&mut file.modules) {
+        let fm = match m.body {
+            ModuleBody::Body { vars, commands } => FlatModule { vars, commands },
+            ModuleBody::Rename { base, pairs } => {
+                let Some((_, b)) = flat.iter().find(|(n, _)| *n == base) else {
+                    return Err(PrismError::new(format!("module `{base}` is not defined before its renaming"), m.loc.0, m.loc.1));
+                };
+                rename_module(b, &pairs)
+            }
+        };
+        flat.push((m.name, fm));
+    }
+    for c in &file.consts {
+        declare(&c.name, &mut names);
+    }
+    for (f, _) in &file.formulas {
+        declare(f, &mut names);
+    }
+    for v in file.globals.iter().chain(flat.iter().flat_map(|(_, m)| m.vars.iter())) {
+        declare(&v.name, &mut names);
+    }
+    let mut actions: Vec<String> = Vec::new();
+    for (_, m) in &flat {
+        for c in &m.commands {
+            if let Some(a) = &c.action {
+                if !actions.contains(a) {
+                    actions.push(a.clone());
+                }
+            }
+        }
+    }
+    let needs_tau = file.rewards.iter().any(|r| r.items.iter().any(|i| matches!(i.action, Some(None))));
+    let tau = "tau".to_string();
+    let mut all_actions = actions.clone();
+    if needs_tau && !all_actions.contains(&tau) {
+        all_actions.push(tau.clone());
+    }
+    for a in &all_actions {
+        declare(a, &mut names);
+    }
+    let labels: Vec<(String, String)> = file
+        .labels
+        .iter()
+        .map(|(l, _)| {
+            let raw = format!("\"{l}");
+            declare(&raw, &mut names);
+            (l.clone(), names.get(&raw).cloned().unwrap_or_default())
+        })
+        .collect();
+    let rn = |v: &str| names.get(v).cloned().unwrap_or_else(|| sanitize(v));
+    let fix = |e: &Expr| map_vars(e, &rn);
+
+    let mut items = Vec::new();
+    // Constants with overrides.
+    let mut overrides: HashMap<&str, &str> = consts.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    for c in &file.consts {
+        let value = match overrides.remove(c.name.as_str()) {
+            Some(text) => parse::parse_expr(text)?,
+            None => match &c.value {
+                Some(v) => v.clone(),
+                None => {
+                    return Err(PrismError::new(
+                        format!("constant `{}` has no value; pass --const {}=VALUE", c.name, c.name),
+                        c.loc.0,
+                        c.loc.1,
+                    ))
+                }
+            },
+        };
+        let ty = match c.ty.as_deref() {
+            Some("int") => Some(ScalarType::Int),
+            Some("double") => Some(ScalarType::Real),
+            Some("bool") => Some(ScalarType::Bool),
+            _ => None,
+        };
+        items.push(item(ItemKind::Const { name: Ident::synthetic(&rn(&c.name)), ty, value: fix(&value) }));
+    }
+    if let Some((k, _)) = overrides.iter().next() {
+        return Err(PrismError::new(format!("--const {k}: the model has no constant of that name"), 0, 0));
+    }
+    for (f, e) in &file.formulas {
+        items.push(item(ItemKind::Formula { name: Ident::synthetic(&rn(f)), value: fix(e) }));
+    }
+    for v in file.globals.iter().chain(flat.iter().flat_map(|(_, m)| m.vars.iter())) {
+        let ty = match &v.range {
+            None => VarType::Bool,
+            Some((a, b)) => VarType::Int { lo: fix(a), hi: fix(b) },
+        };
+        items.push(item(ItemKind::State { name: Ident::synthetic(&rn(&v.name)), ty, init: v.init.as_ref().map(fix), unit: None }));
+    }
+    if !all_actions.is_empty() {
+        items.push(item(ItemKind::ActionLabels { names: all_actions.iter().map(|a| Ident::synthetic(&rn(a))).collect() }));
+    }
+    // Commands: unlabelled ones as they are; labelled ones as the product over the modules
+    // whose alphabet contains the label.
+    let mut commands = Vec::new();
+    let to_command = |action: Option<String>, guard: Expr, updates: Vec<Update>| Command {
+        action: action.map(|a| Ident::synthetic(&rn(&a))),
+        guard: fix(&guard),
+        branches: updates
+            .into_iter()
+            .map(|(p, asg)| Branch {
+                prob: p.as_ref().map(fix),
+                updates: asg
+                    .iter()
+                    .map(|(n, e)| Assignment { target: Ident::synthetic(&rn(n)), value: fix(e), span: Span::default() })
+                    .collect(),
+                span: Span::default(),
+            })
+            .collect(),
+        span: Span::default(),
+    };
+    for (_, m) in &flat {
+        for c in m.commands.iter().filter(|c| c.action.is_none()) {
+            let action = needs_tau.then(|| tau.clone());
+            commands.push(to_command(action, c.guard.clone(), c.updates.clone()));
+        }
+    }
+    for a in &actions {
+        let lists: Vec<Vec<&Cmd>> = flat
+            .iter()
+            .map(|(_, m)| m.commands.iter().filter(|c| c.action.as_deref() == Some(a.as_str())).collect::<Vec<_>>())
+            .filter(|l| !l.is_empty())
+            .collect();
+        let mut combos: Vec<Vec<&Cmd>> = vec![Vec::new()];
+        for l in &lists {
+            let mut next = Vec::new();
+            for combo in &combos {
+                for c in l {
+                    let mut x = combo.clone();
+                    x.push(*c);
+                    next.push(x);
+                }
+            }
+            combos = next;
+            if combos.len() > 1_000_000 {
+                return Err(PrismError::new(format!("action `{a}`: too many synchronised command combinations"), 0, 0));
+            }
+        }
+        for combo in combos {
+            let (guard, updates) = product(&combo)?;
+            commands.push(to_command(Some(a.clone()), guard, updates));
+        }
+    }
+    items.push(item(ItemKind::Transitions { commands }));
+    for ((_, e), (_, safe)) in file.labels.iter().zip(&labels) {
+        items.push(item(ItemKind::Label { name: Ident::synthetic(safe), pred: fix(&expand_labels(e, &file.labels)) }));
+    }
+    for r in &file.rewards {
+        let items_r = r
+            .items
+            .iter()
+            .map(|i| RewardItem {
+                action: i.action.as_ref().map(|a| Some(Ident::synthetic(&rn(a.as_deref().unwrap_or("tau"))))),
+                guard: fix(&i.guard),
+                value: fix(&i.value),
+                span: Span::default(),
+            })
+            .collect();
+        items.push(item(ItemKind::Reward {
+            name: r.name.as_ref().map(|n| Ident::synthetic(&sanitize(n))),
+            body: RewardBody::Struct(items_r),
+        }));
+    }
+    Ok(Imported { spec: Spec { name: Ident::synthetic("imported"), items }, labels, model_type, warnings })
+}
+
+/// Replace `"label"` references inside label bodies by the label's expression.
+fn expand_labels(e: &Expr, labels: &[(String, Expr)]) -> Expr {
+    fn go(e: &Expr, labels: &[(String, Expr)], depth: usize) -> Expr {
+        let kind = match &e.kind {
+            ExprKind::Var(v) if v.starts_with('"') && depth < 16 => {
+                let name = v.trim_start_matches('"');
+                match labels.iter().find(|(l, _)| l == name) {
+                    Some((_, body)) => return go(body, labels, depth + 1),
+                    None => ExprKind::Var(v.clone()),
+                }
+            }
+            ExprKind::Unary(o, a) => ExprKind::Unary(*o, Box::new(go(a, labels, depth))),
+            ExprKind::Binary(o, a, b) => ExprKind::Binary(*o, Box::new(go(a, labels, depth)), Box::new(go(b, labels, depth))),
+            ExprKind::If(c, a, b) => {
+                ExprKind::If(Box::new(go(c, labels, depth)), Box::new(go(a, labels, depth)), Box::new(go(b, labels, depth)))
+            }
+            k => k.clone(),
+        };
+        Expr { kind, span: e.span }
+    }
+    go(e, labels, 0)
+}

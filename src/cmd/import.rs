@@ -1,0 +1,79 @@
+//! `safespec import MODEL.prism [--const N=3,…]`: translate a PRISM model into a spec.
+
+use super::io;
+use safespec::exit;
+use safespec::lang;
+
+/// Arguments of `import`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The PRISM model file (DTMC or MDP).
+    pub file: String,
+    /// Constant values, e.g. `--const N=3,K=2` (may be repeated).
+    #[arg(long = "const", value_name = "NAME=VALUE", value_delimiter = ',')]
+    pub consts: Vec<String>,
+    /// Write the spec here (atomically) instead of to standard output.
+    #[arg(short, long)]
+    pub output: Option<std::path::PathBuf>,
+}
+
+/// Split `NAME=VALUE` overrides.
+pub fn parse_consts(raw: &[String]) -> Result<Vec<(String, String)>, String> {
+    raw.iter()
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| match s.split_once('=') {
+            Some((k, v)) if !k.trim().is_empty() && !v.trim().is_empty() => Ok((k.trim().to_string(), v.trim().to_string())),
+            _ => Err(format!("--const expects NAME=VALUE, got `{s}`")),
+        })
+        .collect()
+}
+
+/// Read, import and check a PRISM model; returns the spec text and the import result, or an
+/// already-printed error.
+pub fn import_file(file: &str, raw_consts: &[String]) -> Result<(String, safespec_prism::Imported), u8> {
+    let consts = parse_consts(raw_consts).map_err(|m| {
+        io::stderr(&format!("error: {m}\n"));
+        exit::INVALID
+    })?;
+    let src = io::read_text(file).map_err(|m| {
+        io::stderr(&format!("error: {m}\n"));
+        exit::INVALID
+    })?;
+    let imported = safespec_prism::import(&src, &consts).map_err(|e| {
+        let (line, col) = e.line_col(&src);
+        io::stderr(&format!("{file}:{line}:{col}: error: {}\n", e.message));
+        exit::INVALID
+    })?;
+    for w in &imported.warnings {
+        io::stderr(&format!("{file}: warning: {w}\n"));
+    }
+    let text = lang::fmt::format_spec(&imported.spec, "");
+    let checked = lang::check_source(&text);
+    if checked.has_errors() {
+        io::stderr(&format!("{file}: error: the imported spec does not check (unsupported construct?):\n"));
+        io::stderr(&safespec::render::render(&checked.diagnostics, "<imported>", &text, safespec::render::ErrorFormat::Human, false));
+        return Err(exit::INVALID);
+    }
+    Ok((text, imported))
+}
+
+/// Run `import`.
+pub fn run(args: &Args) -> u8 {
+    let (text, _) = match import_file(&args.file, &args.consts) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    match &args.output {
+        Some(path) => match io::write_atomic(path, text.as_bytes()) {
+            Ok(()) => exit::OK,
+            Err(m) => {
+                io::stderr(&format!("error: {m}\n"));
+                exit::INVALID
+            }
+        },
+        None => {
+            io::stdout(&text);
+            exit::OK
+        }
+    }
+}

@@ -1,0 +1,277 @@
+//! `safespec verify`: model-check the properties of a spec, or a PRISM model directly.
+//!
+//! Dispatches on the model kind: discrete specs (and PRISM imports) are built into an
+//! explicit MDP and checked exactly; continuous specs take a separate branch.
+
+use super::io;
+use safespec::compiler::mdp::{self, BuildOptions, Mdp, Objective, OptDir};
+use safespec::exit;
+use safespec::lang;
+use safespec::lang::model::{Model, ModelKind};
+use safespec::verifier::check::{self, PropertyResult};
+use safespec::verifier::graph::Preds;
+use safespec::verifier::solve::{Interval, SolveOptions};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Format {
+    /// A table for humans.
+    #[default]
+    Text,
+    /// One JSON object.
+    Json,
+}
+
+/// Arguments of `verify`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The spec to verify (omit with --prism).
+    #[arg(required_unless_present = "prism")]
+    pub spec: Option<String>,
+    /// Check a PRISM model instead: prints Pmax/Pmin of `F label` (and of `!label U goal`
+    /// with --goal) at the initial state.
+    #[arg(long, value_name = "MODEL", conflicts_with = "spec", requires = "label")]
+    pub prism: Option<String>,
+    /// The PRISM label whose states are unsafe (with --prism).
+    #[arg(long)]
+    pub label: Option<String>,
+    /// The PRISM label of goal states (with --prism).
+    #[arg(long)]
+    pub goal: Option<String>,
+    /// PRISM constant values, e.g. `--const N=3,K=2`.
+    #[arg(long = "const", value_name = "NAME=VALUE", value_delimiter = ',')]
+    pub consts: Vec<String>,
+    /// Relative precision of the sound bounds.
+    #[arg(long, default_value_t = 1e-6)]
+    pub epsilon: f64,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+    /// Print build and check times to standard error.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+fn fail(msg: &str) -> u8 {
+    io::stderr(&format!("error: {msg}\n"));
+    exit::INVALID
+}
+
+/// Parse and check a spec file; diagnostics are printed.
+pub fn load_model(file: &str) -> Result<(String, Model), u8> {
+    let src = io::read_text(file).map_err(|m| fail(&m))?;
+    let checked = lang::check_source(&src);
+    if !checked.diagnostics.is_empty() {
+        io::stderr(&safespec::render::render(&checked.diagnostics, file, &src, safespec::render::ErrorFormat::Human, io::stderr_is_tty()));
+    }
+    match checked.model {
+        Some(m) if !checked.has_errors() => Ok((src, m)),
+        _ => Err(exit::INVALID),
+    }
+}
+
+/// Build the explicit MDP, printing a located error on failure.
+pub fn build_mdp(file: &str, src: &str, model: &Model) -> Result<Mdp, u8> {
+    mdp::build(model, &BuildOptions::default()).map_err(|e| {
+        let at = e.span().map_or(String::new(), |sp| {
+            let (l, c) = lang::diagnostics::line_col(src, sp.start);
+            format!(":{l}:{c}")
+        });
+        io::stderr(&format!("{file}{at}: error: {e}\n"));
+        exit::INVALID
+    })
+}
+
+#[derive(Serialize)]
+struct SpecReport<'a> {
+    spec: &'a str,
+    states: usize,
+    choices: usize,
+    transitions: usize,
+    deadlocks: usize,
+    build_millis: f64,
+    properties: &'a [PropertyResult],
+    holds: Option<bool>,
+}
+
+/// Run `verify`.
+pub fn run(args: &Args) -> u8 {
+    if !(args.epsilon > 0.0 && args.epsilon < 1.0) {
+        return fail("--epsilon must be in (0, 1)");
+    }
+    let opts = SolveOptions { epsilon: args.epsilon, ..SolveOptions::default() };
+    if let Some(p) = &args.prism {
+        return run_prism(args, p, &opts);
+    }
+    let Some(file) = &args.spec else { return fail("no spec given") };
+    let (src, model) = match load_model(file) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    match model.kind {
+        ModelKind::Discrete => run_discrete(args, file, &src, &model, &opts),
+        ModelKind::Continuous => {
+            fail(&format!("{file}: verify is not yet supported for continuous specs (only discrete models are model-checked)"))
+        }
+    }
+}
+
+fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveOptions) -> u8 {
+    let t0 = Instant::now();
+    let m = match build_mdp(file, src, model) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let props = match mdp::lower_properties(model, &m) {
+        Ok(p) => p,
+        Err(e) => return fail(&format!("{file}: {e}")),
+    };
+    let build_millis = t0.elapsed().as_secs_f64() * 1e3;
+    let results = check::check_properties(&m, &props, opts);
+    let violated = results.iter().any(|r| r.holds == Some(false));
+    let undecided = results.iter().any(|r| r.holds.is_none());
+    let holds = if violated {
+        Some(false)
+    } else if undecided {
+        None
+    } else {
+        Some(true)
+    };
+    let report = SpecReport {
+        spec: &model.name,
+        states: m.num_states(),
+        choices: m.num_choices(),
+        transitions: m.num_transitions(),
+        deadlocks: m.deadlocks,
+        build_millis,
+        properties: &results,
+        holds,
+    };
+    match args.format {
+        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        Format::Text => io::stdout(&text_report(&report)),
+    }
+    if args.stats {
+        io::stderr(&format!("build: {build_millis:.1} ms\n"));
+    }
+    if violated || undecided {
+        exit::VIOLATED
+    } else {
+        exit::OK
+    }
+}
+
+fn text_report(r: &SpecReport<'_>) -> String {
+    let mut out = format!(
+        "spec {}: {} states, {} choices, {} transitions{}\n",
+        r.spec,
+        r.states,
+        r.choices,
+        r.transitions,
+        if r.deadlocks > 0 { format!(" ({} deadlock states given self-loops)", r.deadlocks) } else { String::new() }
+    );
+    for p in r.properties {
+        let verdict = match p.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        };
+        let val = match (p.value, p.lower, p.upper) {
+            (Some(v), Some(l), Some(u)) => format!("{v:.9} in [{l:.9}, {u:.9}]"),
+            (Some(v), Some(l), None) => format!("{v:.9} (>= {l:.9})"),
+            _ => p.note.clone().unwrap_or_default(),
+        };
+        out.push_str(&format!("  {:<24} {:<9} {}  {}\n", p.name, verdict, p.formula, val));
+    }
+    out
+}
+
+#[derive(Serialize)]
+struct Bounds {
+    value: f64,
+    lower: f64,
+    upper: f64,
+}
+
+impl From<Interval> for Bounds {
+    fn from(i: Interval) -> Self {
+        Bounds { value: i.value, lower: i.lower, upper: i.upper }
+    }
+}
+
+#[derive(Serialize)]
+struct PrismReport {
+    states: usize,
+    choices: usize,
+    transitions: usize,
+    pmax: Bounds,
+    pmin: Bounds,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reach_avoid_max: Option<Bounds>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reach_avoid_min: Option<Bounds>,
+}
+
+fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
+    let t0 = Instant::now();
+    let (text, imported) = match super::import::import_file(file, &args.consts) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    let checked = lang::check_source(&text);
+    let Some(model) = checked.model else { return fail(&format!("{file}: the imported spec does not check")) };
+    let m = match build_mdp(file, &text, &model) {
+        Ok(m) => m,
+        Err(c) => return c,
+    };
+    let t_build = t0.elapsed().as_secs_f64();
+    let find = |name: &str| -> Result<Vec<bool>, u8> {
+        let safe = imported.labels.iter().find(|(p, _)| p == name).map(|(_, s)| s.clone());
+        let known: Vec<&str> = imported.labels.iter().map(|(p, _)| p.as_str()).collect();
+        let Some(safe) = safe else {
+            return Err(fail(&format!("{file}: no label \"{name}\" (labels: {})", known.join(", "))));
+        };
+        m.label(&safe).map(<[bool]>::to_vec).ok_or_else(|| fail(&format!("{file}: label \"{name}\" was not built")))
+    };
+    let Some(label) = &args.label else { return fail("--prism needs --label") };
+    let unsafe_set = match find(label) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let preds = Preds::new(&m);
+    let solve = |opt: OptDir, obj: &Objective| check::solve_objective(&m, &preds, opt, obj, opts).at_initial(&m);
+    let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
+    let pmax = solve(OptDir::Max, &f);
+    let pmin = solve(OptDir::Min, &f);
+    let (mut ra_max, mut ra_min) = (None, None);
+    if let Some(g) = &args.goal {
+        let goal = match find(g) {
+            Ok(s) => s,
+            Err(c) => return c,
+        };
+        let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+        let ra = Objective::Reach { stay: Some(stay), target: goal, steps: None };
+        ra_max = Some(solve(OptDir::Max, &ra).into());
+        ra_min = Some(solve(OptDir::Min, &ra).into());
+    }
+    let t_check = t0.elapsed().as_secs_f64() - t_build;
+    let report = PrismReport {
+        states: m.num_states(),
+        choices: m.num_choices(),
+        transitions: m.num_transitions(),
+        pmax: pmax.into(),
+        pmin: pmin.into(),
+        reach_avoid_max: ra_max,
+        reach_avoid_min: ra_min,
+    };
+    if args.stats {
+        io::stderr(&format!("build_seconds {t_build:.3}\ncheck_seconds {t_check:.3}\nmdp_bytes {}\n", m.heap_bytes()));
+    }
+    match args.format {
+        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string(&report).unwrap_or_default())),
+        Format::Text => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+    }
+    exit::OK
+}

@@ -1,0 +1,628 @@
+//! Numerical solution of reachability and expected-reward objectives with sound bounds.
+//!
+//! After the graph pre-computations, the undecided ("maybe") states are split into strongly
+//! connected components and solved one component at a time in topological order (successors
+//! first), so each component only sees final bounds of the states it can move to. Within a
+//! component, *interval iteration* (Haddad & Monmege 2014; Baier et al. 2017) runs a lower
+//! bound up from 0 and an upper bound down from 1 with Gauss–Seidel sweeps; both are proven
+//! bounds at every sweep, so stopping when they meet within ε is sound. For `Pmax` the upper
+//! bound only converges once maximal end components are collapsed (their states share one
+//! value and their internal choices are dropped); for `Pmin` the Prob0 pre-computation already
+//! removes every end component from the maybe states, so the fixpoint is unique.
+//!
+//! When the bounds stall (slow mixing, "hiding" regions), components up to
+//! [`SolveOptions::exact_limit`] states are solved by policy iteration with an exact dense LU
+//! solve per policy; larger ones keep iterating up to the sweep budget and are then reported
+//! as unknown with the bounds reached.
+
+use crate::graph::{self, Preds};
+use crate::scc::{mecs, SccScratch};
+use nalgebra::{DMatrix, DVector};
+use safespec_compiler::mdp::{Mdp, OptDir};
+use serde::Serialize;
+
+/// Tuning of the numerical solver. All limits are counts, never wall-clock time, so results
+/// are deterministic.
+#[derive(Debug, Clone, Copy)]
+pub struct SolveOptions {
+    /// Relative precision: bounds have converged at a state when `upper - lower <=
+    /// epsilon * (upper + lower)`, i.e. the midpoint is within `epsilon` relative of the truth.
+    pub epsilon: f64,
+    /// Sweeps after which a component of at most `exact_limit` states is solved exactly.
+    pub stall_sweeps: u64,
+    /// Largest component (in collapsed nodes) solved by dense policy iteration.
+    pub exact_limit: usize,
+    /// Sweep budget per component before giving up with "unknown".
+    pub max_sweeps: u64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions { epsilon: 1e-6, stall_sweeps: 1000, exact_limit: 1500, max_sweeps: 200_000 }
+    }
+}
+
+/// How a solution was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Decided exactly (graph analysis, a finite number of steps, or an exact linear solve).
+    Exact,
+    /// Sound lower and upper bounds met within ε.
+    Converged,
+    /// The bounds did not meet; only `[lower, upper]` is known.
+    Unknown,
+}
+
+/// A value with its sound bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interval {
+    /// Best estimate: the midpoint of the bounds (or the lower bound if the upper is infinite).
+    pub value: f64,
+    /// Proven lower bound.
+    pub lower: f64,
+    /// Proven upper bound (`inf` serialises as `null`).
+    pub upper: f64,
+    /// Whether the bounds met.
+    pub status: Status,
+}
+
+/// Per-state bounds for one objective.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// Lower bound per state.
+    pub lower: Vec<f64>,
+    /// Upper bound per state.
+    pub upper: Vec<f64>,
+    /// Per state, whether its value is exact.
+    exact: Vec<bool>,
+    /// Relative precision the bounds were asked to meet.
+    pub epsilon: f64,
+    /// States left to numerical solution after the graph pre-computations.
+    pub maybe_states: usize,
+    /// Gauss–Seidel sweeps performed, summed over components.
+    pub sweeps: u64,
+    /// Components solved by exact policy iteration.
+    pub exact_components: usize,
+    /// Components whose bounds did not meet.
+    pub unknown_components: usize,
+    /// An optimal (for the lower bound) choice per state, where one was computed.
+    pub policy: Vec<u32>,
+}
+
+fn met(lo: f64, hi: f64, eps: f64) -> bool {
+    hi - lo <= eps * (hi + lo) || hi - lo <= 1e-15
+}
+
+impl Solution {
+    /// The bounds at state `s`.
+    pub fn at(&self, s: usize) -> Interval {
+        let lower = self.lower.get(s).copied().unwrap_or(0.0);
+        let upper = self.upper.get(s).copied().unwrap_or(f64::INFINITY);
+        let exact = self.exact.get(s).copied().unwrap_or(false);
+        let status = if exact || lower == upper {
+            Status::Exact
+        } else if met(lower, upper, self.epsilon) {
+            Status::Converged
+        } else {
+            Status::Unknown
+        };
+        let value = if upper.is_finite() { 0.5 * (lower + upper) } else { lower };
+        Interval { value, lower, upper, status }
+    }
+
+    /// The bounds at the first initial state (or state 0).
+    pub fn at_initial(&self, mdp: &Mdp) -> Interval {
+        self.at(mdp.initial.first().copied().unwrap_or(0) as usize)
+    }
+
+    /// Worst bounds over all initial states for a maximising (`max = true`) or minimising
+    /// reading: the interval of the extreme value.
+    pub fn over_initial(&self, mdp: &Mdp, max: bool) -> Interval {
+        let mut it = mdp.initial.iter().map(|&s| self.at(s as usize));
+        let Some(first) = it.next() else { return self.at(0) };
+        it.fold(first, |a, b| {
+            let pick_b = if max { b.value > a.value } else { b.value < a.value };
+            let lower = if max { a.lower.max(b.lower) } else { a.lower.min(b.lower) };
+            let upper = if max { a.upper.max(b.upper) } else { a.upper.min(b.upper) };
+            let status = if a.status == Status::Unknown || b.status == Status::Unknown {
+                Status::Unknown
+            } else if a.status == Status::Exact && b.status == Status::Exact {
+                Status::Exact
+            } else {
+                Status::Converged
+            };
+            let value = if pick_b { b.value } else { a.value };
+            Interval { value, lower, upper, status }
+        })
+    }
+}
+
+fn get(v: &[bool], i: usize) -> bool {
+    v.get(i).copied().unwrap_or(false)
+}
+
+fn at(v: &[f64], i: usize) -> f64 {
+    v.get(i).copied().unwrap_or(0.0)
+}
+
+fn put(v: &mut [f64], i: usize, x: f64) {
+    if let Some(e) = v.get_mut(i) {
+        *e = x;
+    }
+}
+
+/// A reachability query `stay U target` (`F target` when `stay` is `None`).
+#[derive(Debug, Clone, Copy)]
+pub struct Reach<'a> {
+    /// States allowed before the target (`None`: all).
+    pub stay: Option<&'a [bool]>,
+    /// Target states.
+    pub target: &'a [bool],
+    /// Max or min over schedulers.
+    pub opt: OptDir,
+}
+
+/// Probability of reaching the target within `steps` steps, exactly (finite iteration).
+pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32) -> Solution {
+    let n = mdp.num_states();
+    let mut x: Vec<f64> = (0..n).map(|s| if get(q.target, s) { 1.0 } else { 0.0 }).collect();
+    let mut y = x.clone();
+    let mut policy = vec![0u32; n];
+    for _ in 0..steps {
+        for s in 0..n {
+            let v = if get(q.target, s) {
+                1.0
+            } else if q.stay.is_some_and(|st| !get(st, s)) {
+                0.0
+            } else {
+                let (best, c) = best_choice(mdp, s, q.opt, |t| at(&x, t), |_| false);
+                if let Some(p) = policy.get_mut(s) {
+                    *p = u32::try_from(c).unwrap_or(0);
+                }
+                best
+            };
+            put(&mut y, s, v);
+        }
+        std::mem::swap(&mut x, &mut y);
+    }
+    Solution {
+        lower: x.clone(),
+        upper: x,
+        exact: vec![true; n],
+        epsilon: 0.0,
+        maybe_states: n,
+        sweeps: u64::from(steps),
+        exact_components: 0,
+        unknown_components: 0,
+        policy,
+    }
+}
+
+/// The optimal value and choice over the choices of `s` (skipping `skip(c)`), with successor
+/// values from `val`. Returns `(0, first)` for a state with no usable choice.
+fn best_choice(mdp: &Mdp, s: usize, opt: OptDir, val: impl Fn(usize) -> f64, skip: impl Fn(usize) -> bool) -> (f64, usize) {
+    let mut best: Option<(f64, usize)> = None;
+    for c in mdp.choices(s) {
+        if skip(c) {
+            continue;
+        }
+        let v: f64 = mdp.dist(c).map(|(t, p)| p * val(t)).sum();
+        best = match best {
+            None => Some((v, c)),
+            Some((b, bc)) => {
+                let better = match opt {
+                    OptDir::Max => v > b,
+                    OptDir::Min => v < b,
+                };
+                Some(if better { (v, c) } else { (b, bc) })
+            }
+        };
+    }
+    best.unwrap_or((0.0, mdp.choices(s).start))
+}
+
+/// Unbounded reachability `stay U target` with sound bounds.
+pub fn reach(mdp: &Mdp, preds: &Preds, q: &Reach<'_>, opts: &SolveOptions) -> Solution {
+    let n = mdp.num_states();
+    let (positive, one) = match q.opt {
+        OptDir::Max => {
+            let pos = graph::exists_positive(mdp, preds, q.stay, q.target);
+            let one = graph::exists_one(mdp, preds, q.stay, q.target);
+            (pos, one)
+        }
+        OptDir::Min => {
+            let pos = graph::forall_positive(mdp, preds, q.stay, q.target);
+            let one = graph::forall_one(mdp, preds, q.stay, q.target, &pos);
+            (pos, one)
+        }
+    };
+    let maybe: Vec<bool> = (0..n).map(|s| get(&positive, s) && !get(&one, s)).collect();
+    let mut lower: Vec<f64> = (0..n).map(|s| if get(&one, s) { 1.0 } else { 0.0 }).collect();
+    let mut upper: Vec<f64> = (0..n).map(|s| if get(&one, s) || get(&maybe, s) { 1.0 } else { 0.0 }).collect();
+    let exact: Vec<bool> = (0..n).map(|s| !get(&maybe, s)).collect();
+    let mut rep: Vec<u32> = (0..n).map(|s| u32::try_from(s).unwrap_or(0)).collect();
+    if q.opt == OptDir::Max {
+        for m in mecs(mdp, preds, &maybe) {
+            let r = m.first().copied().unwrap_or(0);
+            for &s in &m {
+                if let Some(x) = rep.get_mut(s as usize) {
+                    *x = r;
+                }
+            }
+        }
+    }
+    let order = graph::distance_to(mdp, preds, q.target);
+    let problem = Problem { mdp, opt: q.opt, maybe: &maybe, rep: &rep, order: &order, cost: None, opts };
+    let mut sol = Solution {
+        lower: Vec::new(),
+        upper: Vec::new(),
+        exact,
+        epsilon: opts.epsilon,
+        maybe_states: maybe.iter().filter(|&&m| m).count(),
+        sweeps: 0,
+        exact_components: 0,
+        unknown_components: 0,
+        policy: vec![0; n],
+    };
+    problem.solve(&mut lower, &mut upper, &mut sol);
+    sol.lower = lower;
+    sol.upper = upper;
+    sol
+}
+
+/// Expected accumulated reward until reaching `target`, from reward structure `reward`.
+/// States where the optimal scheduler does not reach the target almost surely get `inf`.
+pub fn expected_reward(mdp: &Mdp, preds: &Preds, reward: usize, target: &[bool], opt: OptDir, opts: &SolveOptions) -> Solution {
+    let n = mdp.num_states();
+    let finite = match opt {
+        OptDir::Min => graph::exists_one(mdp, preds, None, target),
+        OptDir::Max => {
+            let pos = graph::forall_positive(mdp, preds, None, target);
+            graph::forall_one(mdp, preds, None, target, &pos)
+        }
+    };
+    let maybe: Vec<bool> = (0..n).map(|s| get(&finite, s) && !get(target, s)).collect();
+    let mut lower: Vec<f64> = (0..n).map(|s| if get(&finite, s) { 0.0 } else { f64::INFINITY }).collect();
+    let mut upper: Vec<f64> = (0..n).map(|s| if get(&maybe, s) || !get(&finite, s) { f64::INFINITY } else { 0.0 }).collect();
+    let exact: Vec<bool> = (0..n).map(|s| !get(&maybe, s)).collect();
+    let rep: Vec<u32> = (0..n).map(|s| u32::try_from(s).unwrap_or(0)).collect();
+    let rv = mdp.rewards.get(reward);
+    let cost: Vec<f64> = (0..mdp.num_choices())
+        .map(|c| {
+            let s = preds.owner.get(c).copied().unwrap_or(0) as usize;
+            rv.map_or(0.0, |r| at(&r.state, s) + at(&r.choice, c))
+        })
+        .collect();
+    let order = graph::distance_to(mdp, preds, target);
+    let problem = Problem { mdp, opt, maybe: &maybe, rep: &rep, order: &order, cost: Some(&cost), opts };
+    let mut sol = Solution {
+        lower: Vec::new(),
+        upper: Vec::new(),
+        exact,
+        epsilon: opts.epsilon,
+        maybe_states: maybe.iter().filter(|&&m| m).count(),
+        sweeps: 0,
+        exact_components: 0,
+        unknown_components: 0,
+        policy: vec![0; n],
+    };
+    problem.solve(&mut lower, &mut upper, &mut sol);
+    sol.lower = lower;
+    sol.upper = upper;
+    sol
+}
+
+/// The equations `x_s = opt_c [cost_c + Σ_t P(c,t) x_t]` on the maybe states, with fixed
+/// values elsewhere; `rep` maps states of a collapsed end component to one representative.
+struct Problem<'a> {
+    mdp: &'a Mdp,
+    opt: OptDir,
+    maybe: &'a [bool],
+    rep: &'a [u32],
+    order: &'a [u32],
+    cost: Option<&'a [f64]>,
+    opts: &'a SolveOptions,
+}
+
+/// One component: nodes (representatives) and, per node, the usable choices.
+struct Component {
+    nodes: Vec<u32>,
+    choice_start: Vec<usize>,
+    choices: Vec<u32>,
+}
+
+impl Problem<'_> {
+    fn rep(&self, s: usize) -> usize {
+        self.rep.get(s).copied().unwrap_or(0) as usize
+    }
+
+    fn cost(&self, c: usize) -> f64 {
+        self.cost.map_or(0.0, |k| at(k, c))
+    }
+
+    fn better(&self, a: f64, b: f64) -> bool {
+        match self.opt {
+            OptDir::Max => a > b,
+            OptDir::Min => a < b,
+        }
+    }
+
+    fn solve(&self, lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let n = self.mdp.num_states();
+        let nodes: Vec<u32> = (0..n).filter(|&s| get(self.maybe, s)).map(|s| u32::try_from(s).unwrap_or(0)).collect();
+        let mut scratch = SccScratch::new(n);
+        let comps = scratch.sccs(self.mdp, &nodes, &|s| get(self.maybe, s), &|_| true);
+        let mut pos = vec![u32::MAX; n];
+        for comp in comps {
+            let c = self.component(&comp);
+            for (i, &node) in c.nodes.iter().enumerate() {
+                if let Some(p) = pos.get_mut(node as usize) {
+                    *p = u32::try_from(i).unwrap_or(u32::MAX);
+                }
+            }
+            self.solve_component(&c, &pos, lower, upper, sol);
+            for &node in &c.nodes {
+                if let Some(p) = pos.get_mut(node as usize) {
+                    *p = u32::MAX;
+                }
+            }
+            for &s in &comp {
+                let r = self.rep(s as usize);
+                let (lo, hi) = (at(lower, r), at(upper, r));
+                put(lower, s as usize, lo);
+                put(upper, s as usize, hi);
+            }
+        }
+    }
+
+    fn component(&self, comp: &[u32]) -> Component {
+        let mut nodes: Vec<u32> = comp.iter().copied().filter(|&s| self.rep(s as usize) == s as usize).collect();
+        nodes.sort_unstable_by_key(|&s| (self.order.get(s as usize).copied().unwrap_or(u32::MAX), s));
+        let mut members: Vec<(u32, u32)> = comp.iter().map(|&s| (u32::try_from(self.rep(s as usize)).unwrap_or(0), s)).collect();
+        members.sort_unstable();
+        let mut choice_start = Vec::with_capacity(nodes.len() + 1);
+        let mut choices = Vec::new();
+        for &node in &nodes {
+            choice_start.push(choices.len());
+            let lo = members.partition_point(|&(r, _)| r < node);
+            let hi = members.partition_point(|&(r, _)| r <= node);
+            for &(_, s) in members.get(lo..hi).unwrap_or(&[]) {
+                for c in self.mdp.choices(s as usize) {
+                    let internal = self.mdp.dist(c).all(|(t, _)| self.rep(t) == node as usize);
+                    if !(internal && self.opt == OptDir::Max && self.cost.is_none()) {
+                        choices.push(u32::try_from(c).unwrap_or(0));
+                    }
+                }
+            }
+        }
+        choice_start.push(choices.len());
+        Component { nodes, choice_start, choices }
+    }
+
+    fn node_choices<'c>(&self, comp: &'c Component, i: usize) -> &'c [u32] {
+        let a = comp.choice_start.get(i).copied().unwrap_or(0);
+        let b = comp.choice_start.get(i + 1).copied().unwrap_or(0);
+        comp.choices.get(a..b).unwrap_or(&[])
+    }
+
+    /// Bellman update of node `i` on value vector `v`: the optimal value and choice.
+    fn update(&self, comp: &Component, i: usize, v: &[f64]) -> (f64, u32) {
+        let mut best: Option<(f64, u32)> = None;
+        for &c in self.node_choices(comp, i) {
+            let mut x = self.cost(c as usize);
+            for (t, p) in self.mdp.dist(c as usize) {
+                x += p * at(v, self.rep(t));
+            }
+            best = match best {
+                Some((b, bc)) if !self.better(x, b) => Some((b, bc)),
+                _ => Some((x, c)),
+            };
+        }
+        best.unwrap_or((0.0, 0))
+    }
+
+    fn solve_component(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let eps = self.opts.epsilon;
+        if comp.nodes.len() == 1 {
+            if let Some(&node) = comp.nodes.first() {
+                self.solve_single(comp, node as usize, lower, upper, sol);
+            }
+            return;
+        }
+        let mut sweeps = 0u64;
+        let has_upper = self.cost.is_none();
+        loop {
+            sweeps += 1;
+            let mut done = true;
+            let mut delta_lo: f64 = 0.0;
+            for (i, &node) in comp.nodes.iter().enumerate() {
+                let s = node as usize;
+                let (l, c) = self.update(comp, i, lower);
+                let old = at(lower, s);
+                let l = l.max(old);
+                delta_lo = delta_lo.max(l - old);
+                put(lower, s, l);
+                if let Some(p) = sol.policy.get_mut(s) {
+                    *p = c;
+                }
+                if has_upper {
+                    let (h, _) = self.update(comp, i, upper);
+                    let h = h.min(at(upper, s)).max(l);
+                    put(upper, s, h);
+                    done &= met(l, h, eps);
+                } else {
+                    done = false;
+                }
+            }
+            if done {
+                break;
+            }
+            let stalled = sweeps % self.opts.stall_sweeps == 0;
+            let lower_settled =
+                !has_upper && delta_lo <= eps * 1e-3 * comp.nodes.iter().map(|&s| at(lower, s as usize)).fold(0.0, f64::max);
+            if (stalled || lower_settled) && comp.nodes.len() <= self.opts.exact_limit {
+                if self.exact(comp, pos, lower, upper, sol) {
+                    sol.exact_components += 1;
+                    for &node in &comp.nodes {
+                        if let Some(e) = sol.exact.get_mut(node as usize) {
+                            *e = true;
+                        }
+                    }
+                    break;
+                }
+            }
+            if sweeps >= self.opts.max_sweeps || (lower_settled && comp.nodes.len() > self.opts.exact_limit) {
+                sol.unknown_components += 1;
+                break;
+            }
+        }
+        sol.sweeps += sweeps;
+    }
+
+    /// A component of one node: `x = opt_c (cost_c + self_c x + rest_c)` in closed form.
+    fn solve_single(&self, comp: &Component, node: usize, lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let mut best_lo: Option<(f64, u32)> = None;
+        let mut best_hi: Option<f64> = None;
+        for &c in self.node_choices(comp, 0) {
+            let (mut selfp, mut rest_lo, mut rest_hi) = (0.0, self.cost(c as usize), self.cost(c as usize));
+            for (t, p) in self.mdp.dist(c as usize) {
+                if self.rep(t) == node {
+                    selfp += p;
+                } else {
+                    rest_lo += p * at(lower, self.rep(t));
+                    rest_hi += p * at(upper, self.rep(t));
+                }
+            }
+            let (vl, vh) = if selfp >= 1.0 {
+                if self.cost(c as usize) > 0.0 {
+                    (f64::INFINITY, f64::INFINITY)
+                } else {
+                    (0.0, 0.0)
+                }
+            } else {
+                (rest_lo / (1.0 - selfp), rest_hi / (1.0 - selfp))
+            };
+            best_lo = match best_lo {
+                Some((b, bc)) if !self.better(vl, b) => Some((b, bc)),
+                _ => Some((vl, c)),
+            };
+            best_hi = Some(match best_hi {
+                Some(b) if !self.better(vh, b) => b,
+                _ => vh,
+            });
+        }
+        let (lo, c) = best_lo.unwrap_or((0.0, 0));
+        let hi = best_hi.unwrap_or(0.0);
+        let cap = if self.cost.is_none() { 1.0 } else { f64::INFINITY };
+        put(lower, node, lo.clamp(0.0, cap));
+        put(upper, node, hi.clamp(lo.clamp(0.0, cap), cap));
+        if let Some(p) = sol.policy.get_mut(node) {
+            *p = c;
+        }
+        if let Some(e) = sol.exact.get_mut(node) {
+            *e = true;
+        }
+    }
+
+    /// Policy iteration with exact dense solves, once with the successors' lower bounds and
+    /// (if they differ) once with their upper bounds. Returns false if a solve failed.
+    fn exact(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) -> bool {
+        let Some((xl, pol)) = self.policy_iteration(comp, pos, lower) else { return false };
+        let exits_differ = comp.nodes.iter().enumerate().any(|(i, _)| {
+            self.node_choices(comp, i).iter().any(|&c| {
+                self.mdp.dist(c as usize).any(|(t, _)| {
+                    let r = self.rep(t);
+                    pos.get(r).copied() == Some(u32::MAX) && at(lower, r) != at(upper, r)
+                })
+            })
+        });
+        let xh = if exits_differ {
+            match self.policy_iteration(comp, pos, upper) {
+                Some((x, _)) => x,
+                None => return false,
+            }
+        } else {
+            xl.clone()
+        };
+        for (i, &node) in comp.nodes.iter().enumerate() {
+            let s = node as usize;
+            let (ol, oh) = (at(lower, s), at(upper, s));
+            let l = at(&xl, i).clamp(ol, oh.max(ol));
+            let h = at(&xh, i).clamp(l, oh.max(l));
+            put(lower, s, l);
+            put(upper, s, h);
+            if let (Some(p), Some(&c)) = (sol.policy.get_mut(s), pol.get(i)) {
+                *p = c;
+            }
+        }
+        true
+    }
+
+    fn policy_iteration(&self, comp: &Component, pos: &[u32], fixed: &[f64]) -> Option<(Vec<f64>, Vec<u32>)> {
+        let k = comp.nodes.len();
+        let local = |t: usize| -> Option<usize> {
+            let r = self.rep(t);
+            pos.get(r).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
+        };
+        let mut policy: Vec<u32> = (0..k).map(|i| self.update(comp, i, fixed).1).collect();
+        let mut x = vec![0.0; k];
+        for _round in 0..200 {
+            let mut a = DMatrix::<f64>::identity(k, k);
+            let mut b = DVector::<f64>::zeros(k);
+            for (i, &c) in policy.iter().enumerate() {
+                let mut rhs = self.cost(c as usize);
+                for (t, p) in self.mdp.dist(c as usize) {
+                    match local(t) {
+                        Some(j) => {
+                            if let Some(e) = a.get_mut((i, j)) {
+                                *e -= p;
+                            }
+                        }
+                        None => rhs += p * at(fixed, self.rep(t)),
+                    }
+                }
+                if let Some(e) = b.get_mut(i) {
+                    *e = rhs;
+                }
+            }
+            let sol = a.lu().solve(&b)?;
+            if sol.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            x = sol.iter().copied().collect();
+            let val = |t: usize| -> f64 {
+                match local(t) {
+                    Some(j) => at(&x, j),
+                    None => at(fixed, self.rep(t)),
+                }
+            };
+            let mut changed = false;
+            for (i, pc) in policy.iter_mut().enumerate() {
+                let q = |c: u32| -> f64 { self.cost(c as usize) + self.mdp.dist(c as usize).map(|(t, p)| p * val(t)).sum::<f64>() };
+                let cur = q(*pc);
+                let mut best = (cur, *pc);
+                for &c in self.node_choices(comp, i) {
+                    let v = q(c);
+                    let tol = 1e-12 * cur.abs().max(1.0);
+                    let strictly = match self.opt {
+                        OptDir::Max => v > best.0 + tol,
+                        OptDir::Min => v < best.0 - tol,
+                    };
+                    if strictly {
+                        best = (v, c);
+                    }
+                }
+                if best.1 != *pc {
+                    *pc = best.1;
+                    changed = true;
+                }
+            }
+            if !changed {
+                return Some((x, policy));
+            }
+        }
+        let _ = x;
+        None
+    }
+}
