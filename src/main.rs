@@ -21,6 +21,10 @@ enum Command {
     Check(cmd::check::Args),
     /// Format specs canonically (comments are kept); `--check` only reports.
     Fmt(cmd::fmt::Args),
+    /// Model-check a discrete spec's properties (exit 1 if one is violated), or a PRISM model.
+    Verify(cmd::verify::Args),
+    /// Translate a PRISM model (DTMC/MDP) into a spec.
+    Import(cmd::import::Args),
     /// One step of every plausible parameter instance and the ensemble's cautious verdict.
     Simulate(cmd::simulate::Args),
     /// The actions the cautious ensemble judges safe in a state; the largest and nearest one.
@@ -43,6 +47,8 @@ fn main() -> ExitCode {
     let code = match &cli.command {
         Command::Check(a) => cmd::check::run(a),
         Command::Fmt(a) => cmd::fmt::run(a),
+        Command::Verify(a) => cmd::verify::run(a),
+        Command::Import(a) => cmd::import::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::SafeActions(a) => cmd::safe_actions::run(a),
         Command::Prune(a) => cmd::prune::run(a),

@@ -9,5 +9,6 @@
 pub mod analytic;
 pub mod ensemble;
 pub mod expr;
+pub mod mdp;
 pub mod observe;
 pub mod sim;

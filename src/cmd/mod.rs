@@ -3,8 +3,10 @@
 pub mod cautious;
 pub mod check;
 pub mod fmt;
+pub mod import;
 pub mod io;
 pub mod prune;
 pub mod safe_actions;
 pub mod sample_observations;
 pub mod simulate;
+pub mod verify;
