@@ -299,8 +299,7 @@ impl Lowerer {
             }
             BinOp::Or => {
                 let ra = self.lower(a)?;
-                let na = self.un(U::Not, ra, span);
-                return self.branch(na, span, &mut |s| s.constant(1.0), &mut |s| s.lower(b));
+                return self.branch(ra, span, &mut |s| s.constant(1.0), &mut |s| s.lower(b));
             }
             BinOp::Implies => {
                 let ra = self.lower(a)?;
