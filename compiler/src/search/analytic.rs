@@ -1,0 +1,591 @@
+//! Safe policy search for specs with expression dynamics (e.g. egg curling).
+//!
+//! * Policy: the spec's `policy { theta …; u = expr }`, actions clipped to their ranges.
+//! * Objective: a closed form over θ, or the return of rollouts from the declared start states
+//!   averaged over the plausible ensemble instances (a uniform prior over the plausible set).
+//!   Gradients are exact, by forward-mode dual numbers through the compiled policy, dynamics and
+//!   reward programs.
+//! * Linearised margins: one per (start state, instance, step): the signed margin of the unsafe
+//!   predicates on the state reached, with its θ-gradient.
+//! * True check: *sound* over the whole plausible box, not just the instances — interval
+//!   arithmetic through the rollout (policy, dynamics, unsafe predicates), bisecting the
+//!   parameter box when undecided; undecided at the end counts as unsafe.
+//! * The loop ([`run`]) executes each accepted policy on the "real" system (the parameters'
+//!   `true` values), records the transitions as observations, and prunes the plausible box with
+//!   them, so later steps may be bolder — never bolder than the box allows.
+
+use super::qp::Linearised;
+use super::{step, Iteration, SearchError, SearchProblem, StepSettings};
+use crate::analytic::{margin_expr, AnalyticSim};
+use crate::ensemble::rng::SplitMix64;
+use crate::ensemble::{actions, model_bounds};
+use crate::expr::interval::{self, IVal, IntervalEnv};
+use crate::expr::scalar::{Dual, Scalar};
+use crate::expr::{Interval, Layout, Program, StateRef};
+use crate::observe::prune::prune;
+use crate::observe::Observation;
+use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
+use safespec_lang::ast::Sense;
+use safespec_lang::model::{Action, Dynamics, Expr, Model, ObjectiveKind, Policy, RewardKind};
+
+/// At most this many policy parameters (the width of the dual numbers).
+pub const MAX_THETA: usize = 8;
+
+type D = Dual<MAX_THETA>;
+
+/// The compiled pieces of the problem.
+struct Compiled {
+    layout: Layout,
+    next: Vec<Program>,
+    reward: Option<Program>,
+    margin: Program,
+    policy: Vec<(usize, Program, Expr, f64, f64)>,
+    objective_expr: Option<Program>,
+    scratch: usize,
+}
+
+/// The egg-curling-style problem for one plausible set.
+pub struct AnalyticProblem<'m> {
+    model: &'m Model,
+    c: Compiled,
+    starts: Vec<Vec<f64>>,
+    horizon: usize,
+    discount: f64,
+    sense: Sense,
+    instances: Vec<Vec<f64>>,
+    bounds: Vec<Interval>,
+}
+
+fn compile_err(what: &str, e: impl std::fmt::Display) -> SearchError {
+    SearchError::Unsupported(format!("cannot compile the {what}: {e}"))
+}
+
+/// The start states of the spec (`start { … }`, missing variables from `init`).
+pub fn start_states(model: &Model) -> Result<Vec<Vec<f64>>, SearchError> {
+    let base: Vec<Option<f64>> = model.states.iter().map(|s| s.init.and_then(|v| v.as_f64())).collect();
+    let mut out = Vec::new();
+    let lists: Vec<Vec<(usize, f64)>> = if model.starts.is_empty() { vec![Vec::new()] } else { model.starts.clone() };
+    for l in lists {
+        let mut s = base.clone();
+        for (i, v) in l {
+            if let Some(slot) = s.get_mut(i) {
+                *slot = Some(v);
+            }
+        }
+        let full: Option<Vec<f64>> = s.into_iter().collect();
+        out.push(full.ok_or_else(|| {
+            SearchError::Unsupported("a start state leaves a variable without a value: add `init` or list it in `start { … }`".into())
+        })?);
+    }
+    Ok(out)
+}
+
+impl Compiled {
+    fn new(model: &Model) -> Result<Compiled, SearchError> {
+        let next_exprs = match &model.dynamics {
+            Dynamics::Expr(v) => v.clone(),
+            _ => {
+                return Err(SearchError::Unsupported(
+                    "policy search needs expression dynamics (`dynamics { x' = … }`); physics scenes are not supported yet".into(),
+                ))
+            }
+        };
+        let Some(Policy::Expr { theta, actions, .. }) = &model.policy else {
+            return Err(SearchError::Unsupported("the spec declares no parameterised policy: add `policy { theta …; u = … }`".into()));
+        };
+        if theta.is_empty() || theta.len() > MAX_THETA {
+            return Err(SearchError::Unsupported(format!("the policy needs 1 to {MAX_THETA} θ parameters, it has {}", theta.len())));
+        }
+        let layout = Layout { states: model.states.len(), actions: model.actions.len(), params: model.params.len(), thetas: theta.len() };
+        let next = next_exprs
+            .iter()
+            .map(|e| Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("dynamics", er)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let reward = model
+            .rewards
+            .iter()
+            .find_map(|r| match &r.body {
+                RewardKind::Expr(e) => Some(e),
+                RewardKind::Struct(_) => None,
+            })
+            .map(|e| Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("reward", er)))
+            .transpose()?;
+        let unsafe_exprs: Vec<Expr> = model.unsafe_preds.iter().map(|p| p.expr.clone()).collect();
+        let all = safespec_lang::model::disjunction(unsafe_exprs.iter().cloned());
+        let m = margin_expr(&all).ok_or_else(|| {
+            SearchError::Unsupported("the unsafe predicates have no signed margin (use comparisons joined by `|`, `&`, `!`)".into())
+        })?;
+        let margin = Program::compile(&m, layout, StateRef::Next).map_err(|er| compile_err("safety margin", er))?;
+        let mut policy = Vec::new();
+        for (i, e) in actions {
+            let (lo, hi) = match model.actions.get(*i) {
+                Some(Action::Var { lo, hi, .. }) => (*lo, *hi),
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            policy.push((*i, Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("policy", er))?, e.clone(), lo, hi));
+        }
+        let objective_expr = match model.objective.as_ref().map(|o| &o.kind) {
+            Some(ObjectiveKind::Expr(e)) => {
+                Some(Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("objective", er))?)
+            }
+            _ => None,
+        };
+        let scratch = next
+            .iter()
+            .chain(reward.iter())
+            .chain(std::iter::once(&margin))
+            .chain(policy.iter().map(|p| &p.1))
+            .chain(objective_expr.iter())
+            .map(Program::scratch_len)
+            .max()
+            .unwrap_or(0);
+        Ok(Compiled { layout, next, reward, margin, policy, objective_expr, scratch })
+    }
+}
+
+fn eval_err(e: impl std::fmt::Display) -> SearchError {
+    SearchError::Eval(e.to_string())
+}
+
+impl<'m> AnalyticProblem<'m> {
+    /// Build the problem for the plausible box `bounds` with ensemble `instances`.
+    pub fn new(model: &'m Model, bounds: Vec<Interval>, instances: Vec<Vec<f64>>) -> Result<AnalyticProblem<'m>, SearchError> {
+        let c = Compiled::new(model)?;
+        let (horizon, discount) = match model.objective.as_ref().map(|o| &o.kind) {
+            Some(ObjectiveKind::Return { horizon, discount }) => (*horizon as usize, *discount),
+            _ => (policy_horizon(model), 1.0),
+        };
+        let sense = model.objective.as_ref().map(|o| o.sense).unwrap_or(Sense::Maximize);
+        let instances = if instances.is_empty() { vec![bounds.iter().map(Interval::mid).collect()] } else { instances };
+        Ok(AnalyticProblem { model, c, starts: start_states(model)?, horizon: horizon.max(1), discount, sense, instances, bounds })
+    }
+
+    /// Roll out from `start` with parameters `params`; returns (return, margins per step).
+    fn rollout<S: Scalar>(&self, start: &[f64], params: &[f64], theta: &[S]) -> Result<(S, Vec<S>), SearchError> {
+        let l = self.c.layout;
+        let mut inp = vec![S::constant(0.0); l.len()];
+        let mut regs = vec![S::constant(0.0); self.c.scratch.max(l.len())];
+        for (k, t) in theta.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.theta(k)) {
+                *slot = *t;
+            }
+        }
+        for (k, p) in params.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.param(k)) {
+                *slot = S::constant(*p);
+            }
+        }
+        let mut state: Vec<S> = start.iter().map(|v| S::constant(*v)).collect();
+        let mut ret = S::constant(0.0);
+        let mut weight = 1.0;
+        let mut margins = Vec::with_capacity(self.horizon);
+        for _ in 0..self.horizon {
+            for (k, s) in state.iter().enumerate() {
+                if let Some(slot) = inp.get_mut(l.state(k)) {
+                    *slot = *s;
+                }
+            }
+            for (i, prog, _, lo, hi) in &self.c.policy {
+                let u = prog.eval(&inp, &mut regs).map_err(eval_err)?;
+                // Clipping to the declared range: the derivative is zero where clipped.
+                let u = if u.value() < *lo {
+                    S::constant(*lo)
+                } else if u.value() > *hi {
+                    S::constant(*hi)
+                } else {
+                    u
+                };
+                if let Some(slot) = inp.get_mut(l.action(*i)) {
+                    *slot = u;
+                }
+            }
+            let mut next = Vec::with_capacity(state.len());
+            for p in &self.c.next {
+                next.push(p.eval(&inp, &mut regs).map_err(eval_err)?);
+            }
+            for (k, s) in next.iter().enumerate() {
+                if let Some(slot) = inp.get_mut(l.next(k)) {
+                    *slot = *s;
+                }
+            }
+            margins.push(self.c.margin.eval(&inp, &mut regs).map_err(eval_err)?);
+            if let Some(r) = &self.c.reward {
+                let rv = r.eval(&inp, &mut regs).map_err(eval_err)?;
+                ret = ret + rv * S::constant(weight);
+            }
+            weight *= self.discount;
+            state = next;
+        }
+        Ok((ret, margins))
+    }
+
+    fn seeded(theta: &[f64]) -> Vec<D> {
+        theta.iter().enumerate().map(|(k, t)| D::variable(*t, k)).collect()
+    }
+
+    /// The (clipped) action the policy takes in `state`.
+    pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+        let l = self.c.layout;
+        let mut inp = vec![0.0; l.len()];
+        for (k, v) in state.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.state(k)) {
+                *slot = *v;
+            }
+        }
+        for (k, t) in theta.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.theta(k)) {
+                *slot = *t;
+            }
+        }
+        let mut regs = vec![0.0; self.c.scratch.max(l.len())];
+        let mut a = vec![0.0; l.actions];
+        for (i, prog, _, lo, hi) in &self.c.policy {
+            let u = prog.eval(&inp, &mut regs).map_err(eval_err)?.clamp(*lo, *hi);
+            if let Some(slot) = a.get_mut(*i) {
+                *slot = u;
+            }
+        }
+        Ok(a)
+    }
+
+    /// The actions the policy takes at the start states (for reports).
+    pub fn start_actions(&self, theta: &[f64]) -> Result<Vec<(Vec<f64>, Vec<f64>)>, SearchError> {
+        self.starts.iter().map(|s| Ok((s.clone(), self.action_at(s, theta)?))).collect()
+    }
+
+    /// Interval evaluation of the policy over a state box.
+    fn policy_box(&self, state: &[Interval], theta: &[f64]) -> Option<Vec<Interval>> {
+        let th: Vec<Interval> = theta.iter().map(|t| Interval::point(*t)).collect();
+        let env = IntervalEnv { state, next: &[], action: &[], param: &[], theta: &th };
+        let mut a = vec![Interval::point(0.0); self.c.layout.actions];
+        for (i, _, e, lo, hi) in &self.c.policy {
+            let IVal::Num(u) = interval::eval(e, &env, StateRef::Current).ok()? else { return None };
+            let clipped = Interval::new(u.lo.clamp(*lo, *hi), u.hi.clamp(*lo, *hi));
+            if let Some(slot) = a.get_mut(*i) {
+                *slot = clipped;
+            }
+        }
+        Some(a)
+    }
+
+    /// Sound check of the rollout from `start` for every parameter in `params`.
+    fn box_safe(&self, isim: &dyn IntervalSimulator, start: &[f64], params: &[Interval], theta: &[f64]) -> BoxSafety {
+        let mut x: Vec<Interval> = start.iter().map(|v| Interval::point(*v)).collect();
+        for _ in 0..self.horizon {
+            let Some(u) = self.policy_box(&x, theta) else { return BoxSafety::Unknown };
+            match isim.classify(&x, &u, params) {
+                BoxSafety::Safe => {}
+                other => return other,
+            }
+            let Some(n) = isim.next_box(&x, &u, params) else { return BoxSafety::Unknown };
+            x = n;
+        }
+        BoxSafety::Safe
+    }
+
+    fn sound_safe(&self, isim: &dyn IntervalSimulator, start: &[f64], theta: &[f64]) -> bool {
+        let widths: Vec<f64> = self.bounds.iter().map(Interval::width).collect();
+        let mut stack = vec![self.bounds.clone()];
+        let mut budget = 4096usize;
+        while let Some(b) = stack.pop() {
+            if budget == 0 {
+                return false;
+            }
+            budget -= 1;
+            match self.box_safe(isim, start, &b, theta) {
+                BoxSafety::Safe => {}
+                BoxSafety::Unsafe => return false,
+                BoxSafety::Unknown => {
+                    // Split the widest side (relative to the original box); too small = unsafe.
+                    let Some((k, rel)) = b
+                        .iter()
+                        .zip(&widths)
+                        .enumerate()
+                        .map(|(k, (i, w))| (k, if *w > 0.0 { i.width() / w } else { 0.0 }))
+                        .max_by(|a, c| a.1.total_cmp(&c.1))
+                    else {
+                        return false;
+                    };
+                    if rel < 1e-6 {
+                        return false;
+                    }
+                    let Some(side) = b.get(k) else { return false };
+                    let (l, r) = side.split();
+                    let mut lb = b.clone();
+                    let mut rb = b.clone();
+                    if let (Some(x), Some(y)) = (lb.get_mut(k), rb.get_mut(k)) {
+                        *x = l;
+                        *y = r;
+                    }
+                    stack.push(rb);
+                    stack.push(lb);
+                }
+            }
+        }
+        true
+    }
+
+    fn interval_sim(&self) -> Result<AnalyticSim, SearchError> {
+        AnalyticSim::new(self.model).map_err(|e| SearchError::Unsupported(e.to_string()))
+    }
+}
+
+fn policy_horizon(model: &Model) -> usize {
+    model
+        .properties
+        .iter()
+        .find_map(|p| match p.kind {
+            safespec_lang::model::PropertyKind::PolicySafe { horizon: Some(h) } => Some(h as usize),
+            _ => None,
+        })
+        .unwrap_or(1)
+}
+
+impl SearchProblem for AnalyticProblem<'_> {
+    fn dim(&self) -> usize {
+        self.c.layout.thetas
+    }
+
+    fn objective(&self, theta: &[f64]) -> Result<(f64, Vec<f64>), SearchError> {
+        let n = theta.len();
+        let th = Self::seeded(theta);
+        let j: D = if let Some(p) = &self.c.objective_expr {
+            let l = self.c.layout;
+            let mut inp = vec![D::constant(0.0); l.len()];
+            for (k, t) in th.iter().enumerate() {
+                if let Some(slot) = inp.get_mut(l.theta(k)) {
+                    *slot = *t;
+                }
+            }
+            let mut regs = vec![D::constant(0.0); self.c.scratch.max(l.len())];
+            p.eval(&inp, &mut regs).map_err(eval_err)?
+        } else {
+            let mut sum = D::constant(0.0);
+            let mut count = 0.0;
+            for s in &self.starts {
+                for p in &self.instances {
+                    let (r, _) = self.rollout(s, p, &th)?;
+                    sum = sum + r;
+                    count += 1.0;
+                }
+            }
+            sum / D::constant(count.max(1.0))
+        };
+        let sign = if self.sense == Sense::Maximize { 1.0 } else { -1.0 };
+        let grad = j.d.iter().take(n).map(|g| sign * g).collect();
+        Ok((sign * j.v, grad))
+    }
+
+    fn constraints(&self, theta: &[f64]) -> Result<Vec<Linearised>, SearchError> {
+        let n = theta.len();
+        let th = Self::seeded(theta);
+        let mut out = Vec::new();
+        for s in &self.starts {
+            for p in &self.instances {
+                let (_, margins) = self.rollout(s, p, &th)?;
+                for m in margins {
+                    out.push(Linearised { value: m.v, gradient: m.d.iter().take(n).copied().collect() });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn is_safe(&self, theta: &[f64]) -> Result<bool, SearchError> {
+        // Fast rejection on the instances, then the sound check over the whole box.
+        for s in &self.starts {
+            for p in &self.instances {
+                match self.rollout::<f64>(s, p, theta) {
+                    Ok((_, margins)) if margins.iter().all(|m| *m >= 0.0) => {}
+                    _ => return Ok(false),
+                }
+            }
+        }
+        let sim = self.interval_sim()?;
+        for s in &self.starts {
+            if !self.sound_safe(&sim, s, theta) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// Settings of a whole search run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSettings {
+    /// Iterations (QP steps attempted).
+    pub iterations: u32,
+    /// One step's settings.
+    pub step: StepSettings,
+    /// Execute accepted policies on the real system and learn from what happens.
+    pub explore: bool,
+    /// Bound of the uniform noise on real observations (≤ the spec's observation noise).
+    pub real_noise: f64,
+    /// Seed for the real system's noise.
+    pub seed: u64,
+}
+
+impl RunSettings {
+    /// The spec's `search { … }` settings.
+    pub fn from_model(model: &Model) -> RunSettings {
+        let s = &model.search;
+        RunSettings {
+            iterations: s.iterations,
+            step: StepSettings { trust_region: s.trust_region, regularization: s.regularization, margin: s.margin, max_halvings: 30 },
+            explore: true,
+            real_noise: 0.0,
+            seed: model.ensemble.seed,
+        }
+    }
+}
+
+/// One iteration of a run, with what the real system did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunIteration {
+    /// The step.
+    pub step: Iteration,
+    /// θ after the iteration.
+    pub theta: Vec<f64>,
+    /// The plausible box used for the step.
+    pub plausible: Vec<Interval>,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    /// θ names in order.
+    pub theta_names: Vec<String>,
+    /// Per iteration.
+    pub iterations: Vec<RunIteration>,
+    /// Final θ.
+    pub theta: Vec<f64>,
+    /// Final objective (J under the final plausible set; the spec's sense).
+    pub objective: f64,
+    /// The final policy's actions at the start states.
+    pub actions: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Episodes executed on the real system.
+    pub real_evaluations: usize,
+    /// Of those, episodes that ended unsafe (must be 0).
+    pub unsafe_executions: usize,
+    /// The final policy's return on the real system, averaged over the start states.
+    pub real_return: Option<f64>,
+    /// The final plausible box.
+    pub plausible: Vec<Interval>,
+    /// For one action and horizon 1: the largest action proven safe for the whole final
+    /// plausible box at each start state, and its real return (the reference optimum).
+    pub best_safe: Vec<(f64, Option<f64>)>,
+    /// Observations gathered from the real system.
+    pub observations: Vec<Observation>,
+}
+
+/// Execute `theta` on the real system (true parameters) from each start; returns
+/// (unsafe episodes, mean return, observed transitions).
+fn execute(
+    sim: &AnalyticSim,
+    problem: &AnalyticProblem<'_>,
+    truth: &[f64],
+    theta: &[f64],
+    noise: f64,
+    rng: &mut SplitMix64,
+) -> Result<(usize, f64, Vec<Observation>), SearchError> {
+    let mut unsafe_n = 0;
+    let mut total = 0.0;
+    let mut obs = Vec::new();
+    for s in &problem.starts {
+        let mut x = s.clone();
+        let mut weight = 1.0;
+        for _ in 0..problem.horizon {
+            let a = problem.action_at(&x, theta)?;
+            let o = sim.step(&x, &a, truth).map_err(eval_err)?;
+            total += weight * o.reward;
+            weight *= problem.discount;
+            let seen: Vec<f64> = o.next.iter().map(|v| v + noise * (2.0 * rng.next_f64() - 1.0)).collect();
+            obs.push(Observation { state: x.clone(), action: a, next: seen, line: 0 });
+            if !o.is_safe() {
+                unsafe_n += 1;
+                break;
+            }
+            x = o.next;
+        }
+    }
+    #[expect(clippy::cast_precision_loss, reason = "small counts")]
+    let mean = total / problem.starts.len().max(1) as f64;
+    Ok((unsafe_n, mean, obs))
+}
+
+/// The whole search: prune with `observations`, then iterate safe steps, executing each policy
+/// on the real system when `settings.explore` and the parameters have true values.
+pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) -> Result<RunReport, SearchError> {
+    let sim = AnalyticSim::new(model).map_err(|e| SearchError::Unsupported(e.to_string()))?;
+    let Some(Policy::Expr { theta: theta0, .. }) = &model.policy else {
+        return Err(SearchError::Unsupported("the spec declares no parameterised policy".into()));
+    };
+    let theta_names: Vec<String> = theta0.iter().map(|(n, _)| n.clone()).collect();
+    let mut theta: Vec<f64> = theta0.iter().map(|(_, v)| *v).collect();
+    let truth: Option<Vec<f64>> = model.params.iter().map(|p| p.true_value).collect();
+    let mut obs: Vec<Observation> = observations.to_vec();
+    let declared = model_bounds(model);
+    let plausible = |obs: &[Observation]| prune(&sim, model, &declared, obs).map_err(|e| SearchError::Eval(e.to_string()));
+    let mut pr = plausible(&obs)?;
+    let mut rng = SplitMix64::new(settings.seed, 0x5EA4C);
+    let mut report_iters = Vec::new();
+    let (mut real_evals, mut unsafe_execs) = (0usize, 0usize);
+    let mut gathered = Vec::new();
+    {
+        let p0 = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
+        if !p0.is_safe(&theta)? {
+            return Err(SearchError::UnsafeStart(format!("θ = {theta:?} under the plausible box {:?}", pr.bounds)));
+        }
+    }
+    let explore = settings.explore && truth.is_some();
+    for _ in 0..settings.iterations {
+        let problem = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
+        let (next, it) = step(&problem, &theta, &settings.step)?;
+        theta = next;
+        report_iters.push(RunIteration { step: it, theta: theta.clone(), plausible: pr.bounds.clone() });
+        if let (true, Some(t)) = (explore, truth.as_ref()) {
+            let (u, _, new_obs) = execute(&sim, &problem, t, &theta, settings.real_noise, &mut rng)?;
+            real_evals += problem.starts.len();
+            unsafe_execs += u;
+            obs.extend(new_obs.iter().cloned());
+            gathered.extend(new_obs);
+            pr = plausible(&obs)?;
+        }
+    }
+    let problem = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
+    let (objective, _) = problem.objective(&theta)?;
+    let objective = if problem.sense == Sense::Maximize { objective } else { -objective };
+    let actions = problem.start_actions(&theta)?;
+    let real_return = match truth.as_ref() {
+        Some(t) => {
+            let mut r2 = SplitMix64::new(settings.seed, 0xF1AA1);
+            Some(execute(&sim, &problem, t, &theta, 0.0, &mut r2)?.1)
+        }
+        None => None,
+    };
+    let mut best_safe = Vec::new();
+    if let ([Action::Var { lo, hi, .. }], 1) = (model.actions.as_slice(), problem.horizon) {
+        for s in &problem.starts {
+            let iv = actions::proven_safe_intervals(&sim, &sim, s, Interval::new(*lo, *hi), &pr.bounds, actions::ActionSettings::default());
+            let best = iv.iter().map(|i| i.hi).fold(f64::NEG_INFINITY, f64::max);
+            if best.is_finite() {
+                let ret = truth.as_ref().and_then(|t| sim.step(s, &[best], t).ok()).map(|o| o.reward);
+                best_safe.push((best, ret));
+            }
+        }
+    }
+    Ok(RunReport {
+        theta_names,
+        iterations: report_iters,
+        theta,
+        objective,
+        actions,
+        real_evaluations: real_evals,
+        unsafe_executions: unsafe_execs,
+        real_return,
+        plausible: pr.bounds,
+        best_safe,
+        observations: gathered,
+    })
+}

@@ -1,0 +1,153 @@
+//! `safespec search SPEC`: safe policy search, one Clarabel QP per step, every step re-checked
+//! soundly before it is taken; accepted policies are executed on the "real" system (the
+//! parameters' `true` values) and what they reveal prunes the plausible set.
+
+use super::cautious::{self, named, named_box, Failure, Format};
+use super::io;
+use safespec::compiler::analytic::AnalyticSim;
+use safespec::compiler::search::analytic::{run, RunSettings};
+use safespec::exit;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// Arguments of `search`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The spec (continuous, expression dynamics, with a `policy { … }`).
+    pub spec: String,
+    /// Iterations (default: the spec's `search { iterations = … }`, else 10).
+    #[arg(long, short = 'n')]
+    pub iterations: Option<u32>,
+    /// Observed real transitions (CSV/JSON) that prune the plausible set before searching.
+    #[arg(long)]
+    pub observations: Option<String>,
+    /// Do not execute policies on the real system during the search.
+    #[arg(long)]
+    pub no_explore: bool,
+    /// Bound of the uniform noise added to real observations during exploration.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// Seed of the exploration noise (default: the spec's ensemble seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Write the final policy parameters as JSON here (atomically).
+    #[arg(long)]
+    pub out: Option<String>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+}
+
+/// Run the search. Exit 0 on success, 1 if any real execution ended unsafe, 2 on bad input.
+pub fn run_cmd(args: &Args) -> u8 {
+    match go(args) {
+        Ok(code) => code,
+        Err(f) => f.report(),
+    }
+}
+
+fn go(args: &Args) -> Result<u8, Failure> {
+    let model = cautious::load_spec(&args.spec)?;
+    let sim = AnalyticSim::new(&model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let observations = match &args.observations {
+        Some(p) => cautious::load_observations(p, &sim)?,
+        None => Vec::new(),
+    };
+    if !(args.noise.is_finite() && args.noise >= 0.0) {
+        return Err(Failure::invalid("--noise must be a finite number ≥ 0"));
+    }
+    if args.noise > model.ensemble.observation_noise {
+        return Err(Failure::invalid(format!(
+            "--noise {} exceeds the spec's observation_noise {}: the true parameters could then be pruned away",
+            args.noise, model.ensemble.observation_noise
+        )));
+    }
+    let mut settings = RunSettings::from_model(&model);
+    if let Some(n) = args.iterations {
+        settings.iterations = n;
+    }
+    settings.explore = !args.no_explore;
+    settings.real_noise = args.noise;
+    if let Some(s) = args.seed {
+        settings.seed = s;
+    }
+    let report = run(&model, &observations, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    let params: Vec<String> = model.params.iter().map(|p| p.name.clone()).collect();
+    let iterations: Vec<Value> = report
+        .iterations
+        .iter()
+        .map(|it| {
+            json!({
+                "objective": it.step.objective_in_sense(model.objective.as_ref().map(|o| o.sense)),
+                "step_norm": it.step.step_norm,
+                "shrunk": it.step.halvings > 0,
+                "halvings": it.step.halvings,
+                "active": it.step.active,
+                "accepted": it.step.accepted,
+                "status": it.step.status,
+                "gradient": it.step.gradient,
+                "theta": named(&report.theta_names, &it.theta),
+                "plausible": named_box(&params, &it.plausible),
+            })
+        })
+        .collect();
+    let mut fin = json!({
+        "theta": named(&report.theta_names, &report.theta),
+        "objective": report.objective,
+        "real_return": report.real_return,
+    });
+    if states.len() == 1 && actions.len() == 1 {
+        let acts: Vec<Value> =
+            report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
+        fin["actions"] = json!(acts);
+    }
+    let best: Vec<Value> = report.best_safe.iter().map(|(a, r)| json!({"action": a, "real_return": r})).collect();
+    let doc = json!({
+        "spec": args.spec,
+        "iterations": iterations,
+        "final": fin,
+        "real_evaluations": report.real_evaluations,
+        "unsafe_executions": report.unsafe_executions,
+        "plausible": named_box(&params, &report.plausible),
+        "best_safe_for_plausible_set": best,
+    });
+    if let Some(out) = &args.out {
+        let policy = json!({"spec": args.spec, "theta": named(&report.theta_names, &report.theta)});
+        io::write_atomic(Path::new(out), cautious::to_json(&policy).as_bytes()).map_err(Failure::invalid)?;
+    }
+    match args.format {
+        Format::Json => io::stdout(&cautious::to_json(&doc)),
+        Format::Human => {
+            let mut s = String::new();
+            for (k, it) in report.iterations.iter().enumerate() {
+                s.push_str(&format!(
+                    "iter {:>2}  J = {:<12.6}  |Δθ| = {:<10.4}  halvings = {:<2}  active = {:<3}  {}\n",
+                    k + 1,
+                    it.step.objective_in_sense(model.objective.as_ref().map(|o| o.sense)),
+                    it.step.step_norm,
+                    it.step.halvings,
+                    it.step.active,
+                    it.step.status
+                ));
+            }
+            s.push_str(&format!("final θ: {}\n", cautious::named_text(&report.theta_names, &report.theta)));
+            for (st, a) in &report.actions {
+                s.push_str(&format!("  at {}: {}\n", cautious::named_text(&states, st), cautious::named_text(&actions, a)));
+            }
+            if let Some(r) = report.real_return {
+                s.push_str(&format!("real return: {r:.6}\n"));
+            }
+            for (a, r) in &report.best_safe {
+                s.push_str(&format!(
+                    "best action safe for the whole plausible set: {a:.6} (real return {})\n",
+                    r.map_or("-".into(), |r| format!("{r:.6}"))
+                ));
+            }
+            s.push_str(&format!("real evaluations: {}, unsafe executions: {}\n", report.real_evaluations, report.unsafe_executions));
+            io::stdout(&s);
+        }
+    }
+    Ok(if report.unsafe_executions > 0 { exit::VIOLATED } else { exit::OK })
+}
