@@ -1,0 +1,242 @@
+//! The seed's safety classes (section 5.1) and shields with a *global* guarantee.
+//!
+//! With the negligible-effect threshold δ: a state is **unsafe** if it is labelled unsafe or
+//! reaching an unsafe state is near-certain whatever the agent does (`Pmin(F unsafe) ≥ 1 − δ`,
+//! decided on the sound upper bound, so doubt counts as unsafe); **critical** if some action
+//! enters an unsafe-class state with probability `> δ`; **safe** otherwise. The one-step shield
+//! allows the actions that enter unsafe-class states with probability `≤ δ`.
+//!
+//! A one-step rule carries no global guarantee: risk accumulates along a run. So every shield
+//! is reported with the worst case over the schedulers it permits — `Pmax(F unsafe)` of the MDP
+//! restricted to its allowed actions — and the best reach-avoid probability it leaves. The
+//! value-preserving shield (allow `a` in `s` iff `Σ_t P(s,a,t)·u(t) ≤ u(s)`, `u` the proven
+//! upper bound of `Pmin(F unsafe)`) keeps `u` a supermartingale, hence guarantees
+//! `Pmax ≤ u(init)`; the most permissive shield relaxes it with a threshold θ (allow when
+//! `Σ P·u ≤ max(u(s), θ)`), choosing the largest θ whose restricted worst case still meets the
+//! bound, which is re-verified, not assumed.
+
+use crate::graph::Preds;
+use crate::solve::{self, Interval, Reach, Solution, SolveOptions};
+use safespec_compiler::mdp::{Mdp, OptDir};
+use serde::Serialize;
+
+/// A state's safety class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Class {
+    /// Labelled unsafe, or unsafe is (near-)certain whatever the agent does.
+    Unsafe,
+    /// Some action enters an unsafe-class state with non-negligible probability.
+    Critical,
+    /// No action has a non-negligible unsafe effect.
+    Safe,
+}
+
+/// A shield and its verified guarantees.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShieldReport {
+    /// `one_step`, `qmin_one_step`, `value_preserving` or `most_permissive`.
+    pub name: String,
+    /// How actions are allowed, in words.
+    pub rule: String,
+    /// Choices allowed.
+    pub allowed_choices: usize,
+    /// Choices blocked.
+    pub blocked_choices: usize,
+    /// States where the rule allowed nothing (all their actions are kept).
+    pub stranded_states: usize,
+    /// Worst case over permitted schedulers: `Pmax(F unsafe)` at the initial state.
+    pub worst_pmax_unsafe: Interval,
+    /// Best `Pmax(!unsafe U goal)` at the initial state under the shield (if there is a goal).
+    pub best_reach_avoid: Option<Interval>,
+    /// Whether the worst case provably meets the bound.
+    pub meets_bound: bool,
+    /// The threshold θ (most permissive shield only).
+    pub threshold: Option<f64>,
+    /// Allowed flag per choice.
+    #[serde(skip)]
+    pub allowed: Vec<bool>,
+}
+
+/// Classes, values and shields of an MDP.
+#[derive(Debug, Clone)]
+pub struct Classification {
+    /// Class per state.
+    pub classes: Vec<Class>,
+    /// `Pmin(F unsafe)` per state.
+    pub pmin: Solution,
+    /// One-step probability of entering an unsafe-class state, per choice.
+    pub one_step_risk: Vec<f64>,
+    /// The bound the shields must meet on `Pmax(F unsafe)` at the initial state.
+    pub bound: f64,
+    /// Shields, most restrictive first; the last is the most permissive one meeting the bound
+    /// (if any does).
+    pub shields: Vec<ShieldReport>,
+    /// Unrestricted `Pmax(F unsafe)` and best reach-avoid at the initial state.
+    pub unshielded: ShieldReport,
+}
+
+fn get(v: &[bool], i: usize) -> bool {
+    v.get(i).copied().unwrap_or(false)
+}
+
+#[expect(clippy::too_many_arguments, reason = "one call site family; a struct would only rename the list")]
+fn evaluate(
+    mdp: &Mdp,
+    name: &str,
+    rule: String,
+    allowed: Vec<bool>,
+    unsafe_set: &[bool],
+    goal: Option<&[bool]>,
+    bound: f64,
+    opts: &SolveOptions,
+) -> ShieldReport {
+    let (sub, stranded) = mdp.restrict(&allowed);
+    let preds = Preds::new(&sub);
+    let worst = solve::reach(&sub, &preds, &Reach { stay: None, target: unsafe_set, opt: OptDir::Max }, opts).over_initial(&sub, true);
+    let best_ra = goal.map(|g| {
+        let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+        solve::reach(&sub, &preds, &Reach { stay: Some(&stay), target: g, opt: OptDir::Max }, opts).over_initial(&sub, false)
+    });
+    let n_allowed = allowed.iter().filter(|&&a| a).count();
+    ShieldReport {
+        name: name.into(),
+        rule,
+        allowed_choices: n_allowed,
+        blocked_choices: allowed.len() - n_allowed,
+        stranded_states: stranded,
+        meets_bound: worst.upper <= bound,
+        worst_pmax_unsafe: worst,
+        best_reach_avoid: best_ra,
+        threshold: None,
+        allowed,
+    }
+}
+
+/// Classify every state and build the shields. `bound` is the required worst-case
+/// `Pmax(F unsafe)` at the initial state (the spec's bound, or δ).
+pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f64, bound: f64, opts: &SolveOptions) -> Classification {
+    let n = mdp.num_states();
+    let preds = Preds::new(mdp);
+    let pmin = solve::reach(mdp, &preds, &Reach { stay: None, target: unsafe_set, opt: OptDir::Min }, opts);
+    let is_unsafe: Vec<bool> = (0..n).map(|s| get(unsafe_set, s) || pmin.upper.get(s).copied().unwrap_or(1.0) >= 1.0 - delta).collect();
+    let risk_of = |c: usize, set: &[bool]| -> f64 { mdp.dist(c).filter(|&(t, _)| get(set, t)).map(|(_, p)| p).sum() };
+    let one_step_risk: Vec<f64> = (0..mdp.num_choices()).map(|c| risk_of(c, &is_unsafe)).collect();
+    let classes: Vec<Class> = (0..n)
+        .map(|s| {
+            if get(&is_unsafe, s) {
+                Class::Unsafe
+            } else if mdp.choices(s).any(|c| one_step_risk.get(c).copied().unwrap_or(1.0) > delta) {
+                Class::Critical
+            } else {
+                Class::Safe
+            }
+        })
+        .collect();
+    let u = &pmin.upper;
+    let q: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * u.get(t).copied().unwrap_or(1.0)).sum()).collect();
+    let owner = &preds.owner;
+    let us = |c: usize| u.get(owner.get(c).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
+    let qc = |c: usize| q.get(c).copied().unwrap_or(1.0);
+    let all = vec![true; mdp.num_choices()];
+    let unshielded = evaluate(mdp, "none", "every action".into(), all, unsafe_set, goal, bound, opts);
+    let mut shields = vec![
+        evaluate(
+            mdp,
+            "one_step",
+            format!("allow a if it enters an unsafe-class state with probability <= delta = {delta}"),
+            (0..mdp.num_choices()).map(|c| one_step_risk.get(c).copied().unwrap_or(1.0) <= delta).collect(),
+            unsafe_set,
+            goal,
+            bound,
+            opts,
+        ),
+        evaluate(
+            mdp,
+            "qmin_one_step",
+            format!("allow a if sum_t P(s,a,t) * Pmin(t) <= bound = {bound}"),
+            (0..mdp.num_choices()).map(|c| qc(c) <= bound).collect(),
+            unsafe_set,
+            goal,
+            bound,
+            opts,
+        ),
+        evaluate(
+            mdp,
+            "value_preserving",
+            "allow a if sum_t P(s,a,t) * Pmin(t) <= Pmin(s)".into(),
+            (0..mdp.num_choices()).map(|c| qc(c) <= us(c) * (1.0 + 1e-12) + 1e-15).collect(),
+            unsafe_set,
+            goal,
+            bound,
+            opts,
+        ),
+    ];
+    // h = 1 - Pmax(!unsafe U goal): a supermartingale under the actions that keep the best
+    // reach-avoid value, so that shield guarantees Pmax(F unsafe) <= 1 - V(init) and keeps
+    // every optimal goal-reaching strategy.
+    let mut hs: Vec<(&str, Vec<f64>)> = vec![("pmin", u.clone())];
+    if let Some(g) = goal {
+        let stay: Vec<bool> = unsafe_set.iter().map(|x| !x).collect();
+        let v = solve::reach(mdp, &preds, &Reach { stay: Some(&stay), target: g, opt: OptDir::Max }, opts);
+        let h: Vec<f64> = v.lower.iter().map(|l| 1.0 - l).collect();
+        let allowed = (0..mdp.num_choices())
+            .map(|c| {
+                let s = owner.get(c).copied().unwrap_or(0) as usize;
+                let qv: f64 = mdp.dist(c).map(|(t, p)| p * h.get(t).copied().unwrap_or(1.0)).sum();
+                qv <= h.get(s).copied().unwrap_or(1.0) * (1.0 + 1e-9) + 1e-12
+            })
+            .collect();
+        shields.push(evaluate(
+            mdp,
+            "goal_preserving",
+            "allow a if sum_t P(s,a,t) * V(t) >= V(s), V = Pmax(!unsafe U goal)".into(),
+            allowed,
+            unsafe_set,
+            goal,
+            bound,
+            opts,
+        ));
+        hs.push(("reach_avoid", h));
+    }
+    // Most permissive threshold relaxation of each: bisection over candidate thresholds, each
+    // candidate's worst case verified on the restricted MDP.
+    let mut best: Option<ShieldReport> = None;
+    for (hname, h) in &hs {
+        let hq: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * h.get(t).copied().unwrap_or(1.0)).sum()).collect();
+        let hsv = |c: usize| h.get(owner.get(c).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
+        let mut cands: Vec<f64> = hq.iter().copied().filter(|v| v.is_finite()).collect();
+        cands.push(0.0);
+        cands.sort_unstable_by(f64::total_cmp);
+        cands.dedup();
+        let shield_at = |theta: f64| -> Vec<bool> {
+            (0..mdp.num_choices()).map(|c| hq.get(c).copied().unwrap_or(1.0) <= hsv(c).max(theta) * (1.0 + 1e-9) + 1e-12).collect()
+        };
+        let (mut lo, mut hi) = (0usize, cands.len());
+        for _ in 0..24 {
+            if lo >= hi {
+                break;
+            }
+            let mid = lo + (hi - lo) / 2;
+            let theta = cands.get(mid).copied().unwrap_or(0.0);
+            let rep = evaluate(mdp, "most_permissive", String::new(), shield_at(theta), unsafe_set, goal, bound, opts);
+            if rep.meets_bound {
+                let rule = format!(
+                    "allow a if sum_t P(s,a,t) * h(t) <= max(h(s), theta = {theta}), h = {hname}; largest theta whose verified worst case meets the bound"
+                );
+                let cand = ShieldReport { threshold: Some(theta), rule, ..rep };
+                let key = |r: &ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
+                if best.as_ref().is_none_or(|b| key(&cand).0 > key(b).0 || (key(&cand).0 == key(b).0 && key(&cand).1 > key(b).1)) {
+                    best = Some(cand);
+                }
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    if let Some(b) = best {
+        shields.push(b);
+    }
+    Classification { classes, pmin, one_step_risk, bound, shields, unshielded }
+}
