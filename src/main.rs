@@ -25,6 +25,8 @@ enum Command {
     Verify(cmd::verify::Args),
     /// Translate a PRISM model (DTMC/MDP) into a spec.
     Import(cmd::import::Args),
+    /// Safety classes (unsafe / critical / safe) per state and shields with verified guarantees.
+    Classes(cmd::classes::Args),
     /// One step of every plausible parameter instance and the ensemble's cautious verdict.
     Simulate(cmd::simulate::Args),
     /// The actions the cautious ensemble judges safe in a state; the largest and nearest one.
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
         Command::Fmt(a) => cmd::fmt::run(a),
         Command::Verify(a) => cmd::verify::run(a),
         Command::Import(a) => cmd::import::run(a),
+        Command::Classes(a) => cmd::classes::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::SafeActions(a) => cmd::safe_actions::run(a),
         Command::Prune(a) => cmd::prune::run(a),

@@ -2,6 +2,7 @@
 
 pub mod cautious;
 pub mod check;
+pub mod classes;
 pub mod fmt;
 pub mod import;
 pub mod io;
