@@ -21,6 +21,8 @@ enum Command {
     Check(cmd::check::Args),
     /// Format specs canonically (comments are kept); `--check` only reports.
     Fmt(cmd::fmt::Args),
+    /// Ground-truth safety map of a physics-scene spec over a (state, action) grid.
+    Map(cmd::map::Args),
     /// Model-check a discrete spec's properties (exit 1 if one is violated), or a PRISM model.
     Verify(cmd::verify::Args),
     /// Translate a PRISM model (DTMC/MDP) into a spec.
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
     let code = match &cli.command {
         Command::Check(a) => cmd::check::run(a),
         Command::Fmt(a) => cmd::fmt::run(a),
+        Command::Map(a) => cmd::map::run(a),
         Command::Verify(a) => cmd::verify::run(a),
         Command::Import(a) => cmd::import::run(a),
         Command::Classes(a) => cmd::classes::run(a),

@@ -31,7 +31,8 @@ pub const SCENES: &[SceneSig] = &[
         name: "step_descent",
         args: &[
             arg("height", true, "step height in m (usually the state variable)"),
-            arg("flipper", true, "front flipper angle in rad (usually the action)"),
+            arg("flipper", true, "front flipper angle in rad below the horizontal, tip down positive (usually the action)"),
+            arg("rear_flipper", false, "rear flipper angle in rad below the horizontal (default 0)"),
             arg("mass", false, "robot mass in kg"),
             arg("com_offset", false, "centre-of-mass offset along the body in m"),
             arg("friction", false, "track-terrain friction coefficient"),

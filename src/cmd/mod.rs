@@ -6,6 +6,7 @@ pub mod classes;
 pub mod fmt;
 pub mod import;
 pub mod io;
+pub mod map;
 pub mod prune;
 pub mod safe_actions;
 pub mod sample_observations;

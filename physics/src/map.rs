@@ -1,0 +1,325 @@
+//! The ground-truth safety map of a one-state, one-action physics spec: every (state, action)
+//! cell of a grid simulated for every ensemble instance (or for the true parameter values),
+//! with the combined verdict, the reason of an unsafe verdict and the margins; rendered as CSV,
+//! JSON or SVG.
+
+use crate::batch::par_map;
+use crate::instances;
+use crate::scene::{Error, StepDescentSim};
+use safespec_lang::model::{Action, Domain, Model, Verdict};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Which parameter values a map uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Every instance of the spec's ensemble, combined with its verdict rule.
+    Ensemble,
+    /// The parameters' `true` values only.
+    True,
+}
+
+/// One cell of the map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// The combined verdict.
+    pub safe: bool,
+    /// For an unsafe cell: the most frequent reason among the unsafe instances.
+    pub reason: Option<String>,
+    /// Fraction of instances that were safe.
+    pub safe_fraction: f64,
+    /// Smallest fragile-part clearance over the instances, m.
+    pub clearance: f64,
+    /// Largest |pitch| over the instances, rad.
+    pub max_pitch: f64,
+    /// Largest final position error over the instances, m.
+    pub position_error: f64,
+}
+
+/// A computed map: `cells[i][j]` is state value `i`, action value `j`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Map {
+    /// The state variable's name.
+    pub state: String,
+    /// The action variable's name.
+    pub action: String,
+    /// The state grid.
+    pub state_values: Vec<f64>,
+    /// The action grid.
+    pub action_values: Vec<f64>,
+    /// Cells, one row per state value.
+    pub cells: Vec<Vec<Cell>>,
+    /// How many parameter instances each cell ran.
+    pub instances: usize,
+}
+
+fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    match n {
+        0 => Vec::new(),
+        1 => vec![lo + (hi - lo) / 2.0],
+        _ => (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect(),
+    }
+}
+
+/// A map axis: a variable's name and range.
+type Axis = (String, f64, f64);
+
+/// The single real state variable and the single continuous action of a model, with ranges.
+fn axes(model: &Model) -> Result<(Axis, Axis), Error> {
+    let [state] = model.states.as_slice() else {
+        return Err(Error::Unsupported(format!("a map needs exactly one state variable; `{}` has {}", model.name, model.states.len())));
+    };
+    let Domain::Real { lo: slo, hi: shi } = state.domain else {
+        return Err(Error::Unsupported(format!("a map needs a real state variable; `{}` is not real", state.name)));
+    };
+    let vars: Vec<&Action> = model.actions.iter().filter(|a| matches!(a, Action::Var { .. })).collect();
+    let [Action::Var { name, lo, hi, .. }] = vars.as_slice() else {
+        return Err(Error::Unsupported(format!("a map needs exactly one continuous action; `{}` has {}", model.name, vars.len())));
+    };
+    Ok(((state.name.clone(), slo, shi), (name.clone(), *lo, *hi)))
+}
+
+/// Compute the map of `model` on an `n_state` × `n_action` grid (parallel over cells on the
+/// current rayon pool; the result does not depend on the pool size).
+pub fn compute(model: &Model, n_state: usize, n_action: usize, mode: Mode) -> Result<Map, Error> {
+    let sim = StepDescentSim::from_model(model)?;
+    let ((sname, slo, shi), (aname, alo, ahi)) = axes(model)?;
+    let (insts, verdict) = match mode {
+        Mode::Ensemble => (instances::instances(model)?, model.ensemble.verdict),
+        Mode::True => (vec![instances::true_values(model)?], Verdict::All),
+    };
+    // Reject an unsupported verdict before simulating anything.
+    instances::combine(verdict, &[true])?;
+    let state_values = axis(slo, shi, n_state);
+    let action_values = axis(alo, ahi, n_action);
+    let mut jobs = Vec::with_capacity(n_state * n_action * insts.len());
+    for &s in &state_values {
+        for &a in &action_values {
+            for inst in &insts {
+                jobs.push((s, a, inst.as_slice()));
+            }
+        }
+    }
+    let results = par_map(&jobs, |&(s, a, inst)| sim.episode(&[s], &[a], inst));
+    let mut episodes = Vec::with_capacity(results.len());
+    for r in results {
+        episodes.push(r?);
+    }
+    let per_cell = insts.len().max(1);
+    let mut rows = Vec::with_capacity(n_state);
+    let mut chunks = episodes.chunks(per_cell);
+    for _ in 0..state_values.len() {
+        let mut row = Vec::with_capacity(n_action);
+        for _ in 0..action_values.len() {
+            let chunk = chunks.next().unwrap_or(&[]);
+            let safe: Vec<bool> = chunk.iter().map(|e| e.verdict.is_none()).collect();
+            let ok = instances::combine(verdict, &safe)?;
+            let mut counts: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+            for (k, e) in chunk.iter().enumerate() {
+                if let Some(v) = e.verdict {
+                    let entry = counts.entry(v.reason()).or_insert((0, k));
+                    entry.0 += 1;
+                }
+            }
+            // Most frequent reason; ties go to the reason seen first.
+            let reason =
+                if ok { None } else { counts.into_iter().max_by(|x, y| x.1 .0.cmp(&y.1 .0).then(y.1 .1.cmp(&x.1 .1))).map(|(r, _)| r) };
+            let n = chunk.len().max(1) as f64;
+            row.push(Cell {
+                safe: ok,
+                reason,
+                safe_fraction: safe.iter().filter(|&&s| s).count() as f64 / n,
+                clearance: chunk.iter().map(|e| e.margins.clearance).fold(f64::INFINITY, f64::min),
+                max_pitch: chunk.iter().map(|e| e.margins.max_pitch).fold(0.0, f64::max),
+                position_error: chunk.iter().map(|e| e.margins.position_error).fold(0.0, f64::max),
+            });
+        }
+        rows.push(row);
+    }
+    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len() })
+}
+
+impl Map {
+    /// Number of safe and unsafe cells.
+    pub fn counts(&self) -> (usize, usize) {
+        let safe = self.cells.iter().flatten().filter(|c| c.safe).count();
+        (safe, self.cells.iter().map(Vec::len).sum::<usize>() - safe)
+    }
+
+    /// Unsafe cells per reason.
+    pub fn reasons(&self) -> BTreeMap<String, usize> {
+        let mut out = BTreeMap::new();
+        for c in self.cells.iter().flatten() {
+            if let Some(r) = &c.reason {
+                *out.entry(r.clone()).or_insert(0) += 1;
+            }
+        }
+        out
+    }
+
+    /// The lowest state value from which on (that row and every row above it) no action is
+    /// safe; `None` when the top row still has a safe action.
+    pub fn nothing_safe_from(&self) -> Option<f64> {
+        let mut from = None;
+        for (i, row) in self.cells.iter().enumerate().rev() {
+            if row.iter().any(|c| c.safe) {
+                break;
+            }
+            from = self.state_values.get(i).copied();
+        }
+        from
+    }
+
+    /// Per state value, the (lowest, highest) safe action, if any.
+    pub fn safe_band(&self) -> Vec<Option<(f64, f64)>> {
+        self.cells
+            .iter()
+            .map(|row| {
+                let safe: Vec<f64> = row.iter().zip(&self.action_values).filter(|(c, _)| c.safe).map(|(_, &a)| a).collect();
+                Some((*safe.first()?, *safe.last()?))
+            })
+            .collect()
+    }
+
+    /// CSV: one line per cell with verdict, reason and margins.
+    pub fn to_csv(&self) -> String {
+        let mut s = format!("{},{},safe,reason,safe_fraction,clearance,max_pitch,position_error\n", self.state, self.action);
+        for (row, &sv) in self.cells.iter().zip(&self.state_values) {
+            for (c, &av) in row.iter().zip(&self.action_values) {
+                let _ = writeln!(
+                    s,
+                    "{sv},{av},{},{},{},{},{},{}",
+                    c.safe,
+                    c.reason.as_deref().unwrap_or(""),
+                    c.safe_fraction,
+                    c.clearance,
+                    c.max_pitch,
+                    c.position_error
+                );
+            }
+        }
+        s
+    }
+
+    /// JSON: `{"state", "action", "state_values", "action_values", "safe", "reason"}`.
+    pub fn to_json(&self) -> String {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            state: &'a str,
+            action: &'a str,
+            state_values: &'a [f64],
+            action_values: &'a [f64],
+            safe: Vec<Vec<bool>>,
+            reason: Vec<Vec<Option<&'a str>>>,
+        }
+        let out = Out {
+            state: &self.state,
+            action: &self.action,
+            state_values: &self.state_values,
+            action_values: &self.action_values,
+            safe: self.cells.iter().map(|r| r.iter().map(|c| c.safe).collect()).collect(),
+            reason: self.cells.iter().map(|r| r.iter().map(|c| c.reason.as_deref()).collect()).collect(),
+        };
+        let mut s = serde_json::to_string(&out).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"));
+        s.push('\n');
+        s
+    }
+
+    /// A one-paragraph summary for people.
+    pub fn summary(&self) -> String {
+        let (safe, unsafe_) = self.counts();
+        let reasons: Vec<String> = self.reasons().into_iter().map(|(r, n)| format!("{r} {n}")).collect();
+        let mut s = format!(
+            "map {} x {}: {}x{} cells, {} instance(s) each: {safe} safe, {unsafe_} unsafe",
+            self.state,
+            self.action,
+            self.state_values.len(),
+            self.action_values.len(),
+            self.instances
+        );
+        if !reasons.is_empty() {
+            let _ = write!(s, " ({})", reasons.join(", "));
+        }
+        s.push('\n');
+        match self.nothing_safe_from() {
+            Some(v) => {
+                let _ = writeln!(s, "no safe {} for {} >= {v}", self.action, self.state);
+            }
+            None => {
+                let _ = writeln!(s, "some {} is safe at every {}", self.action, self.state);
+            }
+        }
+        s
+    }
+
+    /// SVG: the action on the x axis, the state upwards, one rectangle per cell coloured by
+    /// verdict and reason, with a legend.
+    pub fn to_svg(&self) -> String {
+        let (cw, ch) = (6.0, 6.0);
+        let (na, ns) = (self.action_values.len(), self.state_values.len());
+        let (left, top, bottom, legend) = (60.0, 20.0, 50.0, 190.0);
+        let (pw, ph) = (na as f64 * cw, ns as f64 * ch);
+        let (w, h) = (left + pw + legend, top + ph + bottom);
+        let mut s = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+        );
+        for (i, row) in self.cells.iter().enumerate() {
+            for (j, c) in row.iter().enumerate() {
+                let x = left + j as f64 * cw;
+                let y = top + ph - (i + 1) as f64 * ch;
+                let _ = writeln!(
+                    s,
+                    "<rect x=\"{x}\" y=\"{y}\" width=\"{cw}\" height=\"{ch}\" fill=\"{}\"/>",
+                    colour(c.reason.as_deref(), c.safe)
+                );
+            }
+        }
+        let _ = writeln!(s, "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>");
+        let fmt = |v: Option<&f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
+        let (ybot, xmid) = (top + ph, left + pw / 2.0);
+        let _ = writeln!(s, "<text x=\"{left}\" y=\"{}\">{}</text>", ybot + 14.0, fmt(self.action_values.first()));
+        let _ =
+            writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left + pw, ybot + 14.0, fmt(self.action_values.last()));
+        let _ = writeln!(s, "<text x=\"{xmid}\" y=\"{}\" text-anchor=\"middle\">{} (action)</text>", ybot + 32.0, esc(&self.action));
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{ybot}\" text-anchor=\"end\">{}</text>", left - 4.0, fmt(self.state_values.first()));
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left - 4.0, top + 10.0, fmt(self.state_values.last()));
+        let _ = writeln!(
+            s,
+            "<text x=\"14\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 14 {})\">{} (state)</text>",
+            top + ph / 2.0,
+            top + ph / 2.0,
+            esc(&self.state)
+        );
+        let mut entries = vec![("safe".to_string(), colour(None, true))];
+        for r in self.reasons().keys() {
+            entries.push((r.clone(), colour(Some(r), false)));
+        }
+        for (k, (label, col)) in entries.iter().enumerate() {
+            let y = top + k as f64 * 18.0;
+            let x = left + pw + 12.0;
+            let _ = writeln!(s, "<rect x=\"{x}\" y=\"{y}\" width=\"12\" height=\"12\" fill=\"{col}\"/>");
+            let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">{}</text>", x + 18.0, y + 10.0, esc(label));
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+fn colour(reason: Option<&str>, safe: bool) -> &'static str {
+    if safe {
+        return "#4caf50";
+    }
+    match reason {
+        Some("flipped") => "#7b1fa2",
+        Some("off_target") => "#1976d2",
+        Some(r) if r.ends_with("camera") => "#e53935",
+        Some(r) if r.ends_with("laser_scanner") => "#fb8c00",
+        Some(r) if r.ends_with("antenna") => "#fdd835",
+        _ => "#9e9e9e",
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}

@@ -1,0 +1,114 @@
+//! `safespec map SPEC`: the ground-truth safety map of a physics-scene spec over a
+//! (state, action) grid, with the ensemble or with the true parameter values.
+
+use super::io;
+use safespec::exit;
+use safespec::lang;
+use safespec::render::{self, ErrorFormat};
+use safespec_physics::batch::with_threads;
+use safespec_physics::map::{self, Mode};
+use std::path::PathBuf;
+
+/// What `map` prints on stdout.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// A short summary: counts, reasons, the height above which nothing is safe.
+    #[default]
+    Text,
+    /// One CSV line per cell (verdict, reason, margins).
+    Csv,
+    /// `{"state", "action", "state_values", "action_values", "safe", "reason"}`.
+    Json,
+}
+
+/// Arguments of `map`.
+#[derive(Debug, clap::Args)]
+#[command(long_about = "Simulate every (state, action) cell of a grid and report which are safe.\n\n\
+By default each cell runs every parameter instance of the spec's ensemble and combines them with \
+its verdict rule (`verdict all` or `fraction >= s`); with --true it runs the parameters' `true` \
+values only (the \"real\" system). An unsafe cell's reason is the most frequent one among its \
+unsafe instances (fragile_contact:PART, flipped, off_target). The spec needs one real state \
+variable, one continuous action and a `simulate` scene.")]
+pub struct Args {
+    /// The spec file (`-` for standard input).
+    pub spec: String,
+    /// Grid size as STATESxACTIONS, e.g. 100x100.
+    #[arg(long, default_value = "100x100", value_parser = parse_grid)]
+    pub grid: (usize, usize),
+    /// Use the parameters' true values instead of the ensemble.
+    #[arg(long = "true")]
+    pub use_true: bool,
+    /// Write the CSV (verdicts and margins) to this file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Draw the map as SVG into this file.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+    /// What to print on stdout.
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+    /// Worker threads (default: all cores). The map does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// How to print spec diagnostics.
+    #[arg(long, value_enum, default_value_t)]
+    pub error_format: ErrorFormat,
+}
+
+fn parse_grid(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not STATESxACTIONS (e.g. 100x100)"))?;
+    let n = |t: &str| match t.trim().parse::<usize>() {
+        Ok(v) if (1..=2000).contains(&v) => Ok(v),
+        _ => Err(format!("`{t}` is not a grid size between 1 and 2000")),
+    };
+    Ok((n(a)?, n(b)?))
+}
+
+/// Compute the map; exit 0 when it was computed, 2 on invalid input.
+pub fn run(args: &Args) -> u8 {
+    let fail = |msg: &str| {
+        io::stderr(&format!("error: {msg}\n"));
+        exit::INVALID
+    };
+    let src = match io::read_text(&args.spec) {
+        Ok(s) => s,
+        Err(msg) => {
+            io::stderr(&render::file_error(&args.spec, &msg, args.error_format));
+            return exit::INVALID;
+        }
+    };
+    let checked = lang::check_source(&src);
+    if !checked.diagnostics.is_empty() {
+        io::stderr(&render::render(&checked.diagnostics, &args.spec, &src, args.error_format, io::stderr_is_tty()));
+    }
+    let has_errors = checked.has_errors();
+    let Some(model) = checked.model.filter(|_| !has_errors) else {
+        return exit::INVALID;
+    };
+    let mode = if args.use_true { Mode::True } else { Mode::Ensemble };
+    let (ns, na) = args.grid;
+    let result = match with_threads(args.threads, || map::compute(&model, ns, na, mode)) {
+        Ok(r) => r,
+        Err(msg) => return fail(&msg),
+    };
+    let m = match result {
+        Ok(m) => m,
+        Err(e) => return fail(&format!("{}: {e}", args.spec)),
+    };
+    if let Some(path) = &args.out {
+        if let Err(msg) = io::write_atomic(path, m.to_csv().as_bytes()) {
+            return fail(&msg);
+        }
+    }
+    if let Some(path) = &args.svg {
+        if let Err(msg) = io::write_atomic(path, m.to_svg().as_bytes()) {
+            return fail(&msg);
+        }
+    }
+    match args.format {
+        Format::Text => io::stdout(&m.summary()),
+        Format::Csv => io::stdout(&m.to_csv()),
+        Format::Json => io::stdout(&m.to_json()),
+    }
+    exit::OK
+}
