@@ -59,8 +59,7 @@ fn expr() -> impl Strategy<Value = Expr> {
             (prop::bool::ANY, inner.clone(), inner.clone(), inner.clone())
                 .prop_map(|(mx, a, b, c)| call(if mx { Func::Max } else { Func::Min }, vec![a, b, c])),
             inner.clone().prop_map(|a| real(ExprKind::Unary(UnOp::Neg, Box::new(a)))),
-            (cond(inner.clone()), inner.clone(), inner)
-                .prop_map(|(c, a, b)| real(ExprKind::If(Box::new(c), Box::new(a), Box::new(b)))),
+            (cond(inner.clone()), inner.clone(), inner).prop_map(|(c, a, b)| real(ExprKind::If(Box::new(c), Box::new(a), Box::new(b)))),
         ]
     })
 }

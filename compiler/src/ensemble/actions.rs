@@ -10,10 +10,9 @@
 //! without an interval view, the set is *sampled*: grid points judged one by one, reported as
 //! points, never as intervals.
 
-use super::sound::{decide, SoundLimits, SoundVerdict};
 use super::{Ensemble, EnsembleError};
 use crate::expr::Interval;
-use crate::sim::{IntervalSimulator, Simulator};
+use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use rayon::prelude::*;
 use safespec_lang::model::Verdict;
 
@@ -31,15 +30,16 @@ pub enum Method {
 pub struct ActionSettings {
     /// Smallest action interval worth splitting, relative to the action range.
     pub rel_tolerance: f64,
-    /// At most this many action sub-intervals examined per parameter box.
-    pub max_pieces: usize,
+    /// At most this many interval evaluations per safe-set computation (per instance in
+    /// `all` / `fraction` mode); what is left undecided then is dropped (cautious).
+    pub max_evaluations: usize,
     /// Grid points for sampled sets: per axis for one action, in total for several.
     pub samples: usize,
 }
 
 impl Default for ActionSettings {
     fn default() -> Self {
-        ActionSettings { rel_tolerance: 1e-9, max_pieces: 20_000, samples: 4096 }
+        ActionSettings { rel_tolerance: 1e-9, max_evaluations: 200_000, samples: 4096 }
     }
 }
 
@@ -128,6 +128,12 @@ pub fn covered_by_at_least(sets: &[Vec<Interval>], k: usize) -> Vec<Interval> {
 }
 
 /// The proven-safe part of `range` for `state` and every parameter in `params`.
+///
+/// A branch-and-bound over action sub-intervals, each carrying the parameter sub-boxes not yet
+/// proven safe for it (a sub-interval inherits its parent's list: what is safe for a wider
+/// action interval stays safe). Parameter boxes are split until they are about as fine,
+/// relatively, as the action interval. An action interval is kept when its list empties, dropped
+/// when some box is proven unsafe for all of it or when it is narrower than the tolerance.
 pub fn proven_safe_intervals(
     isim: &dyn IntervalSimulator,
     sim: &dyn Simulator,
@@ -136,30 +142,65 @@ pub fn proven_safe_intervals(
     params: &[Interval],
     settings: ActionSettings,
 ) -> Vec<Interval> {
-    let tol = settings.rel_tolerance * range.width().max(f64::MIN_POSITIVE);
-    let limits = SoundLimits { min_rel_width: 1e-6, budget: 64 };
+    let _ = sim;
+    let s: Vec<Interval> = state.iter().map(|v| Interval::point(*v)).collect();
+    let range_w = range.width().max(f64::MIN_POSITIVE);
+    let tol = settings.rel_tolerance * range_w;
+    let w0: Vec<f64> = params.iter().map(Interval::width).collect();
+    let rel_p = |b: &[Interval]| -> Option<(usize, f64)> {
+        b.iter().zip(&w0).enumerate().map(|(i, (x, w))| (i, if *w > 0.0 { x.width() / w } else { 0.0 })).max_by(|x, y| x.1.total_cmp(&y.1))
+    };
     let mut out = Vec::new();
-    let mut stack = vec![range];
-    let mut pieces = 0usize;
-    while let Some(a) = stack.pop() {
-        pieces += 1;
-        if pieces > settings.max_pieces {
-            break;
-        }
-        match decide(isim, sim, state, &[a], params, limits) {
-            SoundVerdict::Safe => out.push(a),
-            SoundVerdict::Unsafe { everywhere: true, .. } => {}
-            _ => {
-                if a.width() > tol {
-                    let (l, r) = a.split();
-                    stack.push(r);
-                    stack.push(l);
-                }
+    let mut stack: Vec<(Interval, Vec<Vec<Interval>>)> = vec![(range, vec![params.to_vec()])];
+    let mut spent = 0usize;
+    while let Some((a, ps)) = stack.pop() {
+        let ra = a.width() / range_w;
+        let mut todo = ps;
+        let mut unknown = Vec::new();
+        let mut dead = false;
+        while let Some(b) = todo.pop() {
+            spent += 1;
+            if spent > settings.max_evaluations {
+                return merge(out);
             }
+            match isim.classify(&s, &[a], &b) {
+                BoxSafety::Safe => {}
+                BoxSafety::Unsafe => {
+                    dead = true;
+                    break;
+                }
+                BoxSafety::Unknown => match rel_p(&b) {
+                    Some((i, rp)) if rp > ra.max(MIN_REL_PARAM) => {
+                        let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
+                        let mut left = b.clone();
+                        let mut right = b;
+                        if let (Some(x), Some(y)) = (left.get_mut(i), right.get_mut(i)) {
+                            *x = l;
+                            *y = r;
+                        }
+                        todo.push(right);
+                        todo.push(left);
+                    }
+                    _ => unknown.push(b),
+                },
+            }
+        }
+        if dead {
+            continue;
+        }
+        if unknown.is_empty() {
+            out.push(a);
+        } else if a.width() > tol {
+            let (l, r) = a.split();
+            stack.push((r, unknown.clone()));
+            stack.push((l, unknown));
         }
     }
     merge(out)
 }
+
+/// Parameter boxes are not split below this fraction of the plausible box.
+const MIN_REL_PARAM: f64 = 1e-7;
 
 fn grid(bounds: &[Interval], total: usize) -> Vec<Vec<f64>> {
     let d = bounds.len().max(1);
