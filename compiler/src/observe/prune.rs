@@ -110,10 +110,12 @@ pub fn narrow(
             continue;
         }
         spent += 1;
-        let excluded = isim.next_box(&s, &a, &b).is_some_and(|nb| nb.iter().zip(&target).any(|(n, t)| n.hi < t.lo || n.lo > t.hi));
-        if excluded {
+        let nb = isim.next_box(&s, &a, &b);
+        if nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).any(|(n, t)| n.hi < t.lo || n.lo > t.hi)) {
             continue;
         }
+        // Every parameter in `b` explains the observation: keep it whole, no need to split.
+        let inside = nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).all(|(n, t)| t.encloses(n)));
         let widest = b
             .iter()
             .zip(&widths)
@@ -121,7 +123,7 @@ pub fn narrow(
             .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
             .max_by(|x, y| x.1.total_cmp(&y.1));
         match widest {
-            Some((i, rel)) if rel > limits.min_rel_width && spent < limits.budget => {
+            Some((i, rel)) if !inside && rel > limits.min_rel_width && spent < limits.budget => {
                 let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
                 let mut left = b.clone();
                 let mut right = b;
