@@ -40,6 +40,10 @@ pub const FLIPPER_LENGTH: f64 = 0.32;
 pub const FLIPPER_TIP_RADIUS: f64 = 0.035;
 /// Mass of one flipper body (both sides together), kg.
 pub const FLIPPER_MASS: f64 = 1.5;
+/// Constraint-solver iterations per step. Rapier's default is 4; the solver is most of a
+/// step's cost, and 2 keeps the map's structure (checked against 4 on a 13 × 11 sweep: the
+/// same boundaries within one grid cell) at about 1.5 × the speed.
+pub const SOLVER_ITERATIONS: usize = 2;
 /// Where the robot's body centre starts, m (the step edge is at x = 0).
 pub const START_X: f64 = -0.6;
 
@@ -285,6 +289,7 @@ fn lowest_point(p: &StepParams) -> f64 {
 
 fn build(world: &mut PhysicsWorld, p: &StepParams) -> Result<Handles, SimError> {
     world.integration_parameters.dt = p.dt;
+    world.integration_parameters.num_solver_iterations = SOLVER_ITERATIONS;
     let ground = world.insert_body(RigidBodyBuilder::fixed());
     let mut terrain = Vec::new();
     let far = 20.0;
