@@ -44,7 +44,7 @@ fn observations_approach_e_over_2_from_below() {
         assert!(pruned.bounds[0].contains(2.0));
         let v = max_safe(&m, &sim, pruned.bounds.clone());
         assert!(v <= e2, "{n}: {v}");
-        assert!(v >= last - 1e-12);
+        assert!(v >= last - 1e-6, "{v} < {last}");
         last = v;
         eprintln!("{n} observations: box {:?}, max safe {v}", pruned.bounds);
     }

@@ -60,6 +60,11 @@ fn go(args: &Args) -> Result<u8, Failure> {
             "actions": an,
             "verdict_mode": mode,
             "method": method,
+            "proven_for": match (set.method, set.over_box) {
+                (Method::Intervals, true) => "every parameter in the plausible box",
+                (Method::Intervals, false) => "each instance separately (fraction verdict)",
+                (Method::Sampled, _) => "the sampled actions only",
+            },
             "plausible_instances": ens.instances.len(),
             "plausible_box": cautious::named_box(pn, &ens.bounds),
             "pruning": cautious::prune_method(pruned.as_ref()),
@@ -84,7 +89,8 @@ fn go(args: &Args) -> Result<u8, Failure> {
                 }
                 Some(iv) => {
                     let parts: Vec<String> = iv.iter().map(|i| format!("[{}, {}]", i.lo, i.hi)).collect();
-                    let _ = writeln!(s, "safe {}: {} (proven intervals)", an.join(","), parts.join(" ∪ "));
+                    let over = if set.over_box { "every plausible parameter" } else { "each instance" };
+                    let _ = writeln!(s, "safe {}: {} (proven for {over})", an.join(","), parts.join(" ∪ "));
                 }
                 None => {
                     let _ = writeln!(

@@ -1,18 +1,19 @@
 //! Safe action sets for continuous actions.
 //!
 //! For one action variable and a simulator with an interval view, the safe set is a union of
-//! closed intervals found by bisecting the action range: an interval is kept only when interval
-//! arithmetic *proves* it safe (for one instance in `all` / `fraction` mode, for the whole
-//! plausible parameter box in `sound` mode), so a reported interval never contains an unsafe
-//! action for the parameters it was proven for. Pieces narrower than the tolerance that cannot be
-//! proven are dropped (cautious). `all` intersects the per-instance sets; `fraction >= s` keeps
-//! actions covered by at least ⌈s·n⌉ instance sets. For several action variables, or simulators
-//! without an interval view, the set is *sampled*: grid points judged one by one, reported as
-//! points, never as intervals.
+//! closed intervals found by branch-and-bound over the action range: an interval is kept only
+//! when interval arithmetic *proves* it safe. Under the cautious verdicts (`all`, `sound`) the
+//! proof covers every parameter value in the plausible box — not just the sampled instances —
+//! so a reported interval never contains an action that is unsafe for any plausible parameter.
+//! Under `fraction >= s` (which by design tolerates unsafe instances) each instance's set is
+//! proven separately and the actions covered by at least ⌈s·n⌉ of them are kept. Pieces
+//! narrower than the tolerance that cannot be proven are dropped (cautious). For several action
+//! variables, or simulators without an interval view, the set is *sampled*: grid points judged
+//! one by one, reported as points, never as intervals.
 
 use super::{Ensemble, EnsembleError};
 use crate::expr::Interval;
-use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
+use crate::sim::{BoxSafety, IntervalSimulator};
 use rayon::prelude::*;
 use safespec_lang::model::Verdict;
 
@@ -50,6 +51,9 @@ pub struct SafeActions {
     pub method: Method,
     /// Which verdict rule labelled it.
     pub verdict: Verdict,
+    /// True when the intervals are proven for every parameter in the plausible box (`all`,
+    /// `sound`); false when proven per instance (`fraction`) or only sampled.
+    pub over_box: bool,
     /// For [`Method::Intervals`]: disjoint sorted closed intervals of safe actions.
     pub intervals: Option<Vec<Interval>>,
     /// For [`Method::Sampled`]: the safe grid points.
@@ -131,18 +135,17 @@ pub fn covered_by_at_least(sets: &[Vec<Interval>], k: usize) -> Vec<Interval> {
 ///
 /// A branch-and-bound over action sub-intervals, each carrying the parameter sub-boxes not yet
 /// proven safe for it (a sub-interval inherits its parent's list: what is safe for a wider
-/// action interval stays safe). Parameter boxes are split until they are about as fine,
-/// relatively, as the action interval. An action interval is kept when its list empties, dropped
+/// action interval stays safe). A parameter box is split only when the action interval is
+/// proven safe at the box's midpoint (so the box's width is what blocks the proof); an
+/// interval proven unsafe there is dead. An action interval is kept when its list empties, dropped
 /// when some box is proven unsafe for all of it or when it is narrower than the tolerance.
 pub fn proven_safe_intervals(
     isim: &dyn IntervalSimulator,
-    sim: &dyn Simulator,
     state: &[f64],
     range: Interval,
     params: &[Interval],
     settings: ActionSettings,
 ) -> Vec<Interval> {
-    let _ = sim;
     let s: Vec<Interval> = state.iter().map(|v| Interval::point(*v)).collect();
     let range_w = range.width().max(f64::MIN_POSITIVE);
     let tol = settings.rel_tolerance * range_w;
@@ -154,7 +157,6 @@ pub fn proven_safe_intervals(
     let mut stack: Vec<(Interval, Vec<Vec<Interval>>)> = vec![(range, vec![params.to_vec()])];
     let mut spent = 0usize;
     while let Some((a, ps)) = stack.pop() {
-        let ra = a.width() / range_w;
         let mut todo = ps;
         let mut unknown = Vec::new();
         let mut dead = false;
@@ -169,20 +171,35 @@ pub fn proven_safe_intervals(
                     dead = true;
                     break;
                 }
-                BoxSafety::Unknown => match rel_p(&b) {
-                    Some((i, rp)) if rp > ra.max(MIN_REL_PARAM) => {
-                        let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
-                        let mut left = b.clone();
-                        let mut right = b;
-                        if let (Some(x), Some(y)) = (left.get_mut(i), right.get_mut(i)) {
-                            *x = l;
-                            *y = r;
+                BoxSafety::Unknown => {
+                    // Is the parameter box's width to blame? Look at its midpoint alone: if the
+                    // whole action interval is unsafe there, the interval is dead; if it is safe
+                    // there, splitting the parameter box can help; otherwise the action interval
+                    // itself must be split.
+                    let mid: Vec<Interval> = b.iter().map(|x| Interval::point(x.mid())).collect();
+                    spent += 1;
+                    match isim.classify(&s, &[a], &mid) {
+                        BoxSafety::Unsafe => {
+                            dead = true;
+                            break;
                         }
-                        todo.push(right);
-                        todo.push(left);
+                        BoxSafety::Safe => match rel_p(&b) {
+                            Some((i, rp)) if rp > MIN_REL_PARAM => {
+                                let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
+                                let mut left = b.clone();
+                                let mut right = b;
+                                if let (Some(x), Some(y)) = (left.get_mut(i), right.get_mut(i)) {
+                                    *x = l;
+                                    *y = r;
+                                }
+                                todo.push(right);
+                                todo.push(left);
+                            }
+                            _ => unknown.push(b),
+                        },
+                        BoxSafety::Unknown => unknown.push(b),
                     }
-                    _ => unknown.push(b),
-                },
+                }
             }
         }
         if dead {
@@ -232,14 +249,15 @@ pub fn safe_actions(
 ) -> Result<SafeActions, EnsembleError> {
     let verdict = ens.verdict;
     if let (Some(isim), [range]) = (ens.sim.interval(), actions) {
-        let sets: Vec<Vec<Interval>> = if verdict == Verdict::Sound {
-            vec![proven_safe_intervals(isim, ens.sim, state, *range, &ens.bounds, settings)]
+        let over_box = !matches!(verdict, Verdict::Fraction(_));
+        let sets: Vec<Vec<Interval>> = if over_box {
+            vec![proven_safe_intervals(isim, state, *range, &ens.bounds, settings)]
         } else {
             ens.instances
                 .par_iter()
                 .map(|p| {
                     let b: Vec<Interval> = p.iter().map(|v| Interval::point(*v)).collect();
-                    proven_safe_intervals(isim, ens.sim, state, *range, &b, settings)
+                    proven_safe_intervals(isim, state, *range, &b, settings)
                 })
                 .collect()
         };
@@ -250,7 +268,7 @@ pub fn safe_actions(
             Verdict::Fraction(s) => ((s * n as f64 - 1e-9).ceil().max(1.0) as usize).min(n),
         };
         let intervals = if n == 0 { Vec::new() } else { covered_by_at_least(&sets, k) };
-        return Ok(SafeActions { method: Method::Intervals, verdict, intervals: Some(intervals), samples: Vec::new() });
+        return Ok(SafeActions { method: Method::Intervals, verdict, over_box, intervals: Some(intervals), samples: Vec::new() });
     }
     if verdict == Verdict::Sound && ens.sim.interval().is_none() {
         return Err(EnsembleError::SoundUnavailable);
@@ -262,5 +280,5 @@ pub fn safe_actions(
             samples.push(a);
         }
     }
-    Ok(SafeActions { method: Method::Sampled, verdict, intervals: None, samples })
+    Ok(SafeActions { method: Method::Sampled, verdict, over_box: false, intervals: None, samples })
 }

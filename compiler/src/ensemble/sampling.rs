@@ -72,7 +72,6 @@ pub fn sobol(n: usize, dims: usize, seed: u64) -> Option<Vec<Vec<f64>>> {
     let dirs: Option<Vec<_>> = (0..dims).map(directions).collect();
     let dirs = dirs?;
     let mut rng = SplitMix64::new(seed, 0x50B0);
-    #[expect(clippy::cast_possible_truncation, reason = "take the high 32 random bits")]
     let shift: Vec<u32> = (0..dims).map(|_| (rng.next_u64() >> 32) as u32).collect();
     let scale = 1.0 / 4_294_967_296.0;
     Some(

@@ -233,11 +233,8 @@ impl Lowerer {
     }
 
     fn patch(&mut self, at: usize, target: u32) {
-        if let Some(i) = self.code.get_mut(at) {
-            match i {
-                Instr::JumpIfZero { to, .. } | Instr::Jump { to } => *to = target,
-                _ => {}
-            }
+        if let Some(Instr::JumpIfZero { to, .. } | Instr::Jump { to }) = self.code.get_mut(at) {
+            *to = target;
         }
     }
 
