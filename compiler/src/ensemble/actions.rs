@@ -13,7 +13,7 @@
 
 use super::{Ensemble, EnsembleError};
 use crate::expr::Interval;
-use crate::sim::{BoxSafety, IntervalSimulator};
+use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use rayon::prelude::*;
 use safespec_lang::model::Verdict;
 
@@ -131,7 +131,8 @@ pub fn covered_by_at_least(sets: &[Vec<Interval>], k: usize) -> Vec<Interval> {
     merge(out)
 }
 
-/// The proven-safe part of `range` for `state` and every parameter in `params`.
+/// The proven-safe part of `range` for `state` and every parameter in `params`. (`_sim`, the
+/// point simulator, is kept for signature stability; the proof needs only `isim`.)
 ///
 /// A branch-and-bound over action sub-intervals, each carrying the parameter sub-boxes not yet
 /// proven safe for it (a sub-interval inherits its parent's list: what is safe for a wider
@@ -141,6 +142,7 @@ pub fn covered_by_at_least(sets: &[Vec<Interval>], k: usize) -> Vec<Interval> {
 /// when some box is proven unsafe for all of it or when it is narrower than the tolerance.
 pub fn proven_safe_intervals(
     isim: &dyn IntervalSimulator,
+    _sim: &dyn Simulator,
     state: &[f64],
     range: Interval,
     params: &[Interval],
@@ -251,13 +253,13 @@ pub fn safe_actions(
     if let (Some(isim), [range]) = (ens.sim.interval(), actions) {
         let over_box = !matches!(verdict, Verdict::Fraction(_));
         let sets: Vec<Vec<Interval>> = if over_box {
-            vec![proven_safe_intervals(isim, state, *range, &ens.bounds, settings)]
+            vec![proven_safe_intervals(isim, ens.sim, state, *range, &ens.bounds, settings)]
         } else {
             ens.instances
                 .par_iter()
                 .map(|p| {
                     let b: Vec<Interval> = p.iter().map(|v| Interval::point(*v)).collect();
-                    proven_safe_intervals(isim, state, *range, &b, settings)
+                    proven_safe_intervals(isim, ens.sim, state, *range, &b, settings)
                 })
                 .collect()
         };
