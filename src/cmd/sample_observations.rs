@@ -22,7 +22,9 @@ pub struct Args {
     /// Seed (default: the spec's ensemble seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Noise bound σ (default: the spec's `observation_noise`).
+    /// Noise bound σ: every observed next-state value is the true one plus independent noise
+    /// uniform in [−σ, σ] (default: the spec's `observation_noise`, so the true parameters always
+    /// explain the data).
     #[arg(long)]
     pub noise: Option<f64>,
     /// Output CSV file, written atomically (`-` for standard output).
