@@ -139,3 +139,24 @@ fn invalid_arguments_exit_2_without_output_files() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!out.exists());
 }
+
+#[test]
+fn sound_verdict_reports_its_mode_and_a_witness() {
+    let src = std::fs::read_to_string(EGG).unwrap().replace("verdict all", "verdict sound");
+    let spec = tmp("egg_sound.safe");
+    std::fs::write(&spec, src).unwrap();
+    let spec = spec.to_str().unwrap();
+    let o = run(&["simulate", spec, "--state", "x=1", "--action", "u=0.5", "--format", "json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["verdict"]["mode"], "sound");
+    let p = v["verdict"]["witness"]["params"]["p"].as_f64().unwrap();
+    assert!(p * 0.5 > std::f64::consts::E, "witness p={p} is not unsafe");
+    let o = run(&["safe-actions", spec, "--state", "x=1", "--near", "u=5", "--format", "json"]);
+    assert_eq!(o.status.code(), Some(0));
+    let v = json(&o);
+    assert_eq!(v["verdict_mode"], "sound");
+    let m = v["max_safe_action"].as_f64().unwrap();
+    assert!(m <= std::f64::consts::E / 10.0 && m > 0.99 * std::f64::consts::E / 10.0);
+    assert_eq!(v["nearest_safe_action"]["u"].as_f64().unwrap(), m);
+}

@@ -144,3 +144,35 @@ fn perturbations_are_local_deterministic_and_labelled() {
     }
     assert!(a.iter().any(|l| l.safe) && a.iter().any(|l| !l.safe));
 }
+
+#[test]
+fn fraction_coverage_matches_brute_force() {
+    use safespec_compiler::ensemble::actions::covered_by_at_least;
+    let sets = vec![vec![Interval::new(0.0, 2.0), Interval::new(3.0, 4.0)], vec![Interval::new(1.0, 3.0)], vec![Interval::new(1.5, 3.5)]];
+    for k in 1..=3 {
+        let got = covered_by_at_least(&sets, k);
+        for t in 0..=450 {
+            let x = f64::from(t) / 100.0;
+            let count = sets.iter().filter(|s| s.iter().any(|i| i.contains(x))).count();
+            assert_eq!(got.iter().any(|i| i.contains(x)), count >= k, "k={k} x={x} {got:?}");
+        }
+    }
+}
+
+#[test]
+fn several_actions_are_sampled_not_proven() {
+    let src = "spec t\nstate x: real in [0, 2] init 1\naction u: real in [0, 1]\naction v: real in [0, 1]\n\
+               param p: real in [1, 2] true 1\ndynamics {\n  x' = x - p * (u + v)\n}\nunsafe bad: x < 0\nreward x'\n\
+               ensemble {\n  p: corners\n  verdict sound\n}\n";
+    let m = safespec_lang::check_source(src).model.unwrap();
+    let sim = AnalyticSim::new(&m).unwrap();
+    let ens = Ensemble::new(&sim, &m, model_bounds(&m)).unwrap();
+    let set = safe_actions(&ens, &[1.0], &[Interval::new(0.0, 1.0), Interval::new(0.0, 1.0)], ActionSettings::default()).unwrap();
+    assert!(set.intervals.is_none() && set.max_safe().is_none());
+    assert!(!set.samples.is_empty());
+    for s in &set.samples {
+        assert!(2.0 * (s[0] + s[1]) <= 1.0 + 1e-12, "{s:?}");
+    }
+    let near = set.nearest(&[1.0, 1.0]).unwrap();
+    assert!(2.0 * (near[0] + near[1]) <= 1.0 + 1e-12 && near[0] + near[1] > 0.45, "{near:?}");
+}
