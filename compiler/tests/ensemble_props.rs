@@ -176,3 +176,20 @@ fn several_actions_are_sampled_not_proven() {
     let near = set.nearest(&[1.0, 1.0]).unwrap();
     assert!(2.0 * (near[0] + near[1]) <= 1.0 + 1e-12 && near[0] + near[1] > 0.45, "{near:?}");
 }
+
+#[test]
+fn every_sobol_dimension_is_stratified() {
+    use safespec_compiler::ensemble::sampling::SOBOL_MAX_DIMS;
+    let pts = sobol(64, SOBOL_MAX_DIMS, 17).unwrap();
+    for d in 0..SOBOL_MAX_DIMS {
+        let mut strata: Vec<usize> = pts.iter().map(|p| (p[d] * 64.0).floor() as usize).collect();
+        strata.sort_unstable();
+        assert_eq!(strata, (0..64).collect::<Vec<_>>(), "dimension {d}");
+    }
+    // Pairs of dimensions: the first 16 points fill every cell of a 4 x 4 grid (a (0,2)-net
+    // property the first two Sobol dimensions have).
+    let mut cells: Vec<usize> = pts[..16].iter().map(|p| (p[0] * 4.0) as usize * 4 + (p[1] * 4.0) as usize).collect();
+    cells.sort_unstable();
+    assert_eq!(cells, (0..16).collect::<Vec<_>>());
+    assert!(sobol(4, SOBOL_MAX_DIMS + 1, 0).is_none());
+}
