@@ -46,6 +46,17 @@ fn bench(c: &mut Criterion) {
             black_box(acc)
         });
     });
+    let mut ws = sim.workspace();
+    g.bench_function("full_step", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for k in 0..N {
+                let r = sim.step_with(&mut ws, &[1.0], &[0.1 + k as f64 * 0.09], &[2.0]).unwrap();
+                acc += r.reward + ws.next()[0];
+            }
+            black_box(acc)
+        });
+    });
     g.finish();
 }
 

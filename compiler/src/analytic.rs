@@ -166,6 +166,83 @@ impl AnalyticSim {
     }
 }
 
+/// Reusable buffers for [`AnalyticSim::step_with`], so hot loops step without allocating.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    inputs: Vec<f64>,
+    regs: Vec<f64>,
+    layout: Layout,
+}
+
+impl Workspace {
+    /// The next state computed by the last [`AnalyticSim::step_with`].
+    pub fn next(&self) -> &[f64] {
+        let l = self.layout;
+        self.inputs.get(l.next(0)..l.next(l.states)).unwrap_or(&[])
+    }
+}
+
+/// What [`AnalyticSim::step_with`] reports; the next state is in [`Workspace::next`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResult {
+    /// The reward (0 when the spec declares no expression reward).
+    pub reward: f64,
+    /// Index of the first unsafe predicate that holds on the next state, if any.
+    pub violation: Option<usize>,
+    /// The signed safety margin (≥ 0 safe), where defined.
+    pub margin: Option<f64>,
+}
+
+impl AnalyticSim {
+    /// Buffers for [`AnalyticSim::step_with`].
+    pub fn workspace(&self) -> Workspace {
+        Workspace { inputs: vec![0.0; self.layout.len()], regs: vec![0.0; self.scratch], layout: self.layout }
+    }
+
+    /// Names of the unsafe predicates, indexed like [`StepResult::violation`].
+    pub fn unsafe_names(&self) -> Vec<&str> {
+        self.unsafe_preds.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// One step without allocation (on success): like [`Simulator::step`], with the next state
+    /// left in `ws`.
+    pub fn step_with(&self, ws: &mut Workspace, state: &[f64], action: &[f64], params: &[f64]) -> Result<StepResult, SimError> {
+        self.check_dims(state.len(), action.len(), params.len())?;
+        let l = self.layout;
+        if ws.layout != l || ws.regs.len() < self.scratch {
+            *ws = self.workspace();
+        }
+        let Workspace { inputs, regs, .. } = ws;
+        for (off, v) in [(l.state(0), state), (l.action(0), action), (l.param(0), params)] {
+            if let Some(dst) = inputs.get_mut(off..off + v.len()) {
+                dst.copy_from_slice(v);
+            }
+        }
+        for (i, p) in self.next.iter().enumerate() {
+            let v = p.eval(inputs, regs).map_err(|e| {
+                let name = self.state_names.get(i).map_or("?", String::as_str);
+                run_error(&format!("{name}'"), e)
+            })?;
+            if let Some(slot) = inputs.get_mut(l.next(i)) {
+                *slot = v;
+            }
+        }
+        let reward = match &self.reward {
+            Some(p) => p.eval(inputs, regs).map_err(|e| run_error("reward", e))?,
+            None => 0.0,
+        };
+        let mut violation = None;
+        for (k, (name, p)) in self.unsafe_preds.iter().enumerate() {
+            if p.eval(inputs, regs).map_err(|e| run_error(name, e))? != 0.0 {
+                violation = Some(k);
+                break;
+            }
+        }
+        let margin = self.margin.as_ref().and_then(|p| p.eval(inputs, regs).ok());
+        Ok(StepResult { reward, violation, margin })
+    }
+}
+
 impl Simulator for AnalyticSim {
     fn state_names(&self) -> &[String] {
         &self.state_names
@@ -180,37 +257,10 @@ impl Simulator for AnalyticSim {
     }
 
     fn step(&self, state: &[f64], action: &[f64], params: &[f64]) -> Result<Outcome, SimError> {
-        self.check_dims(state.len(), action.len(), params.len())?;
-        let l = self.layout;
-        let mut inp = vec![0.0; l.len()];
-        let mut regs = vec![0.0; self.scratch];
-        let fill = |inp: &mut Vec<f64>, off: usize, v: &[f64]| {
-            if let Some(dst) = inp.get_mut(off..off + v.len()) {
-                dst.copy_from_slice(v);
-            }
-        };
-        fill(&mut inp, l.state(0), state);
-        fill(&mut inp, l.action(0), action);
-        fill(&mut inp, l.param(0), params);
-        let mut next = Vec::with_capacity(l.states);
-        for (i, p) in self.next.iter().enumerate() {
-            let name = self.state_names.get(i).map_or("?", String::as_str);
-            next.push(p.eval(&inp, &mut regs).map_err(|e| run_error(&format!("{name}'"), e))?);
-        }
-        fill(&mut inp, l.next(0), &next);
-        let reward = match &self.reward {
-            Some(p) => p.eval(&inp, &mut regs).map_err(|e| run_error("reward", e))?,
-            None => 0.0,
-        };
-        let mut violation = None;
-        for (name, p) in &self.unsafe_preds {
-            if p.eval(&inp, &mut regs).map_err(|e| run_error(name, e))? != 0.0 {
-                violation = Some(name.clone());
-                break;
-            }
-        }
-        let margin = self.margin.as_ref().and_then(|p| p.eval(&inp, &mut regs).ok());
-        Ok(Outcome { next, reward, violation, margin })
+        let mut ws = self.workspace();
+        let r = self.step_with(&mut ws, state, action, params)?;
+        let violation = r.violation.and_then(|k| self.unsafe_preds.get(k)).map(|(n, _)| n.clone());
+        Ok(Outcome { next: ws.next().to_vec(), reward: r.reward, violation, margin: r.margin })
     }
 
     fn interval(&self) -> Option<&dyn IntervalSimulator> {
