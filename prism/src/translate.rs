@@ -95,6 +95,7 @@ const RESERVED: &[&str] = &[
 ];
 
 fn sanitize(name: &str) -> String {
+    let name = name.trim_start_matches(['@', '"']);
     let mut s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
     if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
         s.insert(0, '_');
@@ -200,8 +201,15 @@ fn product(cmds: &[&Cmd]) -> Result<(Expr, Vec<Update>), PrismError> {
     Ok((guard.unwrap_or_else(|| syn(ExprKind::Bool(true))), updates))
 }
 
-/// Import PRISM source. `consts` are `NAME=value` overrides (values in PRISM syntax).
-pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismError> {
+/// Import PRISM source. `consts` are `NAME=value` overrides (values in PRISM syntax). The
+/// labels named by `unsafe_label` and `goal_label` become the spec's `unsafe` and `goal`
+/// predicates; without an unsafe label the spec declares `unsafe nothing: false`.
+pub fn import(
+    src: &str,
+    consts: &[(String, String)],
+    unsafe_label: Option<&str>,
+    goal_label: Option<&str>,
+) -> Result<Imported, PrismError> {
     let file: File = parse::parse_file(src)?;
     let mut warnings = Vec::new();
     let model_type = match &file.model_type {
@@ -267,8 +275,9 @@ pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismE
     if needs_tau && !all_actions.contains(&tau) {
         all_actions.push(tau.clone());
     }
+    // Actions live in their own namespace in PRISM (a constant and an action may share a name).
     for a in &all_actions {
-        declare(a, &mut names);
+        declare(&format!("@{a}"), &mut names);
     }
     let labels: Vec<(String, String)> = file
         .labels
@@ -280,6 +289,7 @@ pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismE
         })
         .collect();
     let rn = |v: &str| names.get(v).cloned().unwrap_or_else(|| sanitize(v));
+    let ra = |a: &str| rn(&format!("@{a}"));
     let fix = |e: &Expr| map_vars(e, &rn);
 
     let mut items = Vec::new();
@@ -321,13 +331,13 @@ pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismE
         items.push(item(ItemKind::State { name: Ident::synthetic(&rn(&v.name)), ty, init: v.init.as_ref().map(fix), unit: None }));
     }
     if !all_actions.is_empty() {
-        items.push(item(ItemKind::ActionLabels { names: all_actions.iter().map(|a| Ident::synthetic(&rn(a))).collect() }));
+        items.push(item(ItemKind::ActionLabels { names: all_actions.iter().map(|a| Ident::synthetic(&ra(a))).collect() }));
     }
     // Commands: unlabelled ones as they are; labelled ones as the product over the modules
     // whose alphabet contains the label.
     let mut commands = Vec::new();
     let to_command = |action: Option<String>, guard: Expr, updates: Vec<Update>| Command {
-        action: action.map(|a| Ident::synthetic(&rn(&a))),
+        action: action.map(|a| Ident::synthetic(&ra(&a))),
         guard: fix(&guard),
         branches: updates
             .into_iter()
@@ -378,12 +388,35 @@ pub fn import(src: &str, consts: &[(String, String)]) -> Result<Imported, PrismE
     for ((_, e), (_, safe)) in file.labels.iter().zip(&labels) {
         items.push(item(ItemKind::Label { name: Ident::synthetic(safe), pred: fix(&expand_labels(e, &file.labels)) }));
     }
+    let label_pred = |name: &str| -> Result<Expr, PrismError> {
+        let Some((_, e)) = file.labels.iter().find(|(l, _)| l == name) else {
+            let known: Vec<&str> = file.labels.iter().map(|(l, _)| l.as_str()).collect();
+            return Err(PrismError::new(format!("no label \"{name}\" in the model (labels: {})", known.join(", ")), 0, 0));
+        };
+        Ok(fix(&expand_labels(e, &file.labels)))
+    };
+    let fresh = |base: &str| {
+        let mut n = sanitize(base);
+        while names.values().any(|v| *v == n) {
+            n.push('_');
+        }
+        n
+    };
+    match unsafe_label {
+        Some(l) => {
+            items.push(item(ItemKind::Unsafe { name: Some(Ident::synthetic(&fresh(&format!("{l}_unsafe")))), pred: label_pred(l)? }))
+        }
+        None => items.push(item(ItemKind::Unsafe { name: Some(Ident::synthetic(&fresh("nothing"))), pred: syn(ExprKind::Bool(false)) })),
+    }
+    if let Some(g) = goal_label {
+        items.push(item(ItemKind::Goal { name: Some(Ident::synthetic(&fresh(&format!("{g}_goal")))), pred: label_pred(g)? }));
+    }
     for r in &file.rewards {
         let items_r = r
             .items
             .iter()
             .map(|i| RewardItem {
-                action: i.action.as_ref().map(|a| Some(Ident::synthetic(&rn(a.as_deref().unwrap_or("tau"))))),
+                action: i.action.as_ref().map(|a| Some(Ident::synthetic(&ra(a.as_deref().unwrap_or("tau"))))),
                 guard: fix(&i.guard),
                 value: fix(&i.value),
                 span: Span::default(),

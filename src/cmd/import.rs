@@ -12,6 +12,12 @@ pub struct Args {
     /// Constant values, e.g. `--const N=3,K=2` (may be repeated).
     #[arg(long = "const", value_name = "NAME=VALUE", value_delimiter = ',')]
     pub consts: Vec<String>,
+    /// The PRISM label that becomes the spec's `unsafe` predicate.
+    #[arg(long = "unsafe", value_name = "LABEL")]
+    pub unsafe_label: Option<String>,
+    /// The PRISM label that becomes the spec's `goal` predicate.
+    #[arg(long = "goal", value_name = "LABEL")]
+    pub goal_label: Option<String>,
     /// Write the spec here (atomically) instead of to standard output.
     #[arg(short, long)]
     pub output: Option<std::path::PathBuf>,
@@ -30,7 +36,12 @@ pub fn parse_consts(raw: &[String]) -> Result<Vec<(String, String)>, String> {
 
 /// Read, import and check a PRISM model; returns the spec text and the import result, or an
 /// already-printed error.
-pub fn import_file(file: &str, raw_consts: &[String]) -> Result<(String, safespec_prism::Imported), u8> {
+pub fn import_file(
+    file: &str,
+    raw_consts: &[String],
+    unsafe_label: Option<&str>,
+    goal_label: Option<&str>,
+) -> Result<(String, safespec_prism::Imported), u8> {
     let consts = parse_consts(raw_consts).map_err(|m| {
         io::stderr(&format!("error: {m}\n"));
         exit::INVALID
@@ -39,7 +50,7 @@ pub fn import_file(file: &str, raw_consts: &[String]) -> Result<(String, safespe
         io::stderr(&format!("error: {m}\n"));
         exit::INVALID
     })?;
-    let imported = safespec_prism::import(&src, &consts).map_err(|e| {
+    let imported = safespec_prism::import(&src, &consts, unsafe_label, goal_label).map_err(|e| {
         let (line, col) = e.line_col(&src);
         io::stderr(&format!("{file}:{line}:{col}: error: {}\n", e.message));
         exit::INVALID
@@ -59,7 +70,7 @@ pub fn import_file(file: &str, raw_consts: &[String]) -> Result<(String, safespe
 
 /// Run `import`.
 pub fn run(args: &Args) -> u8 {
-    let (text, _) = match import_file(&args.file, &args.consts) {
+    let (text, _) = match import_file(&args.file, &args.consts, args.unsafe_label.as_deref(), args.goal_label.as_deref()) {
         Ok(x) => x,
         Err(code) => return code,
     };

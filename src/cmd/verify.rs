@@ -216,7 +216,7 @@ struct PrismReport {
 
 fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
     let t0 = Instant::now();
-    let (text, imported) = match super::import::import_file(file, &args.consts) {
+    let (text, _imported) = match super::import::import_file(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
         Ok(x) => x,
         Err(c) => return c,
     };
@@ -227,19 +227,7 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         Err(c) => return c,
     };
     let t_build = t0.elapsed().as_secs_f64();
-    let find = |name: &str| -> Result<Vec<bool>, u8> {
-        let safe = imported.labels.iter().find(|(p, _)| p == name).map(|(_, s)| s.clone());
-        let known: Vec<&str> = imported.labels.iter().map(|(p, _)| p.as_str()).collect();
-        let Some(safe) = safe else {
-            return Err(fail(&format!("{file}: no label \"{name}\" (labels: {})", known.join(", "))));
-        };
-        m.label(&safe).map(<[bool]>::to_vec).ok_or_else(|| fail(&format!("{file}: label \"{name}\" was not built")))
-    };
-    let Some(label) = &args.label else { return fail("--prism needs --label") };
-    let unsafe_set = match find(label) {
-        Ok(s) => s,
-        Err(c) => return c,
-    };
+    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_default();
     let preds = Preds::new(&m);
     let solve = |opt: OptDir, obj: &Objective| check::solve_objective(&m, &preds, opt, obj, opts).at_initial(&m);
     let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
@@ -247,10 +235,8 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
     let pmin = solve(OptDir::Min, &f);
     let (mut ra_max, mut ra_min) = (None, None);
     if let Some(g) = &args.goal {
-        let goal = match find(g) {
-            Ok(s) => s,
-            Err(c) => return c,
-        };
+        let _ = g;
+        let goal = m.label("goal").map(<[bool]>::to_vec).unwrap_or_default();
         let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
         let ra = Objective::Reach { stay: Some(stay), target: goal, steps: None };
         ra_max = Some(solve(OptDir::Max, &ra).into());

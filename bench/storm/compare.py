@@ -1,0 +1,118 @@
+#!/usr/bin/env python3
+"""Run Storm (stormpy, sparse engine, default solver) and safespec on the same PRISM models.
+
+For each model: Pmax/Pmin(F label) and, with a goal, Pmax/Pmin(!label U goal) at the initial
+state; build and check times; peak RSS of each tool (each runs in its own child process).
+Prints both values, their agreement and the safespec/Storm time and memory ratios.
+"""
+import json, os, subprocess, sys, time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+SAFESPEC = os.path.join(ROOT, "target", "release", "safespec")
+
+STORM_CHILD = r'''
+import sys, time, json, stormpy
+path, consts, label, goal = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+t0 = time.time()
+prog = stormpy.parse_prism_program(path)
+props = ['Pmax=? [ F "%s" ]' % label, 'Pmin=? [ F "%s" ]' % label]
+if goal:
+    props += ['Pmax=? [ !"%s" U "%s" ]' % (label, goal), 'Pmin=? [ !"%s" U "%s" ]' % (label, goal)]
+if consts:
+    em = prog.expression_manager
+    defs = {}
+    for kv in consts.split(","):
+        k, v = kv.split("=")
+        var = prog.get_constant(k).expression_variable
+        if v in ("true", "false"):
+            defs[var] = em.boolean(v == "true")
+        elif "." in v:
+            defs[var] = em.rational(stormpy.Rational(v))
+        else:
+            defs[var] = em.integer(int(v))
+    prog = prog.define_undefined_constants(defs).substitute_constants()
+formulas = stormpy.parse_properties(";".join(props), prog)
+model = stormpy.build_model(prog, formulas)
+t1 = time.time()
+vals = []
+init = model.initial_states[0]
+for f in formulas:
+    r = stormpy.model_checking(model, f)
+    vals.append(r.get_value(init))
+t2 = time.time()
+print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "values": vals,
+                  "build": t1 - t0, "check": t2 - t1}))
+'''
+
+
+def run_child(cmd):
+    t0 = time.time()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = p.communicate()
+    _, status, ru = os.wait4(p.pid, 0) if False else (None, p.returncode, None)
+    return out.decode(), err.decode(), p.returncode, time.time() - t0
+
+
+def measure(cmd):
+    """Run cmd; return (stdout, stderr, rc, wall seconds, peak RSS MiB)."""
+    t0 = time.time()
+    pid = os.fork()
+    if pid == 0:
+        import tempfile
+        os.execvp(cmd[0], cmd)
+    _, status, ru = os.wait4(pid, 0)
+    return status, time.time() - t0, ru.ru_maxrss / 1024.0
+
+
+def run(cmd):
+    t0 = time.time()
+    outf, errf = "/tmp/_bench_out.txt", "/tmp/_bench_err.txt"
+    with open(outf, "w") as o, open(errf, "w") as e:
+        pid = os.fork()
+        if pid == 0:
+            os.dup2(o.fileno(), 1)
+            os.dup2(e.fileno(), 2)
+            os.execvp(cmd[0], cmd)
+        _, status, ru = os.wait4(pid, 0)
+    wall = time.time() - t0
+    return open(outf).read(), open(errf).read(), os.waitstatus_to_exitcode(status), wall, ru.ru_maxrss / 1024.0
+
+
+def main():
+    models = json.load(open(sys.argv[1])) if len(sys.argv) > 1 else []
+    py = os.path.join(ROOT, "bench", ".venv", "bin", "python")
+    worst = 0.0
+    for m in models:
+        path, consts, label, goal = m["path"], m.get("consts", ""), m["label"], m.get("goal", "")
+        so, se, rc, wall_s, mem_s = run([py, "-c", STORM_CHILD, path, consts, label, goal])
+        if rc != 0:
+            print(f"{m['name']}: storm failed: {se.strip()[-400:]}")
+            continue
+        storm = json.loads(so.strip().splitlines()[-1])
+        cmd = [SAFESPEC, "verify", "--prism", path, "--label", label, "--format", "json", "--stats"]
+        if goal:
+            cmd += ["--goal", goal]
+        if consts:
+            cmd += ["--const", consts]
+        oo, oe, rc, wall_o, mem_o = run(cmd)
+        if rc != 0:
+            print(f"{m['name']}: safespec failed: {oe.strip()[-400:]}")
+            continue
+        ours = json.loads(oo)
+        stats = dict(l.split() for l in oe.strip().splitlines() if len(l.split()) == 2)
+        keys = ["pmax", "pmin"] + (["reach_avoid_max", "reach_avoid_min"] if goal else [])
+        diffs = [abs(ours[k]["value"] - v) for k, v in zip(keys, storm["values"])]
+        worst = max([worst] + diffs)
+        tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))
+        print(f"{m['name']}: states {ours['states']} (storm {storm['states']}), transitions {ours['transitions']} (storm {storm['transitions']})")
+        for k, v, d in zip(keys, storm["values"], diffs):
+            print(f"  {k:16} safespec {ours[k]['value']:.10f} [{ours[k]['lower']:.10f}, {ours[k]['upper']:.10f}]  storm {v:.10f}  |diff| {d:.2e}")
+        st = storm["build"] + storm["check"]
+        print(f"  time: safespec build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s); storm build {storm['build']:.3f}s check {storm['check']:.3f}s (process {wall_s:.3f}s)")
+        print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")
+    print(f"max |diff| over all values: {worst:.2e} ({'agree' if worst <= 1e-6 else 'DISAGREE'} within 1e-6)")
+
+
+if __name__ == "__main__":
+    main()

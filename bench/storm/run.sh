@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Compare safespec with Storm (via stormpy) on QVBS models and generated gridworlds.
+# Usage: bench/storm/run.sh [N ...]   (gridworld sizes; default 100 300 1000)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+venv="$root/bench/.venv"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -c "import stormpy" 2>/dev/null || "$venv/bin/pip" install -q stormpy
+(cd "$root" && cargo build --release -q)
+sizes=("${@:-100 300 1000}")
+[ $# -eq 0 ] && sizes=(100 300 1000)
+tmp="$(mktemp -d)"
+q="/work/shared/benchmarks/qvbs"
+[ -d "$q" ] || q="$root/../shared/benchmarks/qvbs"
+models="["
+models+="{\"name\":\"consensus.2 K=2\",\"path\":\"$q/consensus/consensus.2.prism\",\"consts\":\"K=2\",\"label\":\"finished\"},"
+models+="{\"name\":\"csma.2-2\",\"path\":\"$q/csma/csma.2-2.prism\",\"label\":\"all_delivered\"},"
+models+="{\"name\":\"firewire.false delay=3\",\"path\":\"$q/firewire/firewire.false.prism\",\"consts\":\"delay=3,deadline=200\",\"label\":\"done\"},"
+models+="{\"name\":\"pacman MAXSTEPS=5\",\"path\":\"$q/pacman/pacman.nm\",\"consts\":\"MAXSTEPS=5\",\"label\":\"Crash\"},"
+models+="{\"name\":\"resource-gathering B=200\",\"path\":\"$q/resource-gathering/resource-gathering.pm\",\"consts\":\"B=200,GOLD_TO_COLLECT=15,GEM_TO_COLLECT=15\",\"label\":\"success\"},"
+for n in "${sizes[@]}"; do
+  python3 "$root/bench/gridworld.py" "$n" "$tmp/grid$n"
+  models+="{\"name\":\"gridworld N=$n\",\"path\":\"$tmp/grid$n.prism\",\"label\":\"hole\",\"goal\":\"goal\"},"
+done
+models="${models%,}]"
+echo "$models" > "$tmp/models.json"
+"$venv/bin/python" "$here/compare.py" "$tmp/models.json"
