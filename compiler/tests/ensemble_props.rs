@@ -193,3 +193,38 @@ fn every_sobol_dimension_is_stratified() {
     assert_eq!(cells, (0..16).collect::<Vec<_>>());
     assert!(sobol(4, SOBOL_MAX_DIMS + 1, 0).is_none());
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, ..ProptestConfig::default() })]
+
+    #[test]
+    fn sound_holds_over_two_parameter_boxes(a in 0.5..3.0f64, b in 0.0..1.0f64, x in 0.0..2.0f64, u in 0.1..2.0f64) {
+        let src = format!(
+            "spec t\nstate x: real in [-100, 100] init 1\naction u: real in [0.1, 2]\n\
+             param p: real in [0, 2] true 1\nparam q: real in [-1, 1] true 0\n\
+             dynamics {{\n  x' = x - u * sin({a} * p) * q - {b} * q * q * u * u\n}}\nunsafe bad: x < 0\nreward x'\n\
+             ensemble {{\n  p: grid 3\n  q: corners\n  verdict sound\n}}\n"
+        );
+        let m = safespec_lang::check_source(&src).model.unwrap();
+        let sim = AnalyticSim::new(&m).unwrap();
+        let ens = Ensemble::new(&sim, &m, model_bounds(&m)).unwrap();
+        let grid = |x: f64, u: f64| {
+            (0..=120).all(|i| (0..=120).all(|j| {
+                let p = 2.0 * f64::from(i) / 120.0;
+                let q = -1.0 + 2.0 * f64::from(j) / 120.0;
+                sim.step(&[x], &[u], &[p, q]).unwrap().is_safe()
+            }))
+        };
+        if ens.judge(&[x], &[u]).unwrap().safe {
+            prop_assert!(grid(x, u));
+        }
+        let settings = ActionSettings { max_evaluations: 20_000, ..ActionSettings::default() };
+        let set = safe_actions(&ens, &[x], &[Interval::new(0.1, 2.0)], settings).unwrap();
+        for iv in set.intervals.unwrap() {
+            for t in 0..=3 {
+                let uu = iv.lo + iv.width() * f64::from(t) / 3.0;
+                prop_assert!(grid(x, uu), "u={} in {:?}", uu, iv);
+            }
+        }
+    }
+}

@@ -159,6 +159,8 @@ pub fn proven_safe_intervals(
     let mut stack: Vec<(Interval, Vec<Vec<Interval>>)> = vec![(range, vec![params.to_vec()])];
     let mut spent = 0usize;
     while let Some((a, ps)) = stack.pop() {
+        // Parameter splits allowed for this action interval before splitting the interval itself.
+        let mut splits_left = 16 + 2 * ps.len();
         let mut todo = ps;
         let mut unknown = Vec::new();
         let mut dead = false;
@@ -186,7 +188,8 @@ pub fn proven_safe_intervals(
                             break;
                         }
                         BoxSafety::Safe => match rel_p(&b) {
-                            Some((i, rp)) if rp > MIN_REL_PARAM => {
+                            Some((i, rp)) if rp > MIN_REL_PARAM && splits_left > 0 => {
+                                splits_left -= 1;
                                 let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
                                 let mut left = b.clone();
                                 let mut right = b;
