@@ -52,6 +52,8 @@ pub struct Map {
     pub cells: Vec<Vec<Cell>>,
     /// How many parameter instances each cell ran.
     pub instances: usize,
+    /// What the map shows, e.g. `step_descent: ensemble of 24 instances, verdict fraction >= 0.7`.
+    pub title: String,
 }
 
 fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -137,7 +139,17 @@ pub fn compute(model: &Model, n_state: usize, n_action: usize, mode: Mode) -> Re
         }
         rows.push(row);
     }
-    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len() })
+    let title = match mode {
+        Mode::True => format!("{}: true parameter values", model.name),
+        Mode::Ensemble => {
+            let rule = match verdict {
+                Verdict::Fraction(f) => format!("fraction >= {f}"),
+                _ => "all".to_string(),
+            };
+            format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len())
+        }
+    };
+    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title })
 }
 
 impl Map {
@@ -258,12 +270,13 @@ impl Map {
     pub fn to_svg(&self) -> String {
         let (cw, ch) = (6.0, 6.0);
         let (na, ns) = (self.action_values.len(), self.state_values.len());
-        let (left, top, bottom, legend) = (60.0, 20.0, 50.0, 190.0);
+        let (left, top, bottom, legend) = (60.0, 34.0, 50.0, 190.0);
         let (pw, ph) = (na as f64 * cw, ns as f64 * ch);
         let (w, h) = (left + pw + legend, top + ph + bottom);
         let mut s = format!(
             "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
         );
+        let _ = writeln!(s, "<text x=\"{left}\" y=\"20\" font-size=\"13\">{}</text>", esc(&self.title));
         for (i, row) in self.cells.iter().enumerate() {
             for (j, c) in row.iter().enumerate() {
                 let x = left + j as f64 * cw;

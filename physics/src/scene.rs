@@ -171,12 +171,7 @@ fn to_value(v: f64, ty: Type) -> Result<Value, SimError> {
 
 /// An episode as a simulator [`Outcome`].
 pub fn outcome(state: &[f64], p: &StepParams, e: &Episode) -> Outcome {
-    Outcome {
-        next: state.to_vec(),
-        reward: 0.0,
-        violation: e.verdict.map(|v| v.reason()),
-        margin: Some(e.margins.combined(p, e.verdict.is_some())),
-    }
+    Outcome { next: state.to_vec(), reward: 0.0, violation: e.verdict.map(|v| v.reason()), margin: Some(e.margins.combined(p, e.verdict)) }
 }
 
 impl Simulator for StepDescentSim {

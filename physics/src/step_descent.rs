@@ -24,6 +24,19 @@
 //! * **Terrain**: the upper level (`x < 0`, top at `y = h`) and the lower level (`x ≥ 0`, top at
 //!   `y = 0`), both fixed boxes with the same friction.
 //!
+//! * **Episode**: the robot starts level on the upper level, its body centre at
+//!   [`START_X`] (0.6 m before the edge), and drives for `duration` (3 s at 60 Hz by default).
+//!   Unsafe: a fragile part touches the terrain (`fragile_contact:PART`), |pitch| exceeds
+//!   `flip_limit` (`flipped`), or the final body-centre x misses `target_x` by more than
+//!   `tolerance` (`off_target`). The episode stops at the first contact or flip.
+//! * **Conventions**: flipper angles are measured below the horizontal, tip down positive
+//!   (the front flipper points forwards, the rear one backwards); the step edge is at x = 0.
+//!
+//! With the defaults the map over height 0–0.7 m × angle −1–1.5 rad shows the seed's
+//! structure: every angle is safe on low steps; from about 0.28 m raised flippers let the nose
+//! dive onto the camera, from about 0.4 m steeply lowered ones tip the robot over them, the
+//! safe band narrows between the two, and from about 0.63 m no angle is safe.
+//!
 //! Each episode has a fixed time step and is a pure function of its [`StepParams`]
 //! (`enhanced-determinism` is on), so the same inputs give a bit-identical [`Episode`].
 
@@ -150,17 +163,19 @@ pub struct Margins {
 }
 
 impl Margins {
-    /// One signed, dimensionless margin: the smallest of clearance / 5 cm, the flip-limit
-    /// headroom as a fraction of the limit and the position headroom as a fraction of the
-    /// tolerance. ≥ 0 for a safe episode; forced below 0 for an unsafe one.
-    pub fn combined(&self, p: &StepParams, unsafe_: bool) -> f64 {
-        let m = (self.clearance / 0.05)
-            .min((p.flip_limit - self.max_pitch) / p.flip_limit)
-            .min((p.tolerance - self.position_error) / p.tolerance);
-        if unsafe_ {
-            m.min(-f64::EPSILON)
-        } else {
-            m.max(0.0)
+    /// One signed, dimensionless margin. For a safe episode: the smallest of clearance / 5 cm,
+    /// the flip-limit headroom as a fraction of the limit and the position headroom as a
+    /// fraction of the tolerance (≥ 0). For an unsafe one: the term of its reason (< 0), since
+    /// an episode that stopped at a contact or flip never reached its final position.
+    pub fn combined(&self, p: &StepParams, verdict: Option<Unsafe>) -> f64 {
+        let clearance = self.clearance / 0.05;
+        let pitch = (p.flip_limit - self.max_pitch) / p.flip_limit;
+        let position = (p.tolerance - self.position_error) / p.tolerance;
+        match verdict {
+            None => clearance.min(pitch).min(position).max(0.0),
+            Some(Unsafe::FragileContact(_)) => clearance.min(-f64::EPSILON),
+            Some(Unsafe::Flipped) => pitch.min(-f64::EPSILON),
+            Some(Unsafe::OffTarget) => position.min(-f64::EPSILON),
         }
     }
 }

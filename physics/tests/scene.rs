@@ -121,6 +121,11 @@ fn the_simulator_binds_the_spec_arguments() {
     assert_eq!(o.next, vec![0.35]);
     assert_eq!(o.violation.as_deref(), Some("fragile_contact:camera"));
     assert!(o.margin.unwrap() < 0.0);
+    // The signed margin's sign is the verdict's.
+    for (h, a) in [(0.0, 0.0), (0.3, 0.8), (0.6, -1.0), (0.5, 1.5)] {
+        let o = sim.step(&[h], &[a], &[20.0, 0.0, 0.8, 25.0]).unwrap();
+        assert_eq!(o.margin.unwrap() >= 0.0, o.is_safe(), "({h}, {a}): {o:?}");
+    }
 }
 
 #[test]
