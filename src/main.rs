@@ -29,6 +29,8 @@ enum Command {
     Import(cmd::import::Args),
     /// Safety classes (unsafe / critical / safe) per state and shields with verified guarantees.
     Classes(cmd::classes::Args),
+    /// Neyman-Pearson safety classifier (FN = 0) on labelled CSV: `train` and `eval`.
+    Classifier(cmd::classifier::Args),
     /// One step of every plausible parameter instance and the ensemble's cautious verdict.
     Simulate(cmd::simulate::Args),
     /// The actions the cautious ensemble judges safe in a state; the largest and nearest one.
@@ -55,6 +57,7 @@ fn main() -> ExitCode {
         Command::Verify(a) => cmd::verify::run(a),
         Command::Import(a) => cmd::import::run(a),
         Command::Classes(a) => cmd::classes::run(a),
+        Command::Classifier(a) => cmd::classifier::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::SafeActions(a) => cmd::safe_actions::run(a),
         Command::Prune(a) => cmd::prune::run(a),

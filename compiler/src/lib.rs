@@ -9,6 +9,7 @@
 pub mod analytic;
 pub mod ensemble;
 pub mod expr;
+pub mod learn;
 pub mod mdp;
 pub mod observe;
 pub mod sim;

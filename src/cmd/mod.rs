@@ -3,6 +3,7 @@
 pub mod cautious;
 pub mod check;
 pub mod classes;
+pub mod classifier;
 pub mod fmt;
 pub mod import;
 pub mod io;

@@ -1,0 +1,257 @@
+//! `safespec classifier train|eval`: the Neyman-Pearson safety classifier on labelled CSV data
+//! that does not come from a spec's simulator.
+
+use super::io;
+use safespec::compiler::learn::{self, KernelChoice, Labelled, LearnError, MarginRule, TrainConfig};
+use safespec::exit;
+use safespec::runtime::svm::{samples_for_bound_95, zero_event_bound_95, Svm};
+use std::path::PathBuf;
+
+/// Arguments of `classifier`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Sub,
+}
+
+/// `classifier` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum Sub {
+    /// Fit a 2C-SVM on labelled points and threshold it so that no unsafe point is called safe.
+    ///
+    /// CSV: a header of feature names followed by `label`, then one point per line with the
+    /// label `safe` or `unsafe`. A fraction of each class (`--calibration`) is held out to
+    /// place the threshold below every unsafe point the SVM did not see, with a margin; the
+    /// model records the resulting 95 % bound on the false-negative rate.
+    Train(TrainArgs),
+    /// Confusion figures of a model on labelled points (positive = unsafe), with the
+    /// finite-sample certificate. Exit 1 if an unsafe point is classified safe.
+    Eval(EvalArgs),
+}
+
+/// Kernel names on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum KernelArg {
+    /// exp(−γ‖a − b‖²) on standardised features.
+    Rbf,
+    /// a · b on standardised features.
+    Linear,
+}
+
+/// Output formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Format {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object.
+    Json,
+}
+
+/// Arguments of `classifier train`.
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// Labelled CSV (`-` for standard input).
+    #[arg(long)]
+    pub data: String,
+    /// Kernel.
+    #[arg(long, value_enum, default_value_t = KernelArg::Rbf)]
+    pub kernel: KernelArg,
+    /// RBF width on standardised features (default: 1 / (d · feature variance)).
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Cost of a misclassified unsafe point (C+).
+    #[arg(long, default_value_t = 50.0)]
+    pub c_unsafe: f64,
+    /// Cost of a misclassified safe point (C−).
+    #[arg(long, default_value_t = 1.0)]
+    pub c_safe: f64,
+    /// Fraction of each class held out to calibrate the threshold (0 = training data only).
+    #[arg(long, default_value_t = 0.2)]
+    pub calibration: f64,
+    /// Margin below the lowest unsafe calibration score: factor × (k-th lowest − lowest).
+    #[arg(long, default_value_t = MarginRule::default().k)]
+    pub margin_k: usize,
+    /// See `--margin-k`.
+    #[arg(long, default_value_t = MarginRule::default().factor)]
+    pub margin_factor: f64,
+    /// Largest number of kernel centres (Nyström rank).
+    #[arg(long, default_value_t = TrainConfig::default().max_rank)]
+    pub max_rank: usize,
+    /// Solver tolerance (gradient norm relative to the initial one).
+    #[arg(long, default_value_t = TrainConfig::default().eps)]
+    pub tol: f64,
+    /// Newton iteration cap.
+    #[arg(long, default_value_t = TrainConfig::default().max_iter)]
+    pub max_iter: usize,
+    /// Seed of the calibration split and the solver.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Where to write the model (JSON; written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Report format (stdout).
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+}
+
+/// Arguments of `classifier eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// Model written by `classifier train`.
+    #[arg(long)]
+    pub model: String,
+    /// Labelled CSV with the model's feature columns (`-` for standard input).
+    #[arg(long)]
+    pub data: String,
+    /// Also report how many unsafe samples with 0 false negatives this FN-rate bound needs.
+    #[arg(long)]
+    pub fn_bound: Option<f64>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+}
+
+/// Run a `classifier` subcommand.
+pub fn run(args: &Args) -> u8 {
+    let result = match &args.command {
+        Sub::Train(a) => train(a),
+        Sub::Eval(a) => eval(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(msg) => {
+            io::stderr(&format!("error: {msg}\n"));
+            exit::INVALID
+        }
+    }
+}
+
+fn load_data(path: &str) -> Result<Labelled, String> {
+    let text = io::read_text(path)?;
+    Labelled::from_csv(&text).map_err(|e| locate(path, &Labelled::default(), e))
+}
+
+/// `file:line: message` for errors that point at rows.
+fn locate(path: &str, data: &Labelled, e: LearnError) -> String {
+    let line = |i: usize| data.line_of(i).map(|l| l.to_string()).unwrap_or_else(|| format!("point {i}"));
+    match e {
+        LearnError::Csv { line, message } => format!("{path}:{line}: {message}"),
+        LearnError::Conflict { first, second } => {
+            format!("{path}:{}: same features as line {} but the other label", line(second), line(first))
+        }
+        LearnError::NonFinite { row, feature, value } => format!("{path}:{}: feature `{feature}` is {value}", line(row)),
+        other => format!("{path}: {other}"),
+    }
+}
+
+fn train(a: &TrainArgs) -> Result<u8, String> {
+    let data = load_data(&a.data)?;
+    let cfg = TrainConfig {
+        kernel: match a.kernel {
+            KernelArg::Rbf => KernelChoice::Rbf(a.gamma),
+            KernelArg::Linear => KernelChoice::Linear,
+        },
+        c_unsafe: a.c_unsafe,
+        c_safe: a.c_safe,
+        calibration: a.calibration,
+        seed: a.seed,
+        max_rank: a.max_rank,
+        eps: a.tol,
+        max_iter: a.max_iter,
+        margin: MarginRule { k: a.margin_k, factor: a.margin_factor },
+        ..TrainConfig::default()
+    };
+    let trained = learn::train(&data, &cfg).map_err(|e| locate(&a.data, &data, e))?;
+    io::write_atomic(&a.out, trained.model.to_json().as_bytes())?;
+    let r = &trained.report;
+    let cal = &trained.model.file().calibration;
+    match a.format {
+        Format::Json => {
+            let v = serde_json::json!({
+                "out": a.out.display().to_string(),
+                "report": r,
+                "threshold": trained.model.threshold(),
+                "margin": cal.margin,
+                "n_calibration_unsafe": cal.n_calibration_unsafe,
+                "calibration_fn_rate_bound_95": cal.fn_rate_bound_95,
+            });
+            io::stdout(&format!("{v}\n"));
+        }
+        Format::Text => {
+            let bound = cal.fn_rate_bound_95.map(|b| format!("{b:.4}")).unwrap_or_else(|| "none (no calibration split)".into());
+            io::stdout(&format!(
+                "wrote {}\n  train {} points, calibration {} ({} unsafe)\n  centres {}, support vectors {}, fit {:.3} s\n  threshold {:.6} (margin {:.6}); training FN {}\n  95% FN-rate bound from calibration: {bound}\n",
+                a.out.display(),
+                r.n_train,
+                r.n_calibration,
+                cal.n_calibration_unsafe,
+                r.n_centres,
+                r.n_support,
+                r.fit_seconds,
+                trained.model.threshold(),
+                cal.margin,
+                r.train_fn,
+            ));
+        }
+    }
+    Ok(exit::OK)
+}
+
+fn eval(a: &EvalArgs) -> Result<u8, String> {
+    let text = io::read_text(&a.model)?;
+    let model = Svm::from_json(&text).map_err(|e| format!("{}: {e}", a.model))?;
+    let data = load_data(&a.data)?;
+    let ev = learn::evaluate(&model, &data).map_err(|e| locate(&a.data, &data, e))?;
+    let f = model.file();
+    let needed = match a.fn_bound {
+        Some(b) => Some(samples_for_bound_95(b).ok_or_else(|| format!("--fn-bound {b} must be in (0, 1)"))?),
+        None => None,
+    };
+    match a.format {
+        Format::Json => {
+            let v = serde_json::json!({
+                "fn": ev.fn_, "fp": ev.fp, "tp": ev.tp, "tn": ev.tn,
+                "accuracy": ev.accuracy, "precision": ev.precision,
+                "n": ev.n, "n_unsafe": ev.n_unsafe,
+                "n_support": f.training.n_support, "n_centres": f.centres.len(),
+                "fit_seconds": f.training.fit_seconds,
+                "certificate": {
+                    "heldout_fn_rate_bound_95": ev.fn_rate_bound_95,
+                    "calibration_fn_rate_bound_95": f.calibration.fn_rate_bound_95,
+                    "n_calibration_unsafe": f.calibration.n_calibration_unsafe,
+                    "requested_bound": a.fn_bound,
+                    "unsafe_samples_needed": needed,
+                },
+            });
+            io::stdout(&format!("{v}\n"));
+        }
+        Format::Text => {
+            let prec = ev.precision.map(|p| format!("{p:.4}")).unwrap_or_else(|| "undefined (nothing classified unsafe)".into());
+            let mut s = format!(
+                "fn {}  fp {}  tp {}  tn {}\naccuracy {:.4}  precision {prec}\nsupport vectors {}, centres {}, fit {:.3} s\n",
+                ev.fn_,
+                ev.fp,
+                ev.tp,
+                ev.tn,
+                ev.accuracy,
+                f.training.n_support,
+                f.centres.len(),
+                f.training.fit_seconds
+            );
+            match ev.fn_rate_bound_95 {
+                Some(b) => s.push_str(&format!("0 FN among {} unsafe points: FN rate ≤ {b:.3e} (95 %, one-sided)\n", ev.n_unsafe)),
+                None if ev.fn_ > 0 => s.push_str(&format!("{} unsafe points classified safe\n", ev.fn_)),
+                None => s.push_str("no unsafe points: no FN-rate certificate\n"),
+            }
+            if let (Some(b), Some(n)) = (a.fn_bound, needed) {
+                s.push_str(&format!(
+                    "a bound of {b} needs {n} unsafe samples with 0 FN (this set gives {:.3e})\n",
+                    zero_event_bound_95(ev.n_unsafe)
+                ));
+            }
+            io::stdout(&s);
+        }
+    }
+    Ok(if ev.fn_ > 0 { exit::VIOLATED } else { exit::OK })
+}
