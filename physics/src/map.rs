@@ -336,3 +336,70 @@ fn colour(reason: Option<&str>, safe: bool) -> &'static str {
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(safe: bool, reason: Option<&str>) -> Cell {
+        Cell {
+            safe,
+            reason: reason.map(str::to_string),
+            safe_fraction: if safe { 1.0 } else { 0.0 },
+            clearance: 0.1,
+            max_pitch: 0.2,
+            position_error: 0.05,
+        }
+    }
+
+    fn synthetic(rows: &[&str]) -> Map {
+        let cells: Vec<Vec<Cell>> = rows
+            .iter()
+            .map(|r| r.chars().map(|c| if c == '.' { cell(true, None) } else { cell(false, Some("flipped")) }).collect())
+            .collect();
+        Map {
+            state: "h".into(),
+            action: "a".into(),
+            state_values: axis(0.0, 1.0, rows.len()),
+            action_values: axis(-1.0, 1.0, rows.first().map_or(0, |r| r.len())),
+            cells,
+            instances: 1,
+            title: "t".into(),
+        }
+    }
+
+    #[test]
+    fn nothing_safe_from_is_the_lowest_all_unsafe_suffix() {
+        assert_eq!(synthetic(&["...", ".#.", "###", "###", "###"]).nothing_safe_from(), Some(0.5));
+        assert_eq!(synthetic(&["...", "###", ".##"]).nothing_safe_from(), None);
+        assert_eq!(synthetic(&["###", "###"]).nothing_safe_from(), Some(0.0));
+    }
+
+    #[test]
+    fn safe_band_and_counts() {
+        let m = synthetic(&["...", "#..", "###"]);
+        assert_eq!(m.safe_band(), vec![Some((-1.0, 1.0)), Some((0.0, 1.0)), None]);
+        assert_eq!(m.counts(), (5, 4));
+        assert_eq!(m.reasons().get("flipped"), Some(&4));
+    }
+
+    #[test]
+    fn outputs_have_one_entry_per_cell() {
+        let m = synthetic(&["..#", "#.."]);
+        assert_eq!(m.to_csv().lines().count(), 7);
+        let v: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+        assert_eq!(v["safe"][0][2], false);
+        assert_eq!(v["reason"][0][2], "flipped");
+        assert!(v["reason"][0][0].is_null());
+        let svg = m.to_svg();
+        assert_eq!(svg.matches("<rect x=").count(), 6 + 1 + 2, "cells, frame, legend");
+    }
+
+    #[test]
+    fn sound_verdicts_are_refused_and_empty_ensembles_are_unsafe() {
+        assert!(instances::combine(Verdict::Sound, &[true]).is_err());
+        assert!(!instances::combine(Verdict::All, &[]).unwrap());
+        assert!(instances::combine(Verdict::Fraction(0.7), &[true, true, true, false]).unwrap());
+        assert!(!instances::combine(Verdict::Fraction(0.7), &[true, true, false, false]).unwrap());
+    }
+}
