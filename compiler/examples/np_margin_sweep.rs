@@ -52,7 +52,8 @@ fn main() {
                 let t = learn::train(&d, &cfg).unwrap();
                 print!("b{kind} n={n} s={seed} fit={:.3} rank={} |", t.report.fit_seconds, t.report.n_centres);
                 for (j, (k, f)) in rules.iter().enumerate() {
-                    let cfg = TrainConfig { margin: MarginRule { k: *k, factor: *f }, ..cfg.clone() };
+                    let loo = std::env::var("LOO").is_ok();
+                    let cfg = TrainConfig { margin: MarginRule { k: *k, factor: *f, loo }, ..cfg.clone() };
                     let ev = learn::evaluate(&learn::train(&d, &cfg).unwrap().model, &held).unwrap();
                     let prec = ev.precision.unwrap_or(0.0);
                     print!(" {}/{prec:.3}", ev.fn_);

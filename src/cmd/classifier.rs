@@ -75,6 +75,9 @@ pub struct TrainArgs {
     /// See `--margin-k`.
     #[arg(long, default_value_t = MarginRule::default().factor)]
     pub margin_factor: f64,
+    /// Also use the leave-one-out scores of unsafe training points in the margin's tail sample.
+    #[arg(long)]
+    pub loo: bool,
     /// Largest number of kernel centres (Nyström rank).
     #[arg(long, default_value_t = TrainConfig::default().max_rank)]
     pub max_rank: usize,
@@ -159,7 +162,7 @@ fn train(a: &TrainArgs) -> Result<u8, String> {
         max_rank: a.max_rank,
         eps: a.tol,
         max_iter: a.max_iter,
-        margin: MarginRule { k: a.margin_k, factor: a.margin_factor },
+        margin: MarginRule { k: a.margin_k, factor: a.margin_factor, loo: a.loo },
         ..TrainConfig::default()
     };
     let trained = learn::train(&data, &cfg).map_err(|e| locate(&a.data, &data, e))?;

@@ -24,7 +24,7 @@
 //! - [`newton`]: the primal finite Newton method for the cost-sensitive **L2-loss** (squared
 //!   hinge) SVM with an unregularised bias — exact optimum in ~10 iterations, no randomness,
 //!   and a by-product: closed-form leave-one-out scores (weighted-ridge leverage formula on the
-//!   final active set) that [`threshold`] uses as extra held-out evidence;
+//!   final active set) that [`threshold`] can add to its tail sample (`MarginRule::loo`);
 //! - the weights are mapped back to a kernel expansion over the landmarks, so the runtime model
 //!   is the usual "centres, coefficients, bias" form with `rank` centres.
 //!

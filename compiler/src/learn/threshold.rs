@@ -6,7 +6,8 @@
 //! optimistic). So `t` is also put below every unsafe point of a calibration split the SVM never
 //! saw, and then lowered further by a margin that extrapolates the lower tail of the
 //! calibration scores: the gap between the lowest and the k-th lowest unsafe calibration score
-//! estimates how far below the lowest observed score the unseen unsafe scores reach.
+//! estimates how far below the lowest observed score the unseen unsafe scores reach
+//! (default k = 20, factor 1: measured, see [`MarginRule::loo`]).
 //!
 //! Certificate: the threshold lies below all `n` unsafe calibration scores, which are
 //! exchangeable with those of new unsafe points from the same distribution, so with probability
@@ -21,11 +22,16 @@ pub struct MarginRule {
     pub k: usize,
     /// The margin is `factor · (s_(k) − s_(1))`.
     pub factor: f64,
+    /// Add the leave-one-out scores of the unsafe training points to the tail sample. Measured
+    /// on smooth 2-D boundaries (n = 2000 / 5000, 5 seeds × 3 boundaries, 100k held-out): the
+    /// LOO scores are pessimistic, so precision drops, and FN = 0 held in 28 of 30 runs with
+    /// k = 5 against 30 of 30 for the calibration-only rule with k = 20 — hence off by default.
+    pub loo: bool,
 }
 
 impl Default for MarginRule {
     fn default() -> Self {
-        MarginRule { k: 5, factor: 1.0 }
+        MarginRule { k: 20, factor: 1.0, loo: false }
     }
 }
 
@@ -53,7 +59,8 @@ pub fn choose(train_unsafe: &[f64], calibration_unsafe: &[f64], loo_unsafe: &[f6
     let min_train = train_unsafe.iter().map(clean).fold(f64::INFINITY, f64::min);
     let cal: Vec<f64> = calibration_unsafe.iter().map(clean).collect();
     let min_cal = cal.iter().copied().reduce(f64::min);
-    let mut pool: Vec<f64> = cal.iter().copied().chain(loo_unsafe.iter().map(clean)).collect();
+    let loo = if rule.loo { loo_unsafe } else { &[] };
+    let mut pool: Vec<f64> = cal.iter().copied().chain(loo.iter().map(clean)).collect();
     pool.sort_by(f64::total_cmp);
     let base = min_train.min(pool.first().copied().unwrap_or(f64::INFINITY));
     let tail = match (pool.first(), pool.get(rule.k.max(2).min(pool.len()).saturating_sub(1))) {
@@ -79,12 +86,12 @@ mod tests {
 
     #[test]
     fn threshold_is_below_every_unsafe_score() {
-        let t = choose(&[0.5, 2.0], &[0.9, 0.7, 3.0, 0.8], &[], MarginRule { k: 3, factor: 1.0 });
+        let t = choose(&[0.5, 2.0], &[0.9, 0.7, 3.0, 0.8], &[], MarginRule { k: 3, factor: 1.0, loo: false });
         assert!(t.value < 0.5);
         assert_eq!(t.min_unsafe_calibration, Some(0.7));
-        let t = choose(&[0.5, 2.0], &[0.3, 0.4, 0.6], &[], MarginRule { k: 2, factor: 2.0 });
+        let t = choose(&[0.5, 2.0], &[0.3, 0.4, 0.6], &[], MarginRule { k: 2, factor: 2.0, loo: false });
         assert!((t.value - 0.1).abs() < 1e-8, "{}", t.value);
-        let t = choose(&[0.5, 2.0], &[0.6], &[0.2, 0.3], MarginRule { k: 2, factor: 1.0 });
+        let t = choose(&[0.5, 2.0], &[0.6], &[0.2, 0.3], MarginRule { k: 2, factor: 1.0, loo: true });
         assert!((t.value - 0.1).abs() < 1e-8, "{}", t.value);
         let t = choose(&[1.0, f64::NAN], &[], &[], MarginRule::default());
         assert_eq!(t.value, f64::NEG_INFINITY);
