@@ -6,7 +6,9 @@ use super::cautious::{self, named, named_box, Failure, Format};
 use super::io;
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::search::analytic::{run, RunSettings};
+use safespec::compiler::search::sampled;
 use safespec::exit;
+use safespec::lang::model::{Dynamics, Model};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -48,6 +50,9 @@ pub fn run_cmd(args: &Args) -> u8 {
 
 fn go(args: &Args) -> Result<u8, Failure> {
     let model = cautious::load_spec(&args.spec)?;
+    if let Dynamics::Scene(_) = model.dynamics {
+        return go_scene(args, &model);
+    }
     let sim = AnalyticSim::new(&model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
     let observations = match &args.observations {
         Some(p) => cautious::load_observations(p, &sim)?,
@@ -144,6 +149,78 @@ fn go(args: &Args) -> Result<u8, Failure> {
                     "best action safe for the whole plausible set: {a:.6} (real return {})\n",
                     r.map_or("-".into(), |r| format!("{r:.6}"))
                 ));
+            }
+            s.push_str(&format!("real evaluations: {}, unsafe executions: {}\n", report.real_evaluations, report.unsafe_executions));
+            io::stdout(&s);
+        }
+    }
+    Ok(if report.unsafe_executions > 0 { exit::VIOLATED } else { exit::OK })
+}
+
+/// Physics-scene specs: margins and checks over the ensemble instances (not sound between them).
+fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
+    if args.observations.is_some() {
+        return Err(Failure::invalid("--observations: pruning is not available for physics scenes yet"));
+    }
+    let sim = safespec_physics::simulator_for_scene(model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let mut settings = RunSettings::from_model(model).step;
+    settings.max_halvings = 12;
+    let iterations = args.iterations.unwrap_or(model.search.iterations);
+    let report = sampled::run(sim.as_ref(), model, iterations, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    let sense = model.objective.as_ref().map(|o| o.sense);
+    let iters: Vec<Value> = report
+        .iterations
+        .iter()
+        .map(|(it, th)| {
+            json!({
+                "objective": it.objective_in_sense(sense),
+                "step_norm": it.step_norm,
+                "shrunk": it.halvings > 0,
+                "halvings": it.halvings,
+                "active": it.active,
+                "accepted": it.accepted,
+                "status": it.status,
+                "gradient": it.gradient,
+                "theta": named(&report.theta_names, th),
+            })
+        })
+        .collect();
+    let mut fin = json!({"theta": named(&report.theta_names, &report.theta), "objective": report.objective});
+    if states.len() == 1 && actions.len() == 1 {
+        let acts: Vec<Value> =
+            report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
+        fin["actions"] = json!(acts);
+    }
+    let doc = json!({
+        "spec": args.spec,
+        "iterations": iters,
+        "final": fin,
+        "real_evaluations": report.real_evaluations,
+        "unsafe_executions": report.unsafe_executions,
+        "check": format!("ensemble verdict `{}` over {} instances (not sound between instances)", cautious::verdict_name(model.ensemble.verdict), report.instances),
+    });
+    if let Some(out) = &args.out {
+        let policy = json!({"spec": args.spec, "theta": named(&report.theta_names, &report.theta)});
+        io::write_atomic(Path::new(out), cautious::to_json(&policy).as_bytes()).map_err(Failure::invalid)?;
+    }
+    match args.format {
+        Format::Json => io::stdout(&cautious::to_json(&doc)),
+        Format::Human => {
+            let mut s = String::new();
+            for (k, (it, _)) in report.iterations.iter().enumerate() {
+                s.push_str(&format!(
+                    "iter {:>2}  J = {:<12.6}  |Δθ| = {:<10.4}  {}\n",
+                    k + 1,
+                    it.objective_in_sense(sense),
+                    it.step_norm,
+                    it.status
+                ));
+            }
+            s.push_str(&format!("final θ: {}\n", cautious::named_text(&report.theta_names, &report.theta)));
+            for (st, a) in &report.actions {
+                s.push_str(&format!("  at {}: {}\n", cautious::named_text(&states, st), cautious::named_text(&actions, a)));
             }
             s.push_str(&format!("real evaluations: {}, unsafe executions: {}\n", report.real_evaluations, report.unsafe_executions));
             io::stdout(&s);

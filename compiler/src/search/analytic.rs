@@ -14,6 +14,7 @@
 //!   `true` values), records the transitions as observations, and prunes the plausible box with
 //!   them, so later steps may be bolder — never bolder than the box allows.
 
+use super::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, SearchError, SearchProblem, StepSettings};
 use crate::analytic::{margin_expr, AnalyticSim};
@@ -28,9 +29,6 @@ use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Action, Dynamics, Expr, Model, ObjectiveKind, Policy, RewardKind};
 
-/// At most this many policy parameters (the width of the dual numbers).
-pub const MAX_THETA: usize = 8;
-
 type D = Dual<MAX_THETA>;
 
 /// The compiled pieces of the problem.
@@ -39,8 +37,7 @@ struct Compiled {
     next: Vec<Program>,
     reward: Option<Program>,
     margin: Program,
-    policy: Vec<(usize, Program, Expr, f64, f64)>,
-    objective_expr: Option<Program>,
+    policy: PolicyPrograms,
     scratch: usize,
 }
 
@@ -90,13 +87,8 @@ impl Compiled {
                 ))
             }
         };
-        let Some(Policy::Expr { theta, actions, .. }) = &model.policy else {
-            return Err(SearchError::Unsupported("the spec declares no parameterised policy: add `policy { theta …; u = … }`".into()));
-        };
-        if theta.is_empty() || theta.len() > MAX_THETA {
-            return Err(SearchError::Unsupported(format!("the policy needs 1 to {MAX_THETA} θ parameters, it has {}", theta.len())));
-        }
-        let layout = Layout { states: model.states.len(), actions: model.actions.len(), params: model.params.len(), thetas: theta.len() };
+        let policy = PolicyPrograms::new(model)?;
+        let layout = policy.layout;
         let next = next_exprs
             .iter()
             .map(|e| Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("dynamics", er)))
@@ -116,30 +108,15 @@ impl Compiled {
             SearchError::Unsupported("the unsafe predicates have no signed margin (use comparisons joined by `|`, `&`, `!`)".into())
         })?;
         let margin = Program::compile(&m, layout, StateRef::Next).map_err(|er| compile_err("safety margin", er))?;
-        let mut policy = Vec::new();
-        for (i, e) in actions {
-            let (lo, hi) = match model.actions.get(*i) {
-                Some(Action::Var { lo, hi, .. }) => (*lo, *hi),
-                _ => (f64::NEG_INFINITY, f64::INFINITY),
-            };
-            policy.push((*i, Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("policy", er))?, e.clone(), lo, hi));
-        }
-        let objective_expr = match model.objective.as_ref().map(|o| &o.kind) {
-            Some(ObjectiveKind::Expr(e)) => {
-                Some(Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("objective", er))?)
-            }
-            _ => None,
-        };
         let scratch = next
             .iter()
             .chain(reward.iter())
             .chain(std::iter::once(&margin))
-            .chain(policy.iter().map(|p| &p.1))
-            .chain(objective_expr.iter())
             .map(Program::scratch_len)
             .max()
-            .unwrap_or(0);
-        Ok(Compiled { layout, next, reward, margin, policy, objective_expr, scratch })
+            .unwrap_or(0)
+            .max(policy.scratch);
+        Ok(Compiled { layout, next, reward, margin, policy, scratch })
     }
 }
 
@@ -185,17 +162,17 @@ impl<'m> AnalyticProblem<'m> {
                     *slot = *s;
                 }
             }
-            for (i, prog, _, lo, hi) in &self.c.policy {
-                let u = prog.eval(&inp, &mut regs).map_err(eval_err)?;
+            for a in &self.c.policy.actions {
+                let u = a.program.eval(&inp, &mut regs).map_err(eval_err)?;
                 // Clipping to the declared range: the derivative is zero where clipped.
-                let u = if u.value() < *lo {
-                    S::constant(*lo)
-                } else if u.value() > *hi {
-                    S::constant(*hi)
+                let u = if u.value() < a.lo {
+                    S::constant(a.lo)
+                } else if u.value() > a.hi {
+                    S::constant(a.hi)
                 } else {
                     u
                 };
-                if let Some(slot) = inp.get_mut(l.action(*i)) {
+                if let Some(slot) = inp.get_mut(l.action(a.action)) {
                     *slot = u;
                 }
             }
@@ -225,27 +202,7 @@ impl<'m> AnalyticProblem<'m> {
 
     /// The (clipped) action the policy takes in `state`.
     pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
-        let l = self.c.layout;
-        let mut inp = vec![0.0; l.len()];
-        for (k, v) in state.iter().enumerate() {
-            if let Some(slot) = inp.get_mut(l.state(k)) {
-                *slot = *v;
-            }
-        }
-        for (k, t) in theta.iter().enumerate() {
-            if let Some(slot) = inp.get_mut(l.theta(k)) {
-                *slot = *t;
-            }
-        }
-        let mut regs = vec![0.0; self.c.scratch.max(l.len())];
-        let mut a = vec![0.0; l.actions];
-        for (i, prog, _, lo, hi) in &self.c.policy {
-            let u = prog.eval(&inp, &mut regs).map_err(eval_err)?.clamp(*lo, *hi);
-            if let Some(slot) = a.get_mut(*i) {
-                *slot = u;
-            }
-        }
-        Ok(a)
+        self.c.policy.action_at(state, theta)
     }
 
     /// The actions the policy takes at the start states (for reports).
@@ -258,10 +215,10 @@ impl<'m> AnalyticProblem<'m> {
         let th: Vec<Interval> = theta.iter().map(|t| Interval::point(*t)).collect();
         let env = IntervalEnv { state, next: &[], action: &[], param: &[], theta: &th };
         let mut a = vec![Interval::point(0.0); self.c.layout.actions];
-        for (i, _, e, lo, hi) in &self.c.policy {
-            let IVal::Num(u) = interval::eval(e, &env, StateRef::Current).ok()? else { return None };
-            let clipped = Interval::new(u.lo.clamp(*lo, *hi), u.hi.clamp(*lo, *hi));
-            if let Some(slot) = a.get_mut(*i) {
+        for p in &self.c.policy.actions {
+            let IVal::Num(u) = interval::eval(&p.expr, &env, StateRef::Current).ok()? else { return None };
+            let clipped = Interval::new(u.lo.clamp(p.lo, p.hi), u.hi.clamp(p.lo, p.hi));
+            if let Some(slot) = a.get_mut(p.action) {
                 *slot = clipped;
             }
         }
@@ -349,7 +306,7 @@ impl SearchProblem for AnalyticProblem<'_> {
     fn objective(&self, theta: &[f64]) -> Result<(f64, Vec<f64>), SearchError> {
         let n = theta.len();
         let th = Self::seeded(theta);
-        let j: D = if let Some(p) = &self.c.objective_expr {
+        let j: D = if let Some(p) = &self.c.policy.objective {
             let l = self.c.layout;
             let mut inp = vec![D::constant(0.0); l.len()];
             for (k, t) in th.iter().enumerate() {

@@ -8,7 +8,9 @@
 //! specs with expression dynamics and drives the loop with real executions and pruning.
 
 pub mod analytic;
+pub mod policy;
 pub mod qp;
+pub mod sampled;
 
 use qp::{Linearised, QpError, StepProblem};
 use thiserror::Error;

@@ -1,0 +1,104 @@
+//! The spec's parameterised policy compiled for evaluation: `u = expr(state, θ)`, clipped to the
+//! action ranges; also the θ names and initial values, and the closed-form objective if any.
+
+use super::SearchError;
+use crate::expr::{Layout, Program, StateRef};
+use safespec_lang::model::{Action, Expr, Model, ObjectiveKind, Policy};
+
+/// At most this many policy parameters (the width of the dual numbers used for gradients).
+pub const MAX_THETA: usize = 8;
+
+/// One compiled action expression.
+#[derive(Debug, Clone)]
+pub struct ActionProgram {
+    /// Index of the action variable.
+    pub action: usize,
+    /// The compiled expression.
+    pub program: Program,
+    /// The source expression (for interval evaluation).
+    pub expr: Expr,
+    /// Lower clip bound.
+    pub lo: f64,
+    /// Upper clip bound.
+    pub hi: f64,
+}
+
+/// The compiled policy.
+#[derive(Debug, Clone)]
+pub struct PolicyPrograms {
+    /// Input layout (state, next, action, param, θ) shared with the other programs.
+    pub layout: Layout,
+    /// θ names and initial values.
+    pub theta: Vec<(String, f64)>,
+    /// One program per continuous action.
+    pub actions: Vec<ActionProgram>,
+    /// The closed-form objective over θ, if the spec gives one.
+    pub objective: Option<Program>,
+    /// Scratch registers needed by any of the programs.
+    pub scratch: usize,
+}
+
+fn compile_err(what: &str, e: impl std::fmt::Display) -> SearchError {
+    SearchError::Unsupported(format!("cannot compile the {what}: {e}"))
+}
+
+impl PolicyPrograms {
+    /// Compile the policy and closed-form objective of `model`.
+    pub fn new(model: &Model) -> Result<PolicyPrograms, SearchError> {
+        let Some(Policy::Expr { theta, actions, .. }) = &model.policy else {
+            return Err(SearchError::Unsupported("the spec declares no parameterised policy: add `policy { theta …; u = … }`".into()));
+        };
+        if theta.is_empty() || theta.len() > MAX_THETA {
+            return Err(SearchError::Unsupported(format!("the policy needs 1 to {MAX_THETA} θ parameters, it has {}", theta.len())));
+        }
+        let layout = Layout { states: model.states.len(), actions: model.actions.len(), params: model.params.len(), thetas: theta.len() };
+        let mut out = Vec::new();
+        for (i, e) in actions {
+            let (lo, hi) = match model.actions.get(*i) {
+                Some(Action::Var { lo, hi, .. }) => (*lo, *hi),
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            let program = Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("policy", er))?;
+            out.push(ActionProgram { action: *i, program, expr: e.clone(), lo, hi });
+        }
+        let objective = match model.objective.as_ref().map(|o| &o.kind) {
+            Some(ObjectiveKind::Expr(e)) => {
+                Some(Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("objective", er))?)
+            }
+            _ => None,
+        };
+        let scratch = out
+            .iter()
+            .map(|a| a.program.scratch_len())
+            .chain(objective.iter().map(Program::scratch_len))
+            .max()
+            .unwrap_or(0)
+            .max(layout.len());
+        Ok(PolicyPrograms { layout, theta: theta.clone(), actions: out, objective, scratch })
+    }
+
+    /// The (clipped) action the policy takes in `state`.
+    pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+        let l = self.layout;
+        let mut inp = vec![0.0; l.len()];
+        for (k, v) in state.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.state(k)) {
+                *slot = *v;
+            }
+        }
+        for (k, t) in theta.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.theta(k)) {
+                *slot = *t;
+            }
+        }
+        let mut regs = vec![0.0; self.scratch];
+        let mut a = vec![0.0; l.actions];
+        for p in &self.actions {
+            let u = p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?.clamp(p.lo, p.hi);
+            if let Some(slot) = a.get_mut(p.action) {
+                *slot = u;
+            }
+        }
+        Ok(a)
+    }
+}

@@ -1,0 +1,262 @@
+//! Safe policy search for any [`Simulator`] (physics scenes included): margins are the
+//! simulator's signed outcome margins over the ensemble instances, their θ-gradients central
+//! finite differences (a physics episode is not differentiable), and the true check is the
+//! ensemble verdict (`all` or `fraction >= s`) on the instances at every start state.
+//!
+//! This check is only as strong as the ensemble: unlike [`super::analytic`], it is *not* sound
+//! for parameter values between the instances. Reports say so.
+
+use super::policy::{PolicyPrograms, MAX_THETA};
+use super::qp::Linearised;
+use super::{step, Iteration, StepSettings};
+use super::{SearchError, SearchProblem};
+use crate::ensemble::{model_bounds, sampling};
+use crate::expr::scalar::{Dual, Scalar};
+use crate::sim::Simulator;
+use safespec_lang::ast::Sense;
+use safespec_lang::model::{Model, Verdict};
+
+/// Relative step of the central differences.
+const FD_STEP: f64 = 1e-4;
+
+/// The problem over an ensemble of simulator instances.
+pub struct SampledProblem<'a> {
+    sim: &'a dyn Simulator,
+    policy: PolicyPrograms,
+    starts: Vec<Vec<f64>>,
+    instances: Vec<Vec<f64>>,
+    verdict: Verdict,
+    sense: Sense,
+}
+
+impl<'a> SampledProblem<'a> {
+    /// Build the problem for `model` simulated by `sim` over `instances`.
+    pub fn new(sim: &'a dyn Simulator, model: &Model, instances: Vec<Vec<f64>>) -> Result<SampledProblem<'a>, SearchError> {
+        let policy = PolicyPrograms::new(model)?;
+        let starts = super::analytic::start_states(model)?;
+        if instances.is_empty() {
+            return Err(SearchError::Unsupported("the ensemble has no instances".into()));
+        }
+        let verdict = match model.ensemble.verdict {
+            Verdict::Sound => Verdict::All,
+            v => v,
+        };
+        let sense = model.objective.as_ref().map(|o| o.sense).unwrap_or(Sense::Maximize);
+        Ok(SampledProblem { sim, policy, starts, instances, verdict, sense })
+    }
+
+    /// The start states.
+    pub fn starts(&self) -> &[Vec<f64>] {
+        &self.starts
+    }
+
+    /// The compiled policy.
+    pub fn policy(&self) -> &PolicyPrograms {
+        &self.policy
+    }
+
+    fn sign(&self) -> f64 {
+        if self.sense == Sense::Maximize {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
+    /// Margin of one episode (a failed simulation counts as maximally unsafe).
+    fn margin(&self, start: &[f64], params: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+        let a = self.policy.action_at(start, theta)?;
+        Ok(match self.sim.step(start, &a, params) {
+            Ok(o) => {
+                o.margin.unwrap_or(if o.is_safe() { 1.0 } else { -1.0 }).min(if o.is_safe() { f64::INFINITY } else { -f64::MIN_POSITIVE })
+            }
+            Err(_) => -1.0,
+        })
+    }
+
+    fn mean_return(&self, theta: &[f64]) -> Result<f64, SearchError> {
+        let mut sum = 0.0;
+        let mut n = 0.0;
+        for s in &self.starts {
+            let a = self.policy.action_at(s, theta)?;
+            for p in &self.instances {
+                sum += self.sim.step(s, &a, p).map_err(|e| SearchError::Eval(e.to_string()))?.reward;
+                n += 1.0;
+            }
+        }
+        Ok(sum / f64::max(n, 1.0))
+    }
+
+    fn required(&self) -> usize {
+        let n = self.instances.len();
+        match self.verdict {
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "small counts")]
+            Verdict::Fraction(s) => ((s * n as f64 - 1e-9).ceil().max(1.0) as usize).min(n),
+            _ => n,
+        }
+    }
+}
+
+fn fd_step(t: f64) -> f64 {
+    FD_STEP * t.abs().max(1.0)
+}
+
+impl SearchProblem for SampledProblem<'_> {
+    fn dim(&self) -> usize {
+        self.policy.theta.len()
+    }
+
+    fn objective(&self, theta: &[f64]) -> Result<(f64, Vec<f64>), SearchError> {
+        let sign = self.sign();
+        if let (Some(p), true) = (&self.policy.objective, theta.len() <= MAX_THETA) {
+            let l = self.policy.layout;
+            let mut inp = vec![Dual::<MAX_THETA>::constant(0.0); l.len()];
+            for (k, t) in theta.iter().enumerate() {
+                if let Some(slot) = inp.get_mut(l.theta(k)) {
+                    *slot = Dual::variable(*t, k);
+                }
+            }
+            let mut regs = vec![Dual::<MAX_THETA>::constant(0.0); self.policy.scratch];
+            let j = p.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?;
+            return Ok((sign * j.v, j.d.iter().take(theta.len()).map(|g| sign * g).collect()));
+        }
+        let j = self.mean_return(theta)?;
+        let mut grad = Vec::with_capacity(theta.len());
+        for k in 0..theta.len() {
+            let h = fd_step(theta.get(k).copied().unwrap_or(0.0));
+            let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
+            if let (Some(u), Some(d)) = (up.get_mut(k), down.get_mut(k)) {
+                *u += h;
+                *d -= h;
+            }
+            grad.push(sign * (self.mean_return(&up)? - self.mean_return(&down)?) / (2.0 * h));
+        }
+        Ok((sign * j, grad))
+    }
+
+    fn constraints(&self, theta: &[f64]) -> Result<Vec<Linearised>, SearchError> {
+        let mut out = Vec::new();
+        for s in &self.starts {
+            for p in &self.instances {
+                let value = self.margin(s, p, theta)?;
+                if value < 0.0 {
+                    // Instances already unsafe at θ are outvoted under `fraction` verdicts;
+                    // linearising them would make the QP infeasible for no reason.
+                    continue;
+                }
+                let mut gradient = Vec::with_capacity(theta.len());
+                for k in 0..theta.len() {
+                    let h = fd_step(theta.get(k).copied().unwrap_or(0.0));
+                    let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
+                    if let (Some(u), Some(d)) = (up.get_mut(k), down.get_mut(k)) {
+                        *u += h;
+                        *d -= h;
+                    }
+                    gradient.push((self.margin(s, p, &up)? - self.margin(s, p, &down)?) / (2.0 * h));
+                }
+                out.push(Linearised { value, gradient });
+            }
+        }
+        Ok(out)
+    }
+
+    fn is_safe(&self, theta: &[f64]) -> Result<bool, SearchError> {
+        let need = self.required();
+        for s in &self.starts {
+            let a = self.policy.action_at(s, theta)?;
+            let safe = self.instances.iter().filter(|p| self.sim.step(s, &a, p).map(|o| o.is_safe()).unwrap_or(false)).count();
+            if safe < need {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// The result of a sampled search run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampledReport {
+    /// θ names in order.
+    pub theta_names: Vec<String>,
+    /// Per iteration: the step and θ after it.
+    pub iterations: Vec<(Iteration, Vec<f64>)>,
+    /// Final θ.
+    pub theta: Vec<f64>,
+    /// Final objective in the spec's sense.
+    pub objective: f64,
+    /// The final policy's actions at the start states.
+    pub actions: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Episodes executed on the real system (true parameters).
+    pub real_evaluations: usize,
+    /// Of those, the unsafe ones (must be 0).
+    pub unsafe_executions: usize,
+    /// Number of ensemble instances the verdicts used.
+    pub instances: usize,
+}
+
+/// Search with the ensemble of `model` simulated by `sim`; each accepted policy is executed
+/// once per start state on the real system when the parameters have true values.
+pub fn run(sim: &dyn Simulator, model: &Model, iterations: u32, settings: &StepSettings) -> Result<SampledReport, SearchError> {
+    let instances = sampling::instances(&model.ensemble.sampling, &model_bounds(model), model.ensemble.seed)
+        .map_err(|e| SearchError::Unsupported(format!("ensemble sampling: {e}")))?;
+    let n_instances = instances.len();
+    let problem = SampledProblem::new(sim, model, instances)?;
+    let mut theta: Vec<f64> = problem.policy.theta.iter().map(|(_, v)| *v).collect();
+    if !problem.is_safe(&theta)? {
+        return Err(SearchError::UnsafeStart(format!("θ = {theta:?} fails the ensemble verdict at a start state")));
+    }
+    let truth: Option<Vec<f64>> = model.params.iter().map(|p| p.true_value).collect();
+    let (mut real, mut unsafe_n) = (0, 0);
+    let mut iters = Vec::new();
+    for _ in 0..iterations {
+        let (next, it) = step(&problem, &theta, settings)?;
+        theta = next;
+        if let (true, Some(t)) = (it.accepted, truth.as_ref()) {
+            for s in problem.starts() {
+                let a = problem.policy.action_at(s, &theta)?;
+                real += 1;
+                if !sim.step(s, &a, t).map(|o| o.is_safe()).unwrap_or(false) {
+                    unsafe_n += 1;
+                }
+            }
+        }
+        let done = !it.accepted;
+        iters.push((it, theta.clone()));
+        if done {
+            break;
+        }
+    }
+    let (j, _) = problem.objective(&theta)?;
+    let actions =
+        problem.starts().iter().map(|s| Ok((s.clone(), problem.policy.action_at(s, &theta)?))).collect::<Result<Vec<_>, SearchError>>()?;
+    Ok(SampledReport {
+        theta_names: problem.policy.theta.iter().map(|(n, _)| n.clone()).collect(),
+        iterations: iters,
+        theta,
+        objective: problem.sign() * j,
+        actions,
+        real_evaluations: real,
+        unsafe_executions: unsafe_n,
+        instances: n_instances,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analytic::AnalyticSim;
+
+    #[test]
+    fn sampled_search_on_egg_curling_stays_safe_for_every_instance() {
+        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();
+        let model = safespec_lang::check_source(&src).model.unwrap();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let s = StepSettings { trust_region: 0.5, regularization: 1.0, margin: 0.0, max_halvings: 30 };
+        let r = run(&sim, &model, 10, &s).unwrap();
+        assert_eq!(r.unsafe_executions, 0);
+        let u = r.actions[0].1[0];
+        // Every instance (p up to 10) keeps the egg on the table: u ≤ e/10.
+        assert!(u <= std::f64::consts::E / 10.0 + 1e-12, "{u}");
+        assert!(u > 0.2, "the search should push close to e/10 ≈ 0.272, got {u}");
+    }
+}
