@@ -6,6 +6,7 @@
 use safespec_compiler::ensemble::{model_bounds, Ensemble};
 use safespec_compiler::sim::{SimError, Simulator};
 use safespec_lang::model::{Model, Verdict};
+use safespec_physics::batch::{step_batch, with_threads, Job};
 use safespec_physics::instances;
 use safespec_physics::map::{self, Mode};
 use safespec_physics::step_descent::{run, Episode, StepParams, Unsafe};
@@ -166,4 +167,20 @@ fn a_small_map_has_the_seed_structure_and_is_deterministic() {
     let again = map::compute(&model, 8, 6, Mode::True).unwrap();
     assert_eq!(m.to_json(), again.to_json());
     assert_eq!(m.to_csv(), again.to_csv());
+}
+
+#[test]
+fn batches_keep_order_and_match_single_steps_on_any_pool() {
+    let sim = StepDescentSim::from_model(&spec()).unwrap();
+    let jobs: Vec<Job> = [(0.0, 0.0), (0.35, -0.5), (0.2, 1.0), (0.6, 0.7)]
+        .iter()
+        .map(|&(h, a)| Job { state: vec![h], action: vec![a], params: vec![20.0, 0.0, 0.8, 25.0] })
+        .collect();
+    let single: Vec<_> = jobs.iter().map(|j| sim.step(&j.state, &j.action, &j.params).unwrap()).collect();
+    for threads in [1, 2] {
+        let batch = with_threads(Some(threads), || step_batch(&sim, &jobs)).unwrap();
+        let batch: Vec<_> = batch.into_iter().map(Result::unwrap).collect();
+        assert_eq!(batch, single, "{threads} threads");
+    }
+    assert!(with_threads(Some(0), || ()).is_err());
 }
