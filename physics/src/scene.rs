@@ -198,3 +198,23 @@ impl Simulator for StepDescentSim {
 pub fn simulator_for_scene(model: &Model) -> Result<Box<dyn Simulator>, Error> {
     Ok(Box::new(StepDescentSim::from_model(model)?))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_language_signature_and_the_physics_agree() {
+        let sig = safespec_lang::scenes::scene("step_descent").unwrap();
+        for arg in sig.args {
+            let field = Field::from_name(arg.name).unwrap_or_else(|| panic!("physics lacks `{}`", arg.name));
+            // A documented default is the physics' default.
+            if let Some(rest) = arg.doc.split("(default ").nth(1) {
+                let v: f64 = rest.split([')', ';']).next().unwrap().trim().parse().unwrap();
+                let mut p = StepParams::default();
+                field.set(&mut p, v);
+                assert_eq!(p, StepParams::default(), "default of `{}`", arg.name);
+            }
+        }
+    }
+}
