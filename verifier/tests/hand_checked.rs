@@ -1,0 +1,240 @@
+//! Hand-checked models with exact expected classes and probabilities, the builder checked
+//! against the reference evaluator, and a "hiding" model on which plain value iteration stops
+//! early with a wrong Pmin.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+
+use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, VarSlot, NO_ACTION, NO_COMMAND};
+use safespec_lang::eval::{eval, Env};
+use safespec_lang::model::{Domain, Model, Value};
+use safespec_verifier::classes::{classify, Class};
+use safespec_verifier::graph::Preds;
+use safespec_verifier::solve::{reach, Reach, SolveOptions, Status};
+
+fn model(src: &str) -> Model {
+    let c = safespec_lang::check_source(src);
+    assert!(!c.has_errors(), "{:?}", c.diagnostics);
+    c.model.unwrap()
+}
+
+fn egg(eps: f64) -> String {
+    format!(
+        "spec egg\nconst eps = {eps}\ndelta 0.05\nstate egg: {{on_table, broken, done}} init on_table\naction push_gently, push_hard, stop\n\
+         transitions {{\n  [push_gently] egg == on_table -> eps: (egg' = broken) + 1 - eps: (egg' = on_table)\n  \
+         [push_hard] egg == on_table -> (egg' = broken)\n  [stop] egg == on_table -> (egg' = done)\n  [] egg != on_table -> true\n}}\n\
+         unsafe broken_egg: egg == broken\ngoal finished: egg == done\n"
+    )
+}
+
+fn names(m: &Mdp, s: usize, allowed: impl Fn(usize) -> bool) -> Vec<String> {
+    m.choices(s).filter(|&c| allowed(c)).map(|c| m.action_name(c).to_string()).collect()
+}
+
+#[test]
+fn egg_classes_eps_below_and_above_delta() {
+    for (eps, gentle_safe) in [(0.01, true), (0.2, false)] {
+        let md = model(&egg(eps));
+        let m = mdp::build(&md, &BuildOptions::default()).unwrap();
+        assert_eq!(m.num_states(), 3);
+        let uns = m.label("unsafe").unwrap().to_vec();
+        let goal = m.label("goal").unwrap().to_vec();
+        let c = classify(&m, &uns, Some(&goal), md.delta, md.delta, &SolveOptions::default());
+        let on_table = 0;
+        let broken = (0..3).find(|&s| uns[s]).unwrap();
+        assert_eq!(c.classes[on_table], Class::Critical, "push_hard breaks the egg surely");
+        assert_eq!(c.classes[broken], Class::Unsafe);
+        let safe = names(&m, on_table, |ch| c.one_step_risk[ch] <= md.delta);
+        if gentle_safe {
+            assert_eq!(safe, vec!["push_gently", "stop"]);
+        } else {
+            assert_eq!(safe, vec!["stop"]);
+        }
+        // Pmin(F unsafe) = 0 (stop), Pmax = 1 (push hard).
+        assert_eq!(c.pmin.at(on_table).value, 0.0);
+        assert_eq!(c.unshielded.worst_pmax_unsafe.value, 1.0);
+        // Every shield that meets the bound really does, and the recommended one keeps the goal.
+        let best = c.shields.iter().filter(|s| s.meets_bound).map(|s| s.best_reach_avoid.unwrap().value).fold(0.0, f64::max);
+        assert_eq!(best, 1.0);
+        // With gentle pushes repeatable forever, the one-step shield has no global guarantee
+        // when eps > 0: Pmax(F unsafe) under it is 1.
+        let one = c.shields.iter().find(|s| s.name == "one_step").unwrap();
+        assert_eq!(one.worst_pmax_unsafe.value, if gentle_safe { 1.0 } else { 0.0 });
+    }
+}
+
+/// Gambler's ruin with two betting actions: the exact hitting probability is known.
+#[test]
+fn gamblers_ruin_exact() {
+    let src = "spec ruin\nstate x: int in [0, 10] init 5\naction bold, timid\ntransitions {\n  \
+               [bold] x > 0 & x < 10 -> 0.4: (x' = x + 1) + 0.6: (x' = x - 1)\n  \
+               [timid] x > 0 & x < 10 -> 0.45: (x' = x + 1) + 0.55: (x' = x - 1)\n  [] x == 0 | x == 10 -> true\n}\n\
+               unsafe ruined: x == 0\ngoal rich: x == 10\n";
+    let m = mdp::build(&model(src), &BuildOptions::default()).unwrap();
+    let goal = m.label("goal").unwrap().to_vec();
+    let ruin = |p: f64, i: i32| {
+        let r = (1.0 - p) / p;
+        (1.0 - r.powi(i)) / (1.0 - r.powi(10))
+    };
+    let preds = Preds::new(&m);
+    let opts = SolveOptions { epsilon: 1e-12, ..SolveOptions::default() };
+    let max = reach(&m, &preds, &Reach { stay: None, target: &goal, opt: OptDir::Max }, &opts).at_initial(&m);
+    let min = reach(&m, &preds, &Reach { stay: None, target: &goal, opt: OptDir::Min }, &opts).at_initial(&m);
+    assert!((max.value - ruin(0.45, 5)).abs() < 1e-9, "{max:?}");
+    assert!((min.value - ruin(0.4, 5)).abs() < 1e-9, "{min:?}");
+    assert!(max.lower <= ruin(0.45, 5) + 1e-12 && ruin(0.45, 5) <= max.upper + 1e-12);
+}
+
+fn to_value(md: &Model, i: usize, v: i64) -> Value {
+    match md.states[i].domain {
+        Domain::Bool => Value::Bool(v != 0),
+        Domain::Enum(e) => Value::Enum(e, v as usize),
+        _ => Value::Int(v),
+    }
+}
+
+fn stored(v: Value) -> i64 {
+    match v {
+        Value::Bool(b) => i64::from(b),
+        Value::Int(i) => i,
+        Value::Enum(_, k) => k as i64,
+        Value::Real(_) => panic!("real"),
+    }
+}
+
+/// Every transition of the built MDP agrees with the reference evaluator.
+#[test]
+fn builder_matches_reference_evaluator() {
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/cliff_grid.safe")).unwrap();
+    for md in [model(&src), model(&egg(0.01))] {
+        let m = mdp::build(&md, &BuildOptions::default()).unwrap();
+        for s in 0..m.num_states() {
+            let vals: Vec<Value> = m.values(s).iter().enumerate().map(|(i, &v)| to_value(&md, i, v)).collect();
+            let env = Env { state: &vals, ..Env::default() };
+            let mut expected: Vec<(usize, Vec<(u64, f64)>)> = Vec::new();
+            for (ci, cmd) in md.commands.iter().enumerate() {
+                if eval(&cmd.guard, &env).unwrap() != Value::Bool(true) {
+                    continue;
+                }
+                let mut dist: Vec<(u64, f64)> = Vec::new();
+                for b in &cmd.branches {
+                    let p = eval(&b.prob, &env).unwrap().as_f64().unwrap();
+                    if p == 0.0 {
+                        continue;
+                    }
+                    let mut next: Vec<i64> = vals.iter().map(|v| stored(*v)).collect();
+                    for (i, e) in &b.updates {
+                        next[*i] = stored(eval(e, &env).unwrap());
+                    }
+                    let code = m.layout.encode(&next).unwrap();
+                    match dist.iter_mut().find(|(c, _)| *c == code) {
+                        Some(x) => x.1 += p,
+                        None => dist.push((code, p)),
+                    }
+                }
+                expected.push((ci, dist));
+            }
+            let got: Vec<(usize, Vec<(u64, f64)>)> = m
+                .choices(s)
+                .filter(|&c| m.choice_command[c] != NO_COMMAND)
+                .map(|c| (m.choice_command[c] as usize, m.dist(c).map(|(t, p)| (m.codes[t], p)).collect()))
+                .collect();
+            assert_eq!(got.len(), expected.len(), "state {}", m.show_state(s));
+            for ((gc, gd), (ec, ed)) in got.iter().zip(&expected) {
+                assert_eq!(gc, ec);
+                assert_eq!(gd.len(), ed.len());
+                for ((a, p), (b, q)) in gd.iter().zip(ed) {
+                    assert_eq!(a, b);
+                    assert!((p - q).abs() < 1e-15);
+                }
+            }
+        }
+    }
+}
+
+/// A ring of `n` states where the agent "hides": each step moves on with probability
+/// `1 - 2e`, and leaks to unsafe or to a safe sink with probability `e` each (action `a`); a
+/// second action leaks `2e` to unsafe. Pmin(F unsafe) = 1/2 exactly, but it takes ~1/e steps
+/// to show.
+fn hiding(n: usize, e: f64) -> Mdp {
+    let unsafe_s = n as u32;
+    let sink = n as u32 + 1;
+    let mut m = Mdp {
+        choice_start: vec![0],
+        trans_start: vec![0],
+        succ: vec![],
+        prob: vec![],
+        choice_action: vec![],
+        choice_command: vec![],
+        actions: vec![],
+        initial: vec![0],
+        layout: StateLayout {
+            vars: vec![VarSlot { name: "s".into(), lo: 0, size: n as u64 + 2, mult: 1, kind: VarKind::Int }],
+            space: n as u64 + 2,
+        },
+        codes: (0..n as u64 + 2).collect(),
+        labels: vec![],
+        rewards: vec![],
+        deadlocks: 0,
+    };
+    let push = |m: &mut Mdp, d: &[(u32, f64)]| {
+        for &(t, p) in d {
+            m.succ.push(t);
+            m.prob.push(p);
+        }
+        m.trans_start.push(m.succ.len() as u32);
+        m.choice_action.push(NO_ACTION);
+        m.choice_command.push(NO_COMMAND);
+    };
+    for i in 0..n {
+        let next = ((i + 1) % n) as u32;
+        push(&mut m, &[(next, 1.0 - 2.0 * e), (unsafe_s, e), (sink, e)]);
+        push(&mut m, &[(next, 1.0 - 2.0 * e), (unsafe_s, 2.0 * e)]);
+        m.choice_start.push(m.choice_action.len() as u32);
+    }
+    for s in [unsafe_s, sink] {
+        push(&mut m, &[(s, 1.0)]);
+        m.choice_start.push(m.choice_action.len() as u32);
+    }
+    let mut uns = vec![false; n + 2];
+    uns[n] = true;
+    m.labels.push(Label { name: "unsafe".into(), states: uns });
+    m
+}
+
+/// Plain value iteration from 0 with the usual "change below 1e-6" stopping rule.
+fn plain_vi_min(m: &Mdp, target: &[bool]) -> f64 {
+    let mut x: Vec<f64> = target.iter().map(|&t| if t { 1.0 } else { 0.0 }).collect();
+    loop {
+        let mut diff: f64 = 0.0;
+        for s in 0..m.num_states() {
+            if target[s] {
+                continue;
+            }
+            let v = m.choices(s).map(|c| m.dist(c).map(|(t, p)| p * x[t]).sum::<f64>()).fold(f64::INFINITY, f64::min);
+            diff = diff.max((v - x[s]).abs());
+            x[s] = v;
+        }
+        if diff < 1e-6 {
+            return x[0];
+        }
+    }
+}
+
+#[test]
+fn hiding_model_is_never_answered_wrongly() {
+    let m = hiding(400, 1e-7);
+    let target = m.label("unsafe").unwrap().to_vec();
+    let plain = plain_vi_min(&m, &target);
+    assert!((plain - 0.5).abs() > 0.4, "plain VI should stop early here (got {plain})");
+    let preds = Preds::new(&m);
+    let q = Reach { stay: None, target: &target, opt: OptDir::Min };
+    // Default: bounds stall, the exact fallback answers.
+    let sol = reach(&m, &preds, &q, &SolveOptions::default());
+    let iv = sol.at_initial(&m);
+    assert!(iv.status != Status::Unknown);
+    assert!((iv.value - 0.5).abs() < 1e-9, "{iv:?}");
+    // Without the exact fallback and a small sweep budget: unknown, with bounds that hold.
+    let opts = SolveOptions { exact_limit: 0, max_sweeps: 2000, ..SolveOptions::default() };
+    let iv = reach(&m, &preds, &q, &opts).at_initial(&m);
+    assert_eq!(iv.status, Status::Unknown);
+    assert!(iv.lower <= 0.5 && 0.5 <= iv.upper, "{iv:?}");
+}
