@@ -578,6 +578,17 @@ mod tests {
     }
 
     #[test]
+    fn awkward_floats_survive_the_json_round_trip() {
+        let mut f = model(Kernel::Rbf { gamma: 0.1 + 0.2 }).file().clone();
+        f.centres = (1..60).map(|j| vec![(j as f64).sqrt() * 1e-7 / 3.0, -(j as f64).ln() / 7.0]).collect();
+        f.coef = (1..60).map(|j| 1.0 / (j as f64 * 0.7) - 0.3).collect();
+        f.threshold = -1.0 / 3.0;
+        let m = Svm::from_parts(f).unwrap();
+        let back = Svm::from_json(&m.to_json()).unwrap();
+        assert_eq!(back, m);
+    }
+
+    #[test]
     fn certificate_figures() {
         assert_eq!(zero_event_bound_95(0), 1.0);
         let b = zero_event_bound_95(1000);
