@@ -73,8 +73,8 @@ pub struct Iteration {
     pub active: usize,
     /// Whether a step was taken.
     pub accepted: bool,
-    /// `step`, `infeasible` (on the boundary), `rejected` (no halving passed the check), or
-    /// `no-improvement`.
+    /// `step`, `infeasible` (on the boundary), `rejected` (no halving passed the check),
+    /// `no-improvement`, or `stationary` (the objective does not change around θ).
     pub status: &'static str,
     /// `analytic` (dual numbers) or `finite-difference` (central, at the trust-region scale,
     /// used where the analytic gradient vanishes).
@@ -122,6 +122,10 @@ pub fn step(problem: &dyn SearchProblem, theta: &[f64], s: &StepSettings) -> Res
             }
         }
         it.gradient = "finite-difference";
+        if grad.iter().all(|g| g.abs() < 1e-12) {
+            it.status = "stationary";
+            return Ok((theta.to_vec(), it));
+        }
     }
     let sp = StepProblem {
         objective_gradient: grad,
