@@ -97,7 +97,7 @@ def run_safespec(sigma, seed):
 
 
 def main():
-    print(f"{'noise':>6} {'seed':>4} | {'SafeOpt best':>12} {'unsafe':>6} {'cpu s':>7} | {'safespec best':>13} {'unsafe':>6} {'evals':>5} {'s':>7} | cpu ratio")
+    print(f"{'noise':>6} {'seed':>4} | {'SafeOpt best':>12} {'unsafe':>6} {'cpu s':>7} | {'safespec best':>13} {'unsafe':>6} {'evals':>5} {'s':>7} | time ratio (safespec wall / SafeOpt CPU)")
     for sigma in (0.0, 0.02):
         for seed in range(int(os.environ.get("SEEDS", "1"))):
             so_best, so_unsafe, so_t = run_safeopt(sigma, seed)
