@@ -155,10 +155,98 @@ enum Instr {
     Jump { to: u32 },
 }
 
+/// The flat instruction set of the fast path: `(dst, a, b)` register operands, one dispatch
+/// per instruction, no per-instruction error exits (see [`Program::eval`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fast {
+    Neg(u32, u32),
+    Not(u32, u32),
+    Abs(u32, u32),
+    Ln(u32, u32),
+    Exp(u32, u32),
+    Sqrt(u32, u32),
+    Sin(u32, u32),
+    Cos(u32, u32),
+    Floor(u32, u32),
+    Ceil(u32, u32),
+    Add(u32, u32, u32),
+    Sub(u32, u32, u32),
+    Mul(u32, u32, u32),
+    Div(u32, u32, u32),
+    Pow(u32, u32, u32),
+    IntPow(u32, u32, u32),
+    Min(u32, u32, u32),
+    Max(u32, u32, u32),
+    Mod(u32, u32, u32),
+    Lt(u32, u32, u32),
+    Le(u32, u32, u32),
+    Gt(u32, u32, u32),
+    Ge(u32, u32, u32),
+    Eq(u32, u32, u32),
+    Ne(u32, u32, u32),
+    Copy(u32, u32),
+    JumpIfZero(u32, u32),
+    Jump(u32),
+}
+
+fn flatten(i: Instr) -> Fast {
+    match i {
+        Instr::Un { dst, op, a } => match op {
+            U::Neg => Fast::Neg(dst, a),
+            U::Not => Fast::Not(dst, a),
+            U::Abs => Fast::Abs(dst, a),
+            U::Ln => Fast::Ln(dst, a),
+            U::Exp => Fast::Exp(dst, a),
+            U::Sqrt => Fast::Sqrt(dst, a),
+            U::Sin => Fast::Sin(dst, a),
+            U::Cos => Fast::Cos(dst, a),
+            U::Floor => Fast::Floor(dst, a),
+            U::Ceil => Fast::Ceil(dst, a),
+        },
+        Instr::Bin { dst, op, a, b } => match op {
+            B::Add => Fast::Add(dst, a, b),
+            B::Sub => Fast::Sub(dst, a, b),
+            B::Mul => Fast::Mul(dst, a, b),
+            B::Div => Fast::Div(dst, a, b),
+            B::Pow => Fast::Pow(dst, a, b),
+            B::IntPow => Fast::IntPow(dst, a, b),
+            B::Min => Fast::Min(dst, a, b),
+            B::Max => Fast::Max(dst, a, b),
+            B::Mod => Fast::Mod(dst, a, b),
+            B::Lt => Fast::Lt(dst, a, b),
+            B::Le => Fast::Le(dst, a, b),
+            B::Gt => Fast::Gt(dst, a, b),
+            B::Ge => Fast::Ge(dst, a, b),
+            B::Eq => Fast::Eq(dst, a, b),
+            B::Ne => Fast::Ne(dst, a, b),
+        },
+        Instr::Copy { dst, src } => Fast::Copy(dst, src),
+        Instr::JumpIfZero { cond, to } => Fast::JumpIfZero(cond, to),
+        Instr::Jump { to } => Fast::Jump(to),
+    }
+}
+
+/// Whether every register operand is below `n` and every jump goes forward within the code.
+fn valid(code: &[Instr], n: u32, result: u32) -> bool {
+    let len = u32::try_from(code.len()).unwrap_or(u32::MAX);
+    result < n
+        && code.iter().enumerate().all(|(pc, i)| {
+            let fwd = |to: u32| usize::try_from(to).is_ok_and(|t| t > pc) && to <= len;
+            match *i {
+                Instr::Un { dst, a, .. } => dst < n && a < n,
+                Instr::Bin { dst, a, b, .. } => dst < n && a < n && b < n,
+                Instr::Copy { dst, src } => dst < n && src < n,
+                Instr::JumpIfZero { cond, to } => cond < n && fwd(to),
+                Instr::Jump { to } => fwd(to),
+            }
+        })
+}
+
 /// A compiled expression. Build with [`Program::compile`], run with [`Program::eval`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Program {
     code: Vec<Instr>,
+    fast: Vec<Fast>,
     spans: Vec<Span>,
     consts: Vec<f64>,
     n_regs: usize,
@@ -417,11 +505,16 @@ impl Program {
                 j @ Instr::Jump { .. } => j,
             };
         }
+        let n_regs = base + l.next_temp;
+        if !valid(&l.code, n_regs, map(result)) {
+            return Err(CompileError::TooLarge);
+        }
         Ok(Program {
+            fast: l.code.iter().copied().map(flatten).collect(),
             code: l.code,
             spans: l.spans,
             consts: l.consts,
-            n_regs: (base + l.next_temp) as usize,
+            n_regs: n_regs as usize,
             result: map(result),
             layout,
             ty: e.ty,
@@ -466,7 +559,149 @@ impl Program {
 
     /// Evaluate with `inputs` (laid out by [`Program::layout`]) using `regs` as scratch
     /// (at least [`Program::scratch_len`] long). Does not allocate.
+    ///
+    /// Runs a fast path that only records *whether* some operation failed (a non-finite result,
+    /// a zero divisor, a comparison with NaN); only then is the program re-run step by step to
+    /// report the first failure and where it happened. Both runs execute the same operations on
+    /// the same values up to that failure, so the result is exactly the checked semantics.
+    #[inline]
     pub fn eval<S: Scalar>(&self, inputs: &[S], regs: &mut [S]) -> Result<S, RunError> {
+        let n_in = self.layout.len();
+        let (Some(ins), true) = (inputs.get(..n_in), regs.len() >= self.n_regs) else {
+            return Err(RunError { kind: RunErrorKind::Dimension, span: Span::default() });
+        };
+        // Element loops rather than `copy_from_slice`: these slices are a handful of values,
+        // where a `memmove` call costs more than the copy.
+        for (r, x) in regs.iter_mut().zip(ins) {
+            *r = *x;
+        }
+        for (r, c) in regs.iter_mut().skip(n_in).zip(self.consts.iter()) {
+            *r = S::constant(*c);
+        }
+        let (v, ok) = self.run_fast(regs);
+        if ok {
+            Ok(v)
+        } else {
+            self.eval_checked(inputs, regs)
+        }
+    }
+
+    #[expect(
+        clippy::indexing_slicing,
+        reason = "Program::compile checked every register index against n_regs and every jump target; eval checked regs.len() >= n_regs"
+    )]
+    #[inline]
+    fn run_fast<S: Scalar>(&self, r: &mut [S]) -> (S, bool) {
+        let r = &mut r[..self.n_regs];
+        let code = self.fast.as_slice();
+        let mut ok = true;
+        let mut pc = 0usize;
+        let fin = |v: S| v.value().is_finite();
+        let nan2 = |x: S, y: S| !(x.value().is_nan() || y.value().is_nan());
+        while pc < code.len() {
+            let ins = code[pc];
+            pc += 1;
+            match ins {
+                Fast::Neg(d, a) => r[d as usize] = -r[a as usize],
+                Fast::Not(d, a) => r[d as usize] = truth(r[a as usize].value() == 0.0),
+                Fast::Abs(d, a) => r[d as usize] = r[a as usize].abs(),
+                Fast::Ln(d, a) => {
+                    let v = r[a as usize].ln();
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Exp(d, a) => {
+                    let v = r[a as usize].exp();
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Sqrt(d, a) => {
+                    let v = r[a as usize].sqrt();
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Sin(d, a) => {
+                    let v = r[a as usize].sin();
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Cos(d, a) => {
+                    let v = r[a as usize].cos();
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Floor(d, a) | Fast::Ceil(d, a) => {
+                    let x = r[a as usize];
+                    let v = if matches!(ins, Fast::Floor(..)) { x.floor() } else { x.ceil() };
+                    ok &= fin(v) && v.value().abs() < 9.0e15;
+                    r[d as usize] = v;
+                }
+                Fast::Add(d, a, b) => {
+                    let v = r[a as usize] + r[b as usize];
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Sub(d, a, b) => {
+                    let v = r[a as usize] - r[b as usize];
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Mul(d, a, b) => {
+                    let v = r[a as usize] * r[b as usize];
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Div(d, a, b) => {
+                    let y = r[b as usize];
+                    let v = r[a as usize] / y;
+                    ok &= y.value() != 0.0 && fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::Pow(d, a, b) => {
+                    let v = r[a as usize].powf(r[b as usize]);
+                    ok &= fin(v);
+                    r[d as usize] = v;
+                }
+                Fast::IntPow(d, a, b) => {
+                    let y = r[b as usize].value();
+                    let v = r[a as usize].powf(r[b as usize]);
+                    ok &= (0.0..=f64::from(u32::MAX)).contains(&y) && fin(v) && v.value().abs() < 9.2e18;
+                    r[d as usize] = v;
+                }
+                Fast::Min(d, a, b) => r[d as usize] = r[a as usize].min(r[b as usize]),
+                Fast::Max(d, a, b) => r[d as usize] = r[a as usize].max(r[b as usize]),
+                Fast::Mod(d, a, b) => {
+                    let y = r[b as usize].value();
+                    ok &= y != 0.0;
+                    r[d as usize] = S::constant(r[a as usize].value().rem_euclid(y));
+                }
+                Fast::Lt(d, a, b) | Fast::Le(d, a, b) | Fast::Gt(d, a, b) | Fast::Ge(d, a, b) => {
+                    let (x, y) = (r[a as usize], r[b as usize]);
+                    ok &= nan2(x, y);
+                    let (p, q) = (x.value(), y.value());
+                    r[d as usize] = truth(match ins {
+                        Fast::Lt(..) => p < q,
+                        Fast::Le(..) => p <= q,
+                        Fast::Gt(..) => p > q,
+                        _ => p >= q,
+                    });
+                }
+                Fast::Eq(d, a, b) => r[d as usize] = truth(r[a as usize].value() == r[b as usize].value()),
+                Fast::Ne(d, a, b) => r[d as usize] = truth(r[a as usize].value() != r[b as usize].value()),
+                Fast::Copy(d, a) => r[d as usize] = r[a as usize],
+                Fast::JumpIfZero(c, to) => {
+                    if r[c as usize].value() == 0.0 {
+                        pc = to as usize;
+                    }
+                }
+                Fast::Jump(to) => pc = to as usize,
+            }
+        }
+        (r[self.result as usize], ok)
+    }
+
+    /// The checked interpreter: stops at the first failing operation with its location.
+    fn eval_checked<S: Scalar>(&self, inputs: &[S], regs: &mut [S]) -> Result<S, RunError> {
         let n_in = self.layout.len();
         let span0 = Span::default();
         let (Some(ins), true) = (inputs.get(..n_in), regs.len() >= self.n_regs) else {
