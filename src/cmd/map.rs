@@ -23,7 +23,7 @@ pub enum Format {
 
 /// Arguments of `map`.
 #[derive(Debug, clap::Args)]
-#[command(long_about = "Simulate every (state, action) cell of a grid and report which are safe.\n\n\
+#[command(after_long_help = "Simulate every (state, action) cell of a grid and report which are safe.\n\n\
 By default each cell runs every parameter instance of the spec's ensemble and combines them with \
 its verdict rule (`verdict all` or `fraction >= s`); with --true it runs the parameters' `true` \
 values only (the \"real\" system). An unsafe cell's reason is the most frequent one among its \
