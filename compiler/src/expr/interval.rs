@@ -227,13 +227,29 @@ pub fn eval(e: &Expr, env: &IntervalEnv<'_>, state_ref: StateRef) -> Result<IVal
             }
         }
         ExprKind::Binary(op, a, b) => binary(*op, a, b, env, state_ref),
-        ExprKind::Call(f, args) => {
-            let mut vals = Vec::with_capacity(args.len());
+        ExprKind::Call(f @ (Func::Min | Func::Max), args) => {
+            // Folded without collecting the arguments (no allocation).
+            let mut acc: Option<Interval> = None;
             for a in args {
-                vals.push(num(ev(a)?)?);
+                let v = num(ev(a)?)?;
+                acc = Some(match acc {
+                    None => v,
+                    Some(x) if *f == Func::Min => Interval { lo: x.lo.min(v.lo), hi: x.hi.min(v.hi) },
+                    Some(x) => Interval { lo: x.lo.max(v.lo), hi: x.hi.max(v.hi) },
+                });
+            }
+            acc.map(IVal::Num).ok_or(Undecided)
+        }
+        ExprKind::Call(f, args) => {
+            let mut vals = [Interval::point(0.0); 2];
+            if args.len() > vals.len() {
+                return Err(Undecided);
+            }
+            for (slot, a) in vals.iter_mut().zip(args) {
+                *slot = num(ev(a)?)?;
             }
             let int = args.iter().all(|a| a.ty == Type::Int);
-            call(*f, &vals, int).map(IVal::Num)
+            call(*f, vals.get(..args.len()).unwrap_or(&[]), int).map(IVal::Num)
         }
     }
 }
