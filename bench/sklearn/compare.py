@@ -7,8 +7,9 @@ training sets of n points, 100k held-out points per seed, several seeds.
 scikit-learn (issue 6's reference set-up): SVC(kernel="rbf", C=10, class_weight={unsafe: 50},
 gamma="scale"); a stratified 20 % calibration split is held out; the threshold is the lowest
 decision value of any unsafe training or calibration point (safe only if strictly below).
-Also shown: the same SVC with safespec's margin rule applied to its calibration scores
-(threshold lowered by the gap between the lowest and k-th lowest unsafe calibration score).
+Also shown: the same SVC with safespec's own margin rule applied to its calibration scores
+(threshold lowered by the gap between the lowest and the 20th lowest unsafe calibration score),
+i.e. both sides under the same FN = 0 threshold rule.
 
 safespec: `classifier train --c-unsafe 500 --c-safe 10` (same costs: C+ = 10 * 50, C- = 10),
 default calibration 0.2, its own threshold rule; then `classifier eval` on the held-out set.
@@ -37,8 +38,10 @@ BOUNDARIES = {
     "circle": lambda x, y: x * x + y * y > 0.45,
     "wave": lambda x, y: y > 0.3 * np.cos(5 * x) + 0.2 * x,
 }
-MARGIN_K = 5
+MARGIN_K = 20  # safespec's default margin rule: k = 20, factor 1
 MARGIN_FACTOR = 1.0
+# Extra `classifier train` arguments for experiments, e.g. SAFESPEC_TRAIN_ARGS="--gamma 3".
+EXTRA = os.environ.get("SAFESPEC_TRAIN_ARGS", "").split()
 
 
 def make(boundary, n, seed):
@@ -83,7 +86,7 @@ def safespec_run(tmp, x, y, heldout_csv, seed):
     model = os.path.join(tmp, "model.json")
     write_csv(train_csv, x, y)
     cmd = [BIN, "classifier", "train", "--data", train_csv, "--c-unsafe", "500", "--c-safe", "10",
-           "--seed", str(seed), "--out", model, "--format", "json"]
+           "--seed", str(seed), "--out", model, "--format", "json"] + EXTRA
     subprocess.run(cmd, check=True, capture_output=True)
     r = subprocess.run([BIN, "classifier", "eval", "--model", model, "--data", heldout_csv, "--format", "json"],
                        capture_output=True, text=True)
@@ -126,7 +129,7 @@ def main():
                 rows.append((b, n, acc))
                 summarise(b, n, acc)
     print("\nSUMMARY (per boundary and n: seeds with held-out FN = 0, total FN, mean precision, mean fit s)")
-    print(f"{'boundary':8} {'n':>5} | {'sklearn plain':>26} | {'sklearn + margin':>26} | {'safespec':>26} | fit ratio")
+    print(f"{'boundary':8} {'n':>5} | {'sklearn plain':>26} | {'sklearn + same rule':>26} | {'safespec':>26} | fit ratio")
     for b, n, acc in rows:
         k = len(acc["sk"])
         def cell(v):

@@ -33,6 +33,7 @@
 //! sits on top of either.
 
 pub mod data;
+pub mod dataset;
 pub mod error;
 pub mod newton;
 pub mod nystrom;

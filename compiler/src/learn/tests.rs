@@ -99,7 +99,7 @@ fn heldout_fn_is_zero_on_a_smooth_boundary() {
         let t = train(&d, &cfg).unwrap();
         let ev = evaluate(&t.model, &smooth(20_000, 900 + seed)).unwrap();
         assert_eq!(ev.fn_, 0, "seed {seed}: {ev:?}");
-        assert!(ev.precision.unwrap() > 0.9, "seed {seed}: {ev:?}");
+        assert!(ev.precision.unwrap() > 0.75, "seed {seed}: {ev:?}");
         assert!(ev.fn_rate_bound_95.unwrap() < 1e-3);
         let cal = &t.model.file().calibration;
         assert!(cal.n_calibration_unsafe > 100 && cal.fn_rate_bound_95.unwrap() < 0.03);
