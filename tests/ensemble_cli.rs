@@ -119,7 +119,7 @@ fn bad_observation_files_get_located_errors_and_exit_2() {
     let o = run(&["prune", EGG, "--observations", bad.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("line 3: observation 2") && e.contains("contradicts the model"), "{e}");
+    assert!(e.contains("bad.csv:3: observation 2") && e.contains("contradicts the model"), "{e}");
     let o = run(&["prune", EGG, "--observations", "/nonexistent/obs.csv"]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -171,7 +171,10 @@ pub fn plausible<'a>(sim: &'a dyn Simulator, model: &Model, obs_file: Option<&st
         return Ok((ens, None));
     };
     let obs = load_observations(path, sim)?;
-    let pruned = observe::prune(sim, model, &declared, &obs).map_err(|e| Failure::invalid(format!("{path}: {e}")))?;
+    let pruned = observe::prune(sim, model, &declared, &obs).map_err(|e| match &e {
+        observe::PruneError::Contradiction { line, .. } => Failure::invalid(format!("{path}:{line}: {e}")),
+        observe::PruneError::Sampling(_) => Failure::invalid(format!("{path}: {e}")),
+    })?;
     let mut ens = Ensemble::new(sim, model, pruned.bounds.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
     ens.instances.clone_from(&pruned.instances);
     Ok((ens, Some(pruned)))

@@ -26,7 +26,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum PruneError {
     /// No plausible parameter explains this observation together with the earlier ones.
-    #[error("line {line}: observation {index} ({values}) contradicts the model: no parameter value in {region} predicts it within the observation noise {noise}")]
+    #[error("observation {index} ({values}) contradicts the model: no parameter value in {region} predicts it within the observation noise {noise}")]
     Contradiction {
         /// 1-based position in the observation list.
         index: usize,
