@@ -21,16 +21,6 @@ enum Command {
     Check(cmd::check::Args),
     /// Format specs canonically (comments are kept); `--check` only reports.
     Fmt(cmd::fmt::Args),
-    /// Ground-truth safety map of a physics-scene spec over a (state, action) grid.
-    Map(cmd::map::Args),
-    /// Model-check a discrete spec's properties (exit 1 if one is violated), or a PRISM model.
-    Verify(cmd::verify::Args),
-    /// Translate a PRISM model (DTMC/MDP) into a spec.
-    Import(cmd::import::Args),
-    /// Safety classes (unsafe / critical / safe) per state and shields with verified guarantees.
-    Classes(cmd::classes::Args),
-    /// Neyman-Pearson safety classifier (FN = 0) on labelled CSV: `train` and `eval`.
-    Classifier(cmd::classifier::Args),
     /// One step of every plausible parameter instance and the ensemble's cautious verdict.
     Simulate(cmd::simulate::Args),
     /// The actions the cautious ensemble judges safe in a state; the largest and nearest one.
@@ -39,6 +29,20 @@ enum Command {
     Prune(cmd::prune::Args),
     /// Play the real system (parameters at their `true` values) and write observations.
     SampleObservations(cmd::sample_observations::Args),
+    /// Model-check a discrete spec's properties (exit 1 if one is violated), or a PRISM model.
+    Verify(cmd::verify::Args),
+    /// Translate a PRISM model (DTMC/MDP) into a spec.
+    Import(cmd::import::Args),
+    /// Safety classes (unsafe / critical / safe) per state and shields with verified guarantees.
+    Classes(cmd::classes::Args),
+    /// Ground-truth safety map of a physics-scene spec over a (state, action) grid.
+    Map(cmd::map::Args),
+    /// Neyman-Pearson safety classifier (FN = 0) on labelled CSV: `train` and `eval`.
+    Classifier(cmd::classifier::Args),
+    /// Safe policy search: QP steps (Clarabel), each re-checked soundly before it is taken.
+    Search(cmd::search::Args),
+    /// The main job: check, then verify + shield (discrete) or ensemble + safe search + re-check (continuous).
+    Run(cmd::run::Args),
 }
 
 fn main() -> ExitCode {
@@ -53,15 +57,17 @@ fn main() -> ExitCode {
     let code = match &cli.command {
         Command::Check(a) => cmd::check::run(a),
         Command::Fmt(a) => cmd::fmt::run(a),
-        Command::Map(a) => cmd::map::run(a),
-        Command::Verify(a) => cmd::verify::run(a),
-        Command::Import(a) => cmd::import::run(a),
-        Command::Classes(a) => cmd::classes::run(a),
-        Command::Classifier(a) => cmd::classifier::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::SafeActions(a) => cmd::safe_actions::run(a),
         Command::Prune(a) => cmd::prune::run(a),
         Command::SampleObservations(a) => cmd::sample_observations::run(a),
+        Command::Verify(a) => cmd::verify::run(a),
+        Command::Import(a) => cmd::import::run(a),
+        Command::Classes(a) => cmd::classes::run(a),
+        Command::Map(a) => cmd::map::run(a),
+        Command::Classifier(a) => cmd::classifier::run(a),
+        Command::Search(a) => cmd::search::run_cmd(a),
+        Command::Run(a) => cmd::run::run(a),
     };
     ExitCode::from(code)
 }

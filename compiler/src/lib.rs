@@ -12,4 +12,5 @@ pub mod expr;
 pub mod learn;
 pub mod mdp;
 pub mod observe;
+pub mod search;
 pub mod sim;

@@ -127,6 +127,15 @@ pub fn step(problem: &dyn SearchProblem, theta: &[f64], s: &StepSettings) -> Res
             return Ok((theta.to_vec(), it));
         }
     }
+    // Normalise the gradient: its direction matters, its size (tiny on near-flat objectives,
+    // huge near a pole of the reward) would otherwise set the step length; λ sets the step
+    // scale (1/λ) and the trust region caps it.
+    let gnorm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+    if gnorm > 0.0 && gnorm.is_finite() {
+        for g in &mut grad {
+            *g /= gnorm;
+        }
+    }
     let sp = StepProblem {
         objective_gradient: grad,
         constraints,

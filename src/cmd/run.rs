@@ -1,0 +1,317 @@
+//! `safespec run SPEC`: the main job in one command — check the spec, then, by model kind:
+//! discrete specs are built, model-checked and shielded; continuous specs get their cautious
+//! ensemble's safe actions, a safe policy search (with real executions and pruning where the
+//! parameters have `true` values), and an independent re-check of the final policy. Progress
+//! goes to stderr, the summary (or `--format json`) to stdout; `--out DIR` keeps the report and
+//! the policy.
+
+use super::cautious::{self, named, named_box};
+use super::io;
+use super::verify::{build_mdp, load_model};
+use safespec::compiler::analytic::AnalyticSim;
+use safespec::compiler::ensemble::actions::{safe_actions, ActionSettings};
+use safespec::compiler::ensemble::{model_bounds, Ensemble};
+use safespec::compiler::mdp;
+use safespec::compiler::search::analytic::{run as search_run, AnalyticProblem, RunSettings};
+use safespec::compiler::search::{sampled, SearchProblem};
+use safespec::exit;
+use safespec::lang::model::{Dynamics, Model, ModelKind};
+use safespec::verifier::check::check_properties;
+use safespec::verifier::classes::{classify, Class};
+use safespec::verifier::solve::SolveOptions;
+use serde_json::{json, Value};
+use std::path::Path;
+use std::time::Instant;
+
+/// Output format of `run`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Format {
+    /// A summary table.
+    #[default]
+    Text,
+    /// One JSON report.
+    Json,
+}
+
+/// Arguments of `run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The spec to run.
+    pub spec: String,
+    /// Keep the report (`report.json`) and the policy (`policy.json`) in this directory.
+    #[arg(long)]
+    pub out: Option<String>,
+    /// Policy-search iterations (default: the spec's `search { iterations }`).
+    #[arg(long, short = 'n')]
+    pub iterations: Option<u32>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+}
+
+/// One row of the summary.
+struct Row {
+    stage: &'static str,
+    ok: bool,
+    text: String,
+}
+
+fn progress(msg: &str) {
+    io::stderr(&format!("[run] {msg}\n"));
+}
+
+/// Run the whole pipeline. Exit 0 when every check holds, 1 when a property is violated or
+/// undecided or a real execution was unsafe, 2 on invalid input.
+pub fn run(args: &Args) -> u8 {
+    let t0 = Instant::now();
+    progress(&format!("checking {}", args.spec));
+    let (src, model) = match load_model(&args.spec) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    let mut rows = vec![Row {
+        stage: "check",
+        ok: true,
+        text: format!(
+            "ok: {} ({}, {} state variable(s), {} action(s), {} parameter(s))",
+            model.name,
+            if model.kind == ModelKind::Discrete { "discrete" } else { "continuous" },
+            model.states.len(),
+            model.actions.len(),
+            model.params.len()
+        ),
+    }];
+    let result = match model.kind {
+        ModelKind::Discrete => discrete(args, &src, &model, &mut rows),
+        ModelKind::Continuous => continuous(args, &model, &mut rows),
+    };
+    let (report, policy) = match result {
+        Ok(x) => x,
+        Err(msg) => {
+            io::stderr(&format!("error: {}: {msg}\n", args.spec));
+            return exit::INVALID;
+        }
+    };
+    let all_ok = rows.iter().all(|r| r.ok);
+    let doc = json!({
+        "spec": args.spec,
+        "verdict": if all_ok { "ok" } else { "violated" },
+        "stages": rows.iter().map(|r| json!({"stage": r.stage, "ok": r.ok, "summary": r.text})).collect::<Vec<_>>(),
+        "report": report,
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    if let Some(dir) = &args.out {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            io::stderr(&format!("error: cannot create `{dir}`: {e}\n"));
+            return exit::INVALID;
+        }
+        let mut files = vec![("report.json", cautious::to_json(&doc))];
+        if let Some(p) = &policy {
+            files.push(("policy.json", cautious::to_json(p)));
+        }
+        for (name, text) in files {
+            if let Err(e) = io::write_atomic(&Path::new(dir).join(name), text.as_bytes()) {
+                io::stderr(&format!("error: {e}\n"));
+                return exit::INVALID;
+            }
+        }
+        progress(&format!("wrote {dir}/report.json"));
+    }
+    match args.format {
+        Format::Json => io::stdout(&cautious::to_json(&doc)),
+        Format::Text => {
+            let mut s = format!("safespec run {}\n", args.spec);
+            for r in &rows {
+                s.push_str(&format!("  {:<10} {:<9} {}\n", r.stage, if r.ok { "ok" } else { "VIOLATED" }, r.text));
+            }
+            s.push_str(&format!(
+                "verdict: {} ({:.2} s)\n",
+                if all_ok { "all checks hold" } else { "a check failed" },
+                t0.elapsed().as_secs_f64()
+            ));
+            io::stdout(&s);
+        }
+    }
+    if all_ok {
+        exit::OK
+    } else {
+        exit::VIOLATED
+    }
+}
+
+type Outcome = Result<(Value, Option<Value>), String>;
+
+fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+    progress("building the explicit MDP");
+    let m = build_mdp(&args.spec, src, model).map_err(|_| "the MDP could not be built".to_string())?;
+    rows.push(Row {
+        stage: "build",
+        ok: true,
+        text: format!("{} states, {} choices, {} transitions", m.num_states(), m.num_choices(), m.num_transitions()),
+    });
+    progress("model checking the properties");
+    let props = mdp::lower_properties(model, &m).map_err(|e| e.to_string())?;
+    let opts = SolveOptions::default();
+    let results = check_properties(&m, &props, &opts);
+    for r in &results {
+        let val = match (r.value, r.lower, r.upper) {
+            (Some(v), Some(l), Some(u)) => format!("{v:.6} in [{l:.6}, {u:.6}]"),
+            (Some(v), _, _) => format!("{v:.6}"),
+            _ => r.note.clone().unwrap_or_default(),
+        };
+        rows.push(Row { stage: "verify", ok: r.holds == Some(true), text: format!("{}: {} = {val}", r.name, r.formula) });
+    }
+    progress("deriving safety classes and shields");
+    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
+    let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
+    let c = classify(&m, &unsafe_set, goal.as_deref(), model.delta, model.delta, &opts);
+    let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
+    let best = c.shields.iter().filter(|s| s.meets_bound).max_by(|a, b| {
+        let key = |r: &&safespec::verifier::classes::ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
+        key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
+    });
+    rows.push(Row {
+        stage: "classes",
+        ok: true,
+        text: format!(
+            "{} unsafe, {} critical, {} safe (δ = {}); shield: {}",
+            count(Class::Unsafe),
+            count(Class::Critical),
+            count(Class::Safe),
+            model.delta,
+            best.map_or("none meets the bound δ".to_string(), |s| format!(
+                "`{}` (worst Pmax(F unsafe) ≤ {:.6}, {} of {} choices allowed)",
+                s.name,
+                s.worst_pmax_unsafe.upper,
+                s.allowed_choices,
+                s.allowed_choices + s.blocked_choices
+            ))
+        ),
+    });
+    let report = json!({
+        "states": m.num_states(),
+        "choices": m.num_choices(),
+        "transitions": m.num_transitions(),
+        "properties": serde_json::to_value(&results).unwrap_or(Value::Null),
+        "classes": {"unsafe": count(Class::Unsafe), "critical": count(Class::Critical), "safe": count(Class::Safe)},
+        "shield": best.map(|s| s.name.clone()),
+    });
+    Ok((report, None))
+}
+
+fn continuous(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+    match &model.dynamics {
+        Dynamics::Scene(_) => scene(args, model, rows),
+        _ => expressions(args, model, rows),
+    }
+}
+
+fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+    let sim = AnalyticSim::new(model).map_err(|e| e.to_string())?;
+    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    let params: Vec<String> = model.params.iter().map(|p| p.name.clone()).collect();
+    progress("building the cautious ensemble");
+    let ens = Ensemble::new(&sim, model, model_bounds(model)).map_err(|e| e.to_string())?;
+    let starts = safespec::compiler::search::analytic::start_states(model).map_err(|e| e.to_string())?;
+    let mut safe_rep = Vec::new();
+    for s in &starts {
+        let sa = safe_actions(&ens, s, &cautious::action_box(model), ActionSettings::default()).map_err(|e| e.to_string())?;
+        let max = sa.max_safe();
+        safe_rep.push(json!({"state": named(&states, s), "max_safe_action": max}));
+        rows.push(Row {
+            stage: "ensemble",
+            ok: true,
+            text: format!(
+                "{} instances, verdict {}; largest safe action at {}: {}",
+                ens.instances.len(),
+                cautious::verdict_name(ens.verdict),
+                cautious::named_text(&states, s),
+                max.map_or("none".into(), |m| format!("{m:.6}"))
+            ),
+        });
+    }
+    if model.policy.is_none() {
+        return Ok((json!({"safe_actions": safe_rep}), None));
+    }
+    progress("searching for a better safe policy");
+    let mut settings = RunSettings::from_model(model);
+    if let Some(n) = args.iterations {
+        settings.iterations = n;
+    }
+    let rep = search_run(model, &[], &settings).map_err(|e| e.to_string())?;
+    rows.push(Row {
+        stage: "search",
+        ok: rep.unsafe_executions == 0,
+        text: format!(
+            "{} iterations, θ = ({}), real return {}, {} real evaluations, {} unsafe",
+            rep.iterations.len(),
+            cautious::named_text(&rep.theta_names, &rep.theta),
+            rep.real_return.map_or("-".into(), |r| format!("{r:.4}")),
+            rep.real_evaluations,
+            rep.unsafe_executions
+        ),
+    });
+    progress("re-checking the final policy independently");
+    let problem = AnalyticProblem::new(model, rep.plausible.clone(), Vec::new()).map_err(|e| e.to_string())?;
+    let safe = problem.is_safe(&rep.theta).map_err(|e| e.to_string())?;
+    rows.push(Row {
+        stage: "verify",
+        ok: safe,
+        text: format!(
+            "policy safe from every start state for every parameter in {}: {}",
+            cautious::box_text(&params, &rep.plausible),
+            if safe { "holds (interval proof)" } else { "NOT proven" }
+        ),
+    });
+    let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
+    let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
+    let report = json!({
+        "safe_actions": safe_rep,
+        "search": {
+            "iterations": rep.iterations.len(),
+            "theta": named(&rep.theta_names, &rep.theta),
+            "actions": acts,
+            "real_return": rep.real_return,
+            "real_evaluations": rep.real_evaluations,
+            "unsafe_executions": rep.unsafe_executions,
+            "plausible": named_box(&params, &rep.plausible),
+        },
+        "policy_safe": safe,
+    });
+    Ok((report, Some(policy)))
+}
+
+fn scene(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+    let sim = safespec_physics::simulator_for_scene(model).map_err(|e| e.to_string())?;
+    if model.policy.is_none() {
+        rows.push(Row { stage: "scene", ok: true, text: "no policy to search; see `safespec map` for the safety map".into() });
+        return Ok((json!({}), None));
+    }
+    progress("searching with the scene ensemble (this runs physics episodes)");
+    let mut settings = RunSettings::from_model(model).step;
+    settings.max_halvings = 12;
+    let rep =
+        sampled::run(sim.as_ref(), model, args.iterations.unwrap_or(model.search.iterations), &settings).map_err(|e| e.to_string())?;
+    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    rows.push(Row {
+        stage: "search",
+        ok: rep.unsafe_executions == 0,
+        text: format!(
+            "{} iterations over {} instances (checked on instances only), θ = ({}), objective {:.4}, {} unsafe of {} real",
+            rep.iterations.len(),
+            rep.instances,
+            cautious::named_text(&rep.theta_names, &rep.theta),
+            rep.objective,
+            rep.unsafe_executions,
+            rep.real_evaluations
+        ),
+    });
+    let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
+    let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
+    Ok((
+        json!({"search": {"theta": named(&rep.theta_names, &rep.theta), "actions": acts, "objective": rep.objective, "unsafe_executions": rep.unsafe_executions}}),
+        Some(policy),
+    ))
+}
