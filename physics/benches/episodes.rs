@@ -20,6 +20,16 @@ fn time<R>(f: impl FnOnce() -> R) -> (R, f64) {
     (r, t.elapsed().as_secs_f64())
 }
 
+/// CPU seconds this process has used (user + system), from `/proc/self/stat` (Linux; 10 ms
+/// resolution). Unlike wall time it does not count time other processes held the cores.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument is ignored.
     let n: usize = std::env::var("EPISODES").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
@@ -32,10 +42,20 @@ fn main() {
     // Warm up.
     let _ = with_threads(Some(1), || par_map(&jobs[..50.min(n)], run)).unwrap();
 
+    let c0 = cpu_seconds();
     let (_, t1) = time(|| with_threads(Some(1), || par_map(&jobs, run)).unwrap());
+    let c1 = cpu_seconds();
     println!("full episode (3 s @ 60 Hz, 180 steps): 1 thread : {:8.0} episodes/s ({:.3} ms each)", per_second(n, t1), 1e3 * t1 / n as f64);
     let (_, tn) = time(|| with_threads(Some(cores), || par_map(&jobs, run)).unwrap());
+    let c2 = cpu_seconds();
     println!("full episode (3 s @ 60 Hz, 180 steps): {cores} threads: {:8.0} episodes/s ({:.2}x)", per_second(n, tn), t1 / tn);
+    if let (Some(c0), Some(c1), Some(c2)) = (c0, c1, c2) {
+        println!(
+            "per CPU second (does not count time other processes held the cores): 1 thread {:.0} episodes/s, {cores} threads {:.0} episodes/s per core",
+            per_second(n, c1 - c0),
+            per_second(n, c2 - c1)
+        );
+    }
 
     // A map-like batch: heights 0..0.7 × angles −1..1.5 (unsafe episodes stop early).
     let mut mixed = Vec::new();
