@@ -263,8 +263,8 @@ fn rbf_sum(dims: &[Vec<f64>], weight: &[f64], coef: &[f64], x: &[f64]) -> f64 {
 #[inline(always)]
 fn exp_nonpositive(a: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52: adding it rounds to an integer
     let a = a.clamp(-700.0, 0.0);
     let shifted = a * LOG2E + SHIFTER;

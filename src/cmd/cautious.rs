@@ -64,13 +64,11 @@ pub fn load_spec(file: &str) -> Result<Model, Failure> {
 }
 
 /// The one place where a model's simulator is built: expression dynamics compile to an
-/// [`AnalyticSim`]; physics scenes are not wired in yet.
+/// [`AnalyticSim`]; physics scenes come from `safespec-physics` (no interval view, so their
+/// verdicts are per instance and their safe sets sampled).
 pub fn simulator_for(model: &Model) -> Result<Box<dyn Simulator>, Failure> {
     match &model.dynamics {
-        Dynamics::Scene(scene) => Err(Failure::invalid(format!(
-            "spec `{}` simulates the physics scene `{}`; scene simulation is not available in this command yet",
-            model.name, scene.name
-        ))),
+        Dynamics::Scene(_) => safespec_physics::simulator_for_scene(model).map_err(|e| Failure::invalid(e.to_string())),
         _ => AnalyticSim::new(model).map(|s| Box::new(s) as Box<dyn Simulator>).map_err(|e| Failure::invalid(e.to_string())),
     }
 }

@@ -16,7 +16,7 @@
 
 use super::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
-use super::{step, Iteration, SearchError, SearchProblem, StepSettings};
+use super::{step, Iteration, SearchError, SearchProblem, StateActions, StepSettings};
 use crate::analytic::{margin_expr, AnalyticSim};
 use crate::ensemble::rng::SplitMix64;
 use crate::ensemble::{actions, model_bounds};
@@ -206,7 +206,7 @@ impl<'m> AnalyticProblem<'m> {
     }
 
     /// The actions the policy takes at the start states (for reports).
-    pub fn start_actions(&self, theta: &[f64]) -> Result<Vec<(Vec<f64>, Vec<f64>)>, SearchError> {
+    pub fn start_actions(&self, theta: &[f64]) -> Result<StateActions, SearchError> {
         self.starts.iter().map(|s| Ok((s.clone(), self.action_at(s, theta)?))).collect()
     }
 
@@ -420,7 +420,7 @@ pub struct RunReport {
     /// Final objective (J under the final plausible set; the spec's sense).
     pub objective: f64,
     /// The final policy's actions at the start states.
-    pub actions: Vec<(Vec<f64>, Vec<f64>)>,
+    pub actions: StateActions,
     /// Episodes executed on the real system.
     pub real_evaluations: usize,
     /// Of those, episodes that ended unsafe (must be 0).

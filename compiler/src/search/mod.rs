@@ -15,6 +15,9 @@ pub mod sampled;
 use qp::{Linearised, QpError, StepProblem};
 use thiserror::Error;
 
+/// `(state, action)` pairs: a policy's actions at its start states.
+pub type StateActions = Vec<(Vec<f64>, Vec<f64>)>;
+
 /// Why the search could not continue (as opposed to "no safe improvement exists").
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SearchError {

@@ -68,10 +68,12 @@ pub fn solve(p: &StepProblem) -> Result<Step, QpError> {
     if n == 0 {
         return Err(QpError::Invalid("no policy parameters".into()));
     }
-    if !(p.trust_region.is_finite() && p.trust_region > 0.0)
-        || !(p.regularization.is_finite() && p.regularization >= 0.0)
-        || !p.margin.is_finite()
-    {
+    let valid = p.trust_region.is_finite()
+        && p.trust_region > 0.0
+        && p.regularization.is_finite()
+        && p.regularization >= 0.0
+        && p.margin.is_finite();
+    if !valid {
         return Err(QpError::Invalid("trust region must be > 0, regularisation ≥ 0, margin finite".into()));
     }
     if p.objective_gradient.iter().any(|g| !g.is_finite()) {

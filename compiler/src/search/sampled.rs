@@ -185,7 +185,7 @@ pub struct SampledReport {
     /// Final objective in the spec's sense.
     pub objective: f64,
     /// The final policy's actions at the start states.
-    pub actions: Vec<(Vec<f64>, Vec<f64>)>,
+    pub actions: super::StateActions,
     /// Episodes executed on the real system (true parameters).
     pub real_evaluations: usize,
     /// Of those, the unsafe ones (must be 0).
