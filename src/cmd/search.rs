@@ -106,7 +106,9 @@ fn go(args: &Args) -> Result<u8, Failure> {
     if states.len() == 1 && actions.len() == 1 {
         let acts: Vec<Value> =
             report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
-        fin["actions"] = json!(acts);
+        if let Some(o) = fin.as_object_mut() {
+            o.insert("actions".into(), json!(acts));
+        }
     }
     let best: Vec<Value> = report.best_safe.iter().map(|(a, r)| json!({"action": a, "real_return": r})).collect();
     let doc = json!({
@@ -191,7 +193,9 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
     if states.len() == 1 && actions.len() == 1 {
         let acts: Vec<Value> =
             report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
-        fin["actions"] = json!(acts);
+        if let Some(o) = fin.as_object_mut() {
+            o.insert("actions".into(), json!(acts));
+        }
     }
     let doc = json!({
         "spec": args.spec,
