@@ -3,6 +3,9 @@
 //! held-out unsafe scores reach, and FN / precision for candidate margin rules.
 //!
 //! `cargo run --release -p safespec-compiler --example np_margin_sweep -- [N...]`
+//! (env: `GAMMA=g`, `RULES=k:factor,...`, `LOO=1`).
+
+#![allow(clippy::unwrap_used, clippy::indexing_slicing, reason = "development sweep, not library code")]
 
 use safespec_compiler::learn::{self, rng::SplitMix, Labelled, MarginRule, TrainConfig};
 

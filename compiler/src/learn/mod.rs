@@ -12,7 +12,8 @@
 //! | linfa-svm 0.8.1 (`pos_neg_weights`, Gaussian kernel) | 0.039 s | 0.275 s | 11.1 s |
 //! | Clarabel 0.11, lifted primal QP, m = 50 Nyström features (n = 1600 / 4000) | — | 0.47 s | 1.49 s |
 //! | Clarabel 0.11, lifted primal QP, m = 100 (n = 1600 / 4000) | — | 1.42 s | 7.7 s |
-//! | **this module: pivoted-Cholesky Nyström + dual coordinate descent** | see `bench/sklearn` | | |
+//! | scikit-learn 1.9.1 SVC on this machine (`bench/sklearn`, 80 % training split, CPU s) | 0.002 s | 0.010 s | 0.033 s |
+//! | **this module: pivoted-Cholesky Nyström + primal Newton** (same runs, wall s) | 0.007 s | 0.017 s | 0.057 s |
 //!
 //! linfa-svm grows super-linearly (85× scikit-learn at n = 5000) and brings ndarray + linfa
 //! (~90 crates); Clarabel's interior point method factors a KKT system with a dense `n × m`
@@ -27,6 +28,11 @@
 //!   final active set) that [`threshold`] can add to its tail sample (`MarginRule::loo`);
 //! - the weights are mapped back to a kernel expansion over the landmarks, so the runtime model
 //!   is the usual "centres, coefficients, bias" form with `rank` centres.
+//!
+//! Under the same FN = 0 threshold rule on 3 smooth 2-D boundaries × 5 seeds (100k held-out
+//! points each), both reach held-out FN = 0 in every run at n = 2000 and 5000; mean precision
+//! safespec / scikit-learn: sine 0.914 / 0.899 and 0.959 / 0.954, circle 0.945 / 0.935 and
+//! 0.968 / 0.970, wave 0.914 / 0.924 and 0.954 / 0.959 (the table in `bench/sklearn`).
 //!
 //! The loss is the squared hinge (LIBLINEAR's `-s 2`), not libsvm's hinge: same 2C-SVM
 //! structure (C+ on unsafe, C− on safe points), smooth objective, and the NP threshold step
@@ -137,7 +143,13 @@ impl TrainConfig {
                 return Err(LearnError::Setting("scaling needs a finite offset and a positive scale per feature".into()));
             }
         }
-        if self.max_rank == 0 || !pos(self.eps) || self.max_iter == 0 || self.margin.k < 2 || !(self.margin.factor >= 0.0) {
+        if self.max_rank == 0
+            || !pos(self.eps)
+            || self.max_iter == 0
+            || self.margin.k < 2
+            || self.margin.factor.is_nan()
+            || self.margin.factor < 0.0
+        {
             return Err(LearnError::Setting("max_rank, eps, max_iter must be positive, margin k ≥ 2 and factor ≥ 0".into()));
         }
         Ok(())

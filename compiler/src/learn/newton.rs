@@ -208,7 +208,7 @@ fn cholesky_solve(h: &mut [f64], p: usize, g: &[f64]) -> Option<Vec<f64>> {
             let l = *h.get(j * p + k)?;
             s -= l * l;
         }
-        if !(s > 0.0) {
+        if s.is_nan() || s <= 0.0 {
             return None;
         }
         let ljj = s.sqrt();
@@ -245,9 +245,8 @@ mod tests {
 
     fn objective(rows: &[f64], m: usize, y: &[f64], c: &[f64], w: &[f64], b: f64) -> f64 {
         let mut f = 0.5 * dot(w, w);
-        for i in 0..y.len() {
-            let o = dot(w, &rows[i * m..i * m + m]) + b;
-            f += c[i] * (1.0 - y[i] * o).max(0.0).powi(2);
+        for ((z, yi), ci) in rows.chunks(m).zip(y).zip(c) {
+            f += ci * (1.0 - yi * (dot(w, z) + b)).max(0.0).powi(2);
         }
         f
     }
