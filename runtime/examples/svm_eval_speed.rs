@@ -34,6 +34,7 @@ fn main() {
     let Ok(svm) = Svm::from_parts(file) else { return };
     let n = 2_000_000;
     let queries: Vec<[f64; 2]> = (0..1024).map(|i| [(i as f64 * 0.013).sin(), (i as f64 * 0.029).cos()]).collect();
+    let cpu0 = cpu_seconds();
     let start = Instant::now();
     let mut safe = 0usize;
     for i in 0..n {
@@ -42,5 +43,19 @@ fn main() {
         }
     }
     let s = start.elapsed().as_secs_f64();
-    println!("{n} queries, 200 centres, 2-D: {s:.3} s = {:.2} M queries/s ({safe} safe)", n as f64 / s / 1e6);
+    let cpu = cpu_seconds() - cpu0;
+    println!(
+        "{n} queries, 200 centres, 2-D: wall {s:.3} s = {:.2} M queries/s; CPU {cpu:.3} s = {:.2} M queries per CPU second ({safe} safe)",
+        n as f64 / s / 1e6,
+        n as f64 / cpu.max(1e-9) / 1e6
+    );
+}
+
+/// User + system CPU seconds of this process (Linux `/proc/self/stat`, 100 ticks/s); 0 elsewhere.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or_default();
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let tick = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
 }
