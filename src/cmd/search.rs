@@ -117,6 +117,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "final": fin,
         "real_evaluations": report.real_evaluations,
         "unsafe_executions": report.unsafe_executions,
+        "polish_steps": report.polish_steps,
         "plausible": named_box(&params, &report.plausible),
         "best_safe_for_plausible_set": best,
     });

@@ -434,6 +434,8 @@ pub struct RunReport {
     pub best_safe: Vec<(f64, Option<f64>)>,
     /// Observations gathered from the real system.
     pub observations: Vec<Observation>,
+    /// Steps taken after the last execution against the final plausible set (not executed).
+    pub polish_steps: usize,
 }
 
 /// Execute `theta` on the real system (true parameters) from each start; returns
@@ -489,6 +491,7 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
     let mut report_iters = Vec::new();
     let (mut real_evals, mut unsafe_execs) = (0usize, 0usize);
     let mut gathered = Vec::new();
+    let mut polish = 0usize;
     {
         let p0 = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
         if !p0.is_safe(&theta)? {
@@ -511,6 +514,19 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         }
     }
     let problem = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
+    if explore {
+        // The last execution may have narrowed the plausible set after the last step: polish
+        // the policy against the final set (steps are still re-checked; none is executed).
+        for _ in 0..settings.iterations {
+            let (next, it) = step(&problem, &theta, &settings.step)?;
+            let done = !it.accepted || it.step_norm < 1e-12;
+            theta = next;
+            polish += 1;
+            if done {
+                break;
+            }
+        }
+    }
     let (objective, _) = problem.objective(&theta)?;
     let objective = if problem.sense == Sense::Maximize { objective } else { -objective };
     let actions = problem.start_actions(&theta)?;
@@ -544,5 +560,6 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         plausible: pr.bounds,
         best_safe,
         observations: gathered,
+        polish_steps: polish,
     })
 }
