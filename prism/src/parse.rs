@@ -29,10 +29,13 @@ pub struct VarDecl {
     pub init: Option<Expr>,
 }
 
+/// One probabilistic update: optional probability and assignments `(variable, value)`.
+pub type Update = (Option<Expr>, Vec<(String, Expr)>);
+
 pub struct Cmd {
     pub action: Option<String>,
     pub guard: Expr,
-    pub updates: Vec<(Option<Expr>, Vec<(String, Expr)>)>,
+    pub updates: Vec<Update>,
     pub loc: Loc,
 }
 

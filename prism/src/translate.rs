@@ -174,7 +174,7 @@ fn mul(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
     }
 }
 
-type Update = (Option<Expr>, Vec<(String, Expr)>);
+use crate::parse::Update;
 
 /// Synchronous product of commands (one per module), as (guard, updates).
 fn product(cmds: &[&Cmd]) -> Result<(Expr, Vec<Update>), PrismError> {

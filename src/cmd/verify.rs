@@ -229,7 +229,21 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
     let t_build = t0.elapsed().as_secs_f64();
     let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_default();
     let preds = Preds::new(&m);
-    let solve = |opt: OptDir, obj: &Objective| check::solve_objective(&m, &preds, opt, obj, opts).at_initial(&m);
+    let solve = |opt: OptDir, obj: &Objective| {
+        let t = Instant::now();
+        let sol = check::solve_objective(&m, &preds, opt, obj, opts);
+        if args.stats {
+            io::stderr(&format!(
+                "objective {opt:?}: {:.3} s, maybe {} states, {} sweeps, {} exact / {} unknown components\n",
+                t.elapsed().as_secs_f64(),
+                sol.maybe_states,
+                sol.sweeps,
+                sol.exact_components,
+                sol.unknown_components
+            ));
+        }
+        sol.at_initial(&m)
+    };
     let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
     let pmax = solve(OptDir::Max, &f);
     let pmin = solve(OptDir::Min, &f);

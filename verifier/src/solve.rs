@@ -34,11 +34,15 @@ pub struct SolveOptions {
     pub exact_limit: usize,
     /// Sweep budget per component before giving up with "unknown".
     pub max_sweeps: u64,
+    /// Work budget per component in transition visits (sweeps × transitions); the sweep
+    /// budget shrinks for large components so that a stalled solve ends in "unknown" in
+    /// bounded time.
+    pub max_work: u64,
 }
 
 impl Default for SolveOptions {
     fn default() -> Self {
-        SolveOptions { epsilon: 1e-6, stall_sweeps: 1000, exact_limit: 1500, max_sweeps: 200_000 }
+        SolveOptions { epsilon: 1e-6, stall_sweeps: 1000, exact_limit: 1500, max_sweeps: 200_000, max_work: 2_000_000_000 }
     }
 }
 
@@ -432,37 +436,52 @@ impl Problem<'_> {
         }
         let mut sweeps = 0u64;
         let has_upper = self.cost.is_none();
+        let mut next_guess = 8u64;
+        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
         loop {
             sweeps += 1;
-            let mut done = true;
+            // The plain upper iteration is only a fallback (the optimistic guess below usually
+            // closes the gap much sooner), so it runs on every 8th sweep.
+            let iterate_upper = has_upper && sweeps.is_multiple_of(8);
+            let mut done = has_upper;
             let mut delta_lo: f64 = 0.0;
+            let mut max_lo: f64 = 0.0;
             for (i, &node) in comp.nodes.iter().enumerate() {
                 let s = node as usize;
                 let (l, c) = self.update(comp, i, lower);
                 let old = at(lower, s);
                 let l = l.max(old);
                 delta_lo = delta_lo.max(l - old);
+                max_lo = max_lo.max(l);
                 put(lower, s, l);
                 if let Some(p) = sol.policy.get_mut(s) {
                     *p = c;
                 }
-                if has_upper {
+                let h = if iterate_upper {
                     let (h, _) = self.update(comp, i, upper);
                     let h = h.min(at(upper, s)).max(l);
                     put(upper, s, h);
-                    done &= met(l, h, eps);
+                    h
                 } else {
-                    done = false;
-                }
+                    at(upper, s)
+                };
+                done &= met(l, h, eps);
             }
             if done {
                 break;
             }
-            let stalled = sweeps % self.opts.stall_sweeps == 0;
+            if has_upper && sweeps >= next_guess && (delta_lo <= 0.5 * eps * max_lo || delta_lo <= 1e-17) {
+                if self.optimistic(comp, lower, upper) {
+                    break;
+                }
+                next_guess = sweeps + sweeps.max(8);
+            }
+            let stalled = sweeps.is_multiple_of(self.opts.stall_sweeps.max(1));
             let lower_settled =
                 !has_upper && delta_lo <= eps * 1e-3 * comp.nodes.iter().map(|&s| at(lower, s as usize)).fold(0.0, f64::max);
-            if (stalled || lower_settled) && comp.nodes.len() <= self.opts.exact_limit {
-                if self.exact(comp, pos, lower, upper, sol) {
+            if (stalled || lower_settled) && comp.nodes.len() <= self.opts.exact_limit && self.exact(comp, pos, lower, upper, sol) {
+                {
                     sol.exact_components += 1;
                     for &node in &comp.nodes {
                         if let Some(e) = sol.exact.get_mut(node as usize) {
@@ -472,12 +491,52 @@ impl Problem<'_> {
                     break;
                 }
             }
-            if sweeps >= self.opts.max_sweeps || (lower_settled && comp.nodes.len() > self.opts.exact_limit) {
+            if sweeps >= budget || (lower_settled && comp.nodes.len() > self.opts.exact_limit) {
                 sol.unknown_components += 1;
                 break;
             }
         }
         sol.sweeps += sweeps;
+    }
+
+    /// Optimistic value iteration (Hartmanns & Kaminski 2020): guess an upper bound just above
+    /// the converged lower bound and verify it by Gauss–Seidel sweeps from the guess. A sweep in
+    /// which no value increases proves the result a pre-fixpoint of the Bellman operator, hence
+    /// (the fixpoint being unique on these states) an upper bound. On success the upper bounds
+    /// are tightened and true is returned; otherwise they are restored.
+    fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64]) -> bool {
+        let eps = self.opts.epsilon;
+        let saved: Vec<f64> = comp.nodes.iter().map(|&s| at(upper, s as usize)).collect();
+        for &node in &comp.nodes {
+            let s = node as usize;
+            let l = at(lower, s);
+            put(upper, s, (l + eps * l + 1e-15).min(at(upper, s)).max(l));
+        }
+        for _ in 0..256 {
+            let mut decreasing = true;
+            let mut all_met = true;
+            for (i, &node) in comp.nodes.iter().enumerate() {
+                let s = node as usize;
+                let (h, _) = self.update(comp, i, upper);
+                if h > at(upper, s) {
+                    decreasing = false;
+                }
+                all_met &= met(at(lower, s), h, eps);
+                put(upper, s, h);
+            }
+            if decreasing {
+                for (&node, &old) in comp.nodes.iter().zip(&saved) {
+                    let s = node as usize;
+                    let h = at(upper, s).min(old).max(at(lower, s));
+                    put(upper, s, h);
+                }
+                return all_met;
+            }
+        }
+        for (&node, &old) in comp.nodes.iter().zip(&saved) {
+            put(upper, node as usize, old);
+        }
+        false
     }
 
     /// A component of one node: `x = opt_c (cost_c + self_c x + rest_c)` in closed form.

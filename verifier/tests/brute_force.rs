@@ -2,7 +2,7 @@
 //! deterministic policy, solve each induced Markov chain exactly with a dense linear solve,
 //! and take the optimum. Bounded reachability is checked against an enumeration of every
 //! step-dependent deterministic policy.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing, clippy::needless_range_loop)]
 
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;

@@ -1,7 +1,7 @@
 //! Hand-checked models with exact expected classes and probabilities, the builder checked
 //! against the reference evaluator, and a "hiding" model on which plain value iteration stops
 //! early with a wrong Pmin.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing, clippy::needless_range_loop)]
 
 use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, VarSlot, NO_ACTION, NO_COMMAND};
 use safespec_lang::eval::{eval, Env};
