@@ -1,0 +1,152 @@
+//! `safespec verify`, `classes` and `import` driven through the CLI, including a few small
+//! QVBS instances checked against the reference state counts and values in references.json.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_safespec"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn qvbs() -> Option<PathBuf> {
+    let p = root().join("../shared/benchmarks/qvbs");
+    p.exists().then_some(p)
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = bin().args(args).current_dir(root()).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s).unwrap_or_else(|e| panic!("bad JSON ({e}): {s}"))
+}
+
+#[test]
+fn egg_table_holds_with_exact_values() {
+    let (code, out, err) = run(&["verify", "specs/egg_table.safe", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let j = json(&out);
+    assert_eq!(j["states"], 2);
+    assert_eq!(j["choices"], 3);
+    assert_eq!(j["transitions"], 4);
+    let p = &j["properties"][0];
+    assert_eq!(p["name"], "gentle_first_push");
+    assert_eq!(p["holds"], true);
+    assert!((p["value"].as_f64().unwrap() - 0.01).abs() < 1e-12);
+    assert!(p["lower"].as_f64().unwrap() <= 0.01 && 0.01 <= p["upper"].as_f64().unwrap());
+}
+
+#[test]
+fn violated_property_exits_1() {
+    let dir = std::env::temp_dir().join(format!("safespec-verify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("egg_bad.safe");
+    let src = std::fs::read_to_string(root().join("specs/egg_table.safe")).unwrap().replace("<= 0.05", "<= 0.001");
+    std::fs::write(&spec, src).unwrap();
+    let (code, out, _) = run(&["verify", spec.to_str().unwrap(), "--format", "json"]);
+    assert_eq!(code, 1);
+    assert_eq!(json(&out)["properties"][0]["holds"], false);
+}
+
+#[test]
+fn cliff_grid_reach_avoid() {
+    let (code, out, err) = run(&["verify", "specs/cliff_grid.safe", "--format", "json"]);
+    assert!(code == 0 || code == 1, "{err}");
+    let j = json(&out);
+    assert_eq!(j["states"], 24);
+    let p = j["properties"].as_array().unwrap().iter().find(|p| p["name"] == "reach_safely").unwrap();
+    let (lo, hi) = (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap());
+    assert!(lo <= hi && hi - lo <= 2e-6 * hi);
+    assert!((p["value"].as_f64().unwrap() - 0.995_459).abs() < 1e-5);
+}
+
+#[test]
+fn classes_shield_meets_bound_and_keeps_goal() {
+    let (code, out, err) = run(&["classes", "specs/cliff_grid.safe", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let j = json(&out);
+    let rec = j["recommended_shield"].as_str().unwrap();
+    let s = j["shields"].as_array().unwrap().iter().find(|s| s["name"] == rec).unwrap();
+    assert_eq!(s["meets_bound"], true);
+    assert!(s["worst_pmax_unsafe"]["upper"].as_f64().unwrap() <= j["bound"].as_f64().unwrap());
+    assert!(s["best_reach_avoid"]["value"].as_f64().unwrap() > 0.99);
+    // The one-step shield has no global guarantee on this grid.
+    let one = j["shields"].as_array().unwrap().iter().find(|s| s["name"] == "one_step").unwrap();
+    assert_eq!(one["worst_pmax_unsafe"]["value"].as_f64().unwrap(), 1.0);
+    assert_eq!(j["per_state"].as_array().unwrap().len(), 24);
+}
+
+#[test]
+fn continuous_spec_is_not_yet_supported() {
+    let (code, _, err) = run(&["verify", "specs/egg_curling.safe"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not yet supported for continuous specs"), "{err}");
+}
+
+#[test]
+fn unsupported_prism_is_a_located_error() {
+    let dir = std::env::temp_dir().join(format!("safespec-prism-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("m.prism");
+    std::fs::write(&f, "ctmc\nmodule m\n x : [0..1];\n [] x=0 -> 2 : (x'=1);\nendmodule\n").unwrap();
+    let (code, _, err) = run(&["import", f.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains(":1:1: error") && err.contains("ctmc"), "{err}");
+    std::fs::write(
+        &f,
+        "mdp\nconst int K;\nmodule m\n x : [0..K];\n [a] x<K -> 0.5 : (x'=x+1) + 0.5 : true;\nendmodule\nlabel \"top\" = x=K;\n",
+    )
+    .unwrap();
+    let (code, _, err) = run(&["import", f.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--const K=VALUE"), "{err}");
+    let (code, out, err) = run(&["verify", "--prism", f.to_str().unwrap(), "--const", "K=3", "--label", "top", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let j = json(&out);
+    assert_eq!(j["states"], 4);
+    assert_eq!(j["pmax"]["value"], 1.0);
+    assert_eq!(j["pmin"]["value"], 1.0);
+}
+
+fn prism_check(q: &Path, file: &str, consts: &str, label: &str) -> serde_json::Value {
+    let path = q.join(file);
+    let mut args = vec!["verify", "--prism", path.to_str().unwrap(), "--label", label, "--format", "json"];
+    if !consts.is_empty() {
+        args.extend(["--const", consts]);
+    }
+    let (code, out, err) = run(&args);
+    assert_eq!(code, 0, "{file}: {err}");
+    let j = json(&out);
+    for k in ["states", "choices", "transitions", "pmax", "pmin"] {
+        assert!(j.get(k).is_some(), "missing {k}");
+    }
+    j
+}
+
+#[test]
+fn qvbs_small_instances_match_references() {
+    let Some(q) = qvbs() else {
+        eprintln!("skipping: ../shared/benchmarks/qvbs not found");
+        return;
+    };
+    // pacman MAXSTEPS=5: 498 states, crash = Pmin(F "Crash") = 0.5511.
+    let j = prism_check(&q, "pacman/pacman.nm", "MAXSTEPS=5", "Crash");
+    assert_eq!(j["states"], 498);
+    assert!((j["pmin"]["value"].as_f64().unwrap() - 0.5511).abs() < 1e-6);
+    // consensus N=2 K=2: 272 states; the protocol finishes with probability 1.
+    let j = prism_check(&q, "consensus/consensus.2.prism", "K=2", "finished");
+    assert_eq!(j["states"], 272);
+    assert_eq!(j["pmin"]["value"], 1.0);
+    // csma 2-2: 1038 states.
+    let j = prism_check(&q, "csma/csma.2-2.prism", "", "all_delivered");
+    assert_eq!(j["states"], 1038);
+    // resource-gathering B=200: 24064 states.
+    let j = prism_check(&q, "resource-gathering/resource-gathering.pm", "B=200,GOLD_TO_COLLECT=15,GEM_TO_COLLECT=15", "success");
+    assert_eq!(j["states"], 24064);
+}
