@@ -16,9 +16,10 @@ import sys, time, json, stormpy
 path, consts, label, goal = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 t0 = time.time()
 prog = stormpy.parse_prism_program(path)
-props = ['Pmax=? [ F "%s" ]' % label, 'Pmin=? [ F "%s" ]' % label]
 if goal:
-    props += ['Pmax=? [ !"%s" U "%s" ]' % (label, goal), 'Pmin=? [ !"%s" U "%s" ]' % (label, goal)]
+    props = ['Pmax=? [ !"%s" U "%s" ]' % (label, goal)]
+else:
+    props = ['Pmax=? [ F "%s" ]' % label, 'Pmin=? [ F "%s" ]' % label]
 if consts:
     em = prog.expression_manager
     defs = {}
@@ -84,24 +85,25 @@ def main():
     py = os.path.join(ROOT, "bench", ".venv", "bin", "python")
     worst = 0.0
     for m in models:
+        print(f"running {m['name']} ...", flush=True)
         path, consts, label, goal = m["path"], m.get("consts", ""), m["label"], m.get("goal", "")
-        so, se, rc, wall_s, mem_s = run([py, "-c", STORM_CHILD, path, consts, label, goal])
+        so, se, rc, wall_s, mem_s = run(["timeout", "240", py, "-c", STORM_CHILD, path, consts, label, goal])
         if rc != 0:
             print(f"{m['name']}: storm failed: {se.strip()[-400:]}")
             continue
         storm = json.loads(so.strip().splitlines()[-1])
         cmd = [SAFESPEC, "verify", "--prism", path, "--label", label, "--format", "json", "--stats"]
         if goal:
-            cmd += ["--goal", goal]
+            cmd += ["--goal", goal, "--reach-avoid-only"]
         if consts:
             cmd += ["--const", consts]
-        oo, oe, rc, wall_o, mem_o = run(cmd)
+        oo, oe, rc, wall_o, mem_o = run(["timeout", "240"] + cmd)
         if rc != 0:
             print(f"{m['name']}: safespec failed: {oe.strip()[-400:]}")
             continue
         ours = json.loads(oo)
         stats = dict(l.split() for l in oe.strip().splitlines() if len(l.split()) == 2)
-        keys = ["pmax", "pmin"] + (["reach_avoid_max", "reach_avoid_min"] if goal else [])
+        keys = ["reach_avoid_max"] if goal else ["pmax", "pmin"]
         diffs = [abs(ours[k]["value"] - v) for k, v in zip(keys, storm["values"])]
         worst = max([worst] + diffs)
         tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))

@@ -9,7 +9,7 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/python" -c "import stormpy" 2>/dev/null || "$venv/bin/pip" install -q stormpy
-(cd "$root" && cargo build --release -q)
+(cd "$root" && cargo build --release -q -p safespec)
 sizes=("${@:-100 300 1000}")
 [ $# -eq 0 ] && sizes=(100 300 1000)
 tmp="$(mktemp -d)"

@@ -49,6 +49,10 @@ pub struct Args {
     /// Output format.
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
+    /// With --prism and --goal: compute only the reach-avoid maximum (the other fields are
+    /// printed as null). For benchmarks.
+    #[arg(long, requires = "goal")]
+    pub reach_avoid_only: bool,
     /// Print build and check times to standard error.
     #[arg(long)]
     pub stats: bool,
@@ -206,8 +210,8 @@ struct PrismReport {
     states: usize,
     choices: usize,
     transitions: usize,
-    pmax: Bounds,
-    pmin: Bounds,
+    pmax: Option<Bounds>,
+    pmin: Option<Bounds>,
     #[serde(skip_serializing_if = "Option::is_none")]
     reach_avoid_max: Option<Bounds>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -245,8 +249,9 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         sol.at_initial(&m)
     };
     let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
-    let pmax = solve(OptDir::Max, &f);
-    let pmin = solve(OptDir::Min, &f);
+    let only = args.reach_avoid_only;
+    let pmax = (!only).then(|| solve(OptDir::Max, &f));
+    let pmin = (!only).then(|| solve(OptDir::Min, &f));
     let (mut ra_max, mut ra_min) = (None, None);
     if let Some(g) = &args.goal {
         let _ = g;
@@ -254,15 +259,17 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
         let ra = Objective::Reach { stay: Some(stay), target: goal, steps: None };
         ra_max = Some(solve(OptDir::Max, &ra).into());
-        ra_min = Some(solve(OptDir::Min, &ra).into());
+        if !only {
+            ra_min = Some(solve(OptDir::Min, &ra).into());
+        }
     }
     let t_check = t0.elapsed().as_secs_f64() - t_build;
     let report = PrismReport {
         states: m.num_states(),
         choices: m.num_choices(),
         transitions: m.num_transitions(),
-        pmax: pmax.into(),
-        pmin: pmin.into(),
+        pmax: pmax.map(Into::into),
+        pmin: pmin.map(Into::into),
         reach_avoid_max: ra_max,
         reach_avoid_min: ra_min,
     };
