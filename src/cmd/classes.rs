@@ -3,7 +3,7 @@
 
 use super::io;
 use super::verify::{build_mdp, load_model, Format};
-use safespec::compiler::mdp::{Mdp, Objective, PropertyKindIr, Relation};
+use safespec::compiler::mdp::{Mdp, Objective, OptDir, PropertyKindIr, Relation};
 use safespec::exit;
 use safespec::lang::model::ModelKind;
 use safespec::verifier::classes::{classify, Class, Classification, ShieldReport};
@@ -91,10 +91,10 @@ pub fn run(args: &Args) -> u8 {
     let spec_bound = safespec::compiler::mdp::lower_properties(&model, &m).ok().and_then(|props| {
         props.into_iter().find_map(|p| match p.kind {
             PropertyKindIr::Bounded {
+                opt: OptDir::Max,
                 objective: Objective::Reach { stay: None, target, steps: None },
                 relation: Relation::Le | Relation::Lt,
                 bound,
-                ..
             } if target == unsafe_set => Some(bound),
             _ => None,
         })

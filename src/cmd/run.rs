@@ -11,7 +11,7 @@ use super::verify::{build_mdp, load_model};
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::ensemble::actions::{safe_actions, ActionSettings};
 use safespec::compiler::ensemble::{model_bounds, Ensemble};
-use safespec::compiler::mdp;
+use safespec::compiler::mdp::{self, Objective, OptDir, PropertyKindIr, Relation};
 use safespec::compiler::search::analytic::{run as search_run, AnalyticProblem, RunSettings};
 use safespec::compiler::search::{sampled, SearchProblem};
 use safespec::exit;
@@ -164,7 +164,20 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outco
     progress("deriving safety classes and shields");
     let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
     let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
-    let c = classify(&m, &unsafe_set, goal.as_deref(), model.delta, model.delta, &opts);
+    // The shield bound: the spec's `Pmax(F unsafe) <= b` if it has one, else δ (as `classes`).
+    let bound = props
+        .iter()
+        .find_map(|p| match &p.kind {
+            PropertyKindIr::Bounded {
+                opt: OptDir::Max,
+                objective: Objective::Reach { stay: None, target, steps: None },
+                relation: Relation::Le | Relation::Lt,
+                bound,
+            } if *target == unsafe_set => Some(*bound),
+            _ => None,
+        })
+        .unwrap_or(model.delta);
+    let c = classify(&m, &unsafe_set, goal.as_deref(), model.delta, bound, &opts);
     let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
     let best = c.shields.iter().filter(|s| s.meets_bound).max_by(|a, b| {
         let key = |r: &&safespec::verifier::classes::ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
@@ -174,12 +187,12 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outco
         stage: "classes",
         ok: true,
         text: format!(
-            "{} unsafe, {} critical, {} safe (δ = {}); shield: {}",
+            "{} unsafe, {} critical, {} safe (δ = {}); shield for Pmax(F unsafe) <= {bound}: {}",
             count(Class::Unsafe),
             count(Class::Critical),
             count(Class::Safe),
             model.delta,
-            best.map_or("none meets the bound δ".to_string(), |s| format!(
+            best.map_or("none meets the bound".to_string(), |s| format!(
                 "`{}` (worst Pmax(F unsafe) ≤ {:.6}, {} of {} choices allowed)",
                 s.name,
                 s.worst_pmax_unsafe.upper,
