@@ -150,3 +150,32 @@ fn qvbs_small_instances_match_references() {
     let j = prism_check(&q, "resource-gathering/resource-gathering.pm", "B=200,GOLD_TO_COLLECT=15,GEM_TO_COLLECT=15", "success");
     assert_eq!(j["states"], 24064);
 }
+
+#[test]
+fn an_unsafe_policy_table_exits_1_with_a_counterexample_that_replays() {
+    let dir = std::env::temp_dir().join(format!("safespec-policy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("policy.json");
+    std::fs::write(&p, r#"[{"state": {"x": 0, "y": 0}, "action": "right"}]"#).unwrap();
+    let (code, out, err) = run(&["verify", "specs/cliff_grid.safe", "--policy", p.to_str().unwrap(), "--format", "json"]);
+    assert_eq!(code, 1, "{err}");
+    let v = json(&out);
+    let pr = &v["policy"];
+    assert_eq!(pr["holds"], false);
+    let cp = pr["counterexample_probability"].as_f64().unwrap();
+    let rp = pr["replayed_probability"].as_f64().unwrap();
+    assert!((cp - 0.9).abs() < 1e-12 && (rp - cp).abs() < 1e-12, "{pr}");
+    assert_eq!(pr["counterexample"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn the_shield_policy_meets_the_bound_and_bad_policies_exit_2() {
+    let (code, out, err) = run(&["verify", "specs/cliff_grid.safe", "--policy", "shield", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json(&out)["policy"]["holds"], true);
+    let dir = std::env::temp_dir().join(format!("safespec-policy-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("bad.json");
+    std::fs::write(&p, r#"[{"state": {"x": 0}, "action": "right"}]"#).unwrap();
+    assert_eq!(run(&["verify", "specs/cliff_grid.safe", "--policy", p.to_str().unwrap()]).0, 2);
+}

@@ -10,6 +10,7 @@ use safespec::lang;
 use safespec::lang::model::{Model, ModelKind};
 use safespec::verifier::check::{self, PropertyResult};
 use safespec::verifier::graph::Preds;
+use safespec::verifier::policy::{self, PolicyReport};
 use safespec::verifier::solve::{Interval, SolveOptions};
 use serde::Serialize;
 use std::time::Instant;
@@ -56,6 +57,12 @@ pub struct Args {
     /// Print build and check times to standard error.
     #[arg(long)]
     pub stats: bool,
+    /// Check a policy against the spec's `Pmax(F unsafe) <= b` (else δ): a JSON table
+    /// `[{"state": {...}, "action": "a" | {"a": p, ...}}]`, or `shield` for the worst case over
+    /// every policy the recommended shield allows. On violation a counterexample (the most
+    /// probable path to an unsafe state) is printed and replayed.
+    #[arg(long, value_name = "FILE|shield")]
+    pub policy: Option<String>,
 }
 
 fn fail(msg: &str) -> u8 {
@@ -98,6 +105,8 @@ struct SpecReport<'a> {
     build_millis: f64,
     properties: &'a [PropertyResult],
     holds: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy: Option<PolicyReport>,
 }
 
 /// Run `verify`.
@@ -134,8 +143,16 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
     };
     let build_millis = t0.elapsed().as_secs_f64() * 1e3;
     let results = check::check_properties(&m, &props, opts);
-    let violated = results.iter().any(|r| r.holds == Some(false));
-    let undecided = results.iter().any(|r| r.holds.is_none());
+    let policy = match &args.policy {
+        None => None,
+        Some(which) => match check_policy(file, which, model, &m, &props, opts) {
+            Ok(r) => Some(r),
+            Err(c) => return c,
+        },
+    };
+    let policy_bad = policy.as_ref().is_some_and(|r| r.holds != Some(true));
+    let violated = results.iter().any(|r| r.holds == Some(false)) || policy.as_ref().is_some_and(|r| r.holds == Some(false));
+    let undecided = results.iter().any(|r| r.holds.is_none()) || policy_bad;
     let holds = if violated {
         Some(false)
     } else if undecided {
@@ -152,6 +169,7 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
         build_millis,
         properties: &results,
         holds,
+        policy,
     };
     match args.format {
         Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
@@ -165,6 +183,45 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
     } else {
         exit::OK
     }
+}
+
+/// Check `--policy`: a JSON table or `shield`.
+fn check_policy(
+    file: &str,
+    which: &str,
+    model: &Model,
+    m: &Mdp,
+    props: &[mdp::PropertyIr],
+    opts: &SolveOptions,
+) -> Result<PolicyReport, u8> {
+    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
+    let bound = props
+        .iter()
+        .find_map(|p| match &p.kind {
+            mdp::PropertyKindIr::Bounded {
+                opt: OptDir::Max,
+                objective: Objective::Reach { stay: None, target, steps: None },
+                relation: mdp::Relation::Le | mdp::Relation::Lt,
+                bound,
+            } if *target == unsafe_set => Some(*bound),
+            _ => None,
+        })
+        .unwrap_or(model.delta);
+    if which == "shield" {
+        let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
+        let c = safespec::verifier::classes::classify(m, &unsafe_set, goal.as_deref(), model.delta, bound, opts);
+        let Some(best) = c.shields.iter().filter(|s| s.meets_bound).max_by(|a, b| {
+            let key = |r: &&safespec::verifier::classes::ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
+            key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
+        }) else {
+            return Err(fail(&format!("{file}: no shield meets the bound {bound}; there is no shield policy to check")));
+        };
+        let (sub, stranded) = m.restrict(&best.allowed);
+        return Ok(policy::check_induced(&sub, stranded, &unsafe_set, bound, opts));
+    }
+    let text = io::read_text(which).map_err(|e| fail(&e))?;
+    let (table, _) = policy::parse_json(&text, m).map_err(|e| fail(&format!("{which}: {e}")))?;
+    policy::check(m, &table, &unsafe_set, bound, opts).map_err(|e| fail(&format!("{which}: {e}")))
 }
 
 fn text_report(r: &SpecReport<'_>) -> String {
@@ -188,6 +245,31 @@ fn text_report(r: &SpecReport<'_>) -> String {
             _ => p.note.clone().unwrap_or_default(),
         };
         out.push_str(&format!("  {:<24} {:<9} {}  {}\n", p.name, verdict, p.formula, val));
+    }
+    if let Some(pr) = &r.policy {
+        let verdict = match pr.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        };
+        let iv = &pr.pmax_unsafe;
+        out.push_str(&format!(
+            "  {:<24} {:<9} Pmax(F unsafe) <= {} under the policy  {:.9} in [{:.9}, {:.9}] ({} states left open)\n",
+            "policy", verdict, pr.bound, iv.value, iv.lower, iv.upper, pr.open_states
+        ));
+        if let Some(path) = &pr.counterexample {
+            out.push_str(&format!(
+                "  counterexample (probability {:.9}, replayed {}):\n",
+                pr.counterexample_probability.unwrap_or(f64::NAN),
+                pr.replayed_probability.map_or("FAILED".to_string(), |p| format!("{p:.9}"))
+            ));
+            for s in path {
+                match &s.action {
+                    Some(a) => out.push_str(&format!("    {}  --{a} ({})-->\n", s.state, s.probability)),
+                    None => out.push_str(&format!("    {}  (unsafe)\n", s.state)),
+                }
+            }
+        }
     }
     out
 }

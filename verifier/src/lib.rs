@@ -11,5 +11,6 @@
 pub mod check;
 pub mod classes;
 pub mod graph;
+pub mod policy;
 pub mod scc;
 pub mod solve;
