@@ -7,7 +7,7 @@
 
 use super::cautious::{self, named, named_box};
 use super::io;
-use super::verify::{build_mdp, load_model};
+use super::verify::{build_mdp, load_model, Format};
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::ensemble::actions::{safe_actions, ActionSettings};
 use safespec::compiler::ensemble::{model_bounds, Ensemble};
@@ -22,16 +22,6 @@ use safespec::verifier::solve::SolveOptions;
 use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;
-
-/// Output format of `run`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// A summary table.
-    #[default]
-    Text,
-    /// One JSON report.
-    Json,
-}
 
 /// Arguments of `run`.
 #[derive(Debug, clap::Args)]
