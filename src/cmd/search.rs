@@ -6,7 +6,7 @@ use super::cautious::{self, named, named_box, Failure, Format};
 use super::io;
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::search::analytic::{run, RunSettings};
-use safespec::compiler::search::sampled;
+use safespec::compiler::search::{sampled, StateActions};
 use safespec::exit;
 use safespec::lang::model::{Dynamics, Model};
 use serde_json::{json, Value};
@@ -103,13 +103,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "objective": report.objective,
         "real_return": report.real_return,
     });
-    if states.len() == 1 && actions.len() == 1 {
-        let acts: Vec<Value> =
-            report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
-        if let Some(o) = fin.as_object_mut() {
-            o.insert("actions".into(), json!(acts));
-        }
-    }
+    add_start_actions(&mut fin, &states, &actions, &report.actions);
     let best: Vec<Value> = report.best_safe.iter().map(|(a, r)| json!({"action": a, "real_return": r})).collect();
     let doc = json!({
         "spec": args.spec,
@@ -121,10 +115,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "plausible": named_box(&params, &report.plausible),
         "best_safe_for_plausible_set": best,
     });
-    if let Some(out) = &args.out {
-        let policy = json!({"spec": args.spec, "theta": named(&report.theta_names, &report.theta)});
-        io::write_atomic(Path::new(out), cautious::to_json(&policy).as_bytes()).map_err(Failure::invalid)?;
-    }
+    write_policy(args, &report.theta_names, &report.theta)?;
     match args.format {
         Format::Json => io::stdout(&cautious::to_json(&doc)),
         Format::Human => {
@@ -191,13 +182,7 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         })
         .collect();
     let mut fin = json!({"theta": named(&report.theta_names, &report.theta), "objective": report.objective});
-    if states.len() == 1 && actions.len() == 1 {
-        let acts: Vec<Value> =
-            report.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
-        if let Some(o) = fin.as_object_mut() {
-            o.insert("actions".into(), json!(acts));
-        }
-    }
+    add_start_actions(&mut fin, &states, &actions, &report.actions);
     let doc = json!({
         "spec": args.spec,
         "iterations": iters,
@@ -206,10 +191,7 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         "unsafe_executions": report.unsafe_executions,
         "check": format!("ensemble verdict `{}` over {} instances (not sound between instances)", cautious::verdict_name(model.ensemble.verdict), report.instances),
     });
-    if let Some(out) = &args.out {
-        let policy = json!({"spec": args.spec, "theta": named(&report.theta_names, &report.theta)});
-        io::write_atomic(Path::new(out), cautious::to_json(&policy).as_bytes()).map_err(Failure::invalid)?;
-    }
+    write_policy(args, &report.theta_names, &report.theta)?;
     match args.format {
         Format::Json => io::stdout(&cautious::to_json(&doc)),
         Format::Human => {
@@ -232,4 +214,24 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         }
     }
     Ok(if report.unsafe_executions > 0 { exit::VIOLATED } else { exit::OK })
+}
+
+/// For specs with one state and one action variable: `final.actions`, the policy's action at
+/// each start state, so a user can check it by hand.
+fn add_start_actions(fin: &mut Value, states: &[String], actions: &[String], at: &StateActions) {
+    if states.len() == 1 && actions.len() == 1 {
+        let acts: Vec<Value> = at.iter().map(|(s, a)| json!({"state": named(states, s), "action": named(actions, a)})).collect();
+        if let Some(o) = fin.as_object_mut() {
+            o.insert("actions".into(), json!(acts));
+        }
+    }
+}
+
+/// `--out`: the final θ as JSON, written atomically.
+fn write_policy(args: &Args, names: &[String], theta: &[f64]) -> Result<(), Failure> {
+    if let Some(out) = &args.out {
+        let policy = json!({"spec": args.spec, "theta": named(names, theta)});
+        io::write_atomic(Path::new(out), cautious::to_json(&policy).as_bytes()).map_err(Failure::invalid)?;
+    }
+    Ok(())
 }
