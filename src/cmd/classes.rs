@@ -3,10 +3,10 @@
 
 use super::io;
 use super::verify::{build_mdp, load_model, Format};
-use safespec::compiler::mdp::{Mdp, Objective, OptDir, PropertyKindIr, Relation};
+use safespec::compiler::mdp::Mdp;
 use safespec::exit;
 use safespec::lang::model::ModelKind;
-use safespec::verifier::classes::{classify, Class, Classification, ShieldReport};
+use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound, Class, Classification, ShieldReport};
 use safespec::verifier::solve::SolveOptions;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -86,28 +86,11 @@ pub fn run(args: &Args) -> u8 {
         Ok(m) => m,
         Err(c) => return c,
     };
-    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
-    let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
-    let spec_bound = safespec::compiler::mdp::lower_properties(&model, &m).ok().and_then(|props| {
-        props.into_iter().find_map(|p| match p.kind {
-            PropertyKindIr::Bounded {
-                opt: OptDir::Max,
-                objective: Objective::Reach { stay: None, target, steps: None },
-                relation: Relation::Le | Relation::Lt,
-                bound,
-            } if target == unsafe_set => Some(bound),
-            _ => None,
-        })
-    });
+    let (unsafe_set, goal) = unsafe_and_goal(&m);
+    let spec_bound = safespec::compiler::mdp::lower_properties(&model, &m).ok().and_then(|props| unsafe_bound(&props, &unsafe_set));
     let bound = args.bound.or(spec_bound).unwrap_or(model.delta);
     let c: Classification = classify(&m, &unsafe_set, goal.as_deref(), model.delta, bound, &SolveOptions::default());
-    let recommended = c.shields.iter().filter(|s| s.meets_bound).fold(None::<&ShieldReport>, |best, s| {
-        let key = |r: &ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
-        match best {
-            Some(b) if key(b) >= key(s) => Some(b),
-            _ => Some(s),
-        }
-    });
+    let recommended = recommended(&c);
     let mut summary = BTreeMap::new();
     for k in &c.classes {
         *summary

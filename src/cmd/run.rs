@@ -11,13 +11,13 @@ use super::verify::{build_mdp, load_model, Format};
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::ensemble::actions::{safe_actions, ActionSettings};
 use safespec::compiler::ensemble::{model_bounds, Ensemble};
-use safespec::compiler::mdp::{self, Objective, OptDir, PropertyKindIr, Relation};
+use safespec::compiler::mdp;
 use safespec::compiler::search::analytic::{run as search_run, AnalyticProblem, RunSettings};
 use safespec::compiler::search::{sampled, SearchProblem};
 use safespec::exit;
 use safespec::lang::model::{Dynamics, Model, ModelKind};
 use safespec::verifier::check::check_properties;
-use safespec::verifier::classes::{classify, Class};
+use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound, Class};
 use safespec::verifier::solve::SolveOptions;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -152,27 +152,12 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outco
         rows.push(Row { stage: "verify", ok: r.holds == Some(true), text: format!("{}: {} = {val}", r.name, r.formula) });
     }
     progress("deriving safety classes and shields");
-    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
-    let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
+    let (unsafe_set, goal) = unsafe_and_goal(&m);
     // The shield bound: the spec's `Pmax(F unsafe) <= b` if it has one, else δ (as `classes`).
-    let bound = props
-        .iter()
-        .find_map(|p| match &p.kind {
-            PropertyKindIr::Bounded {
-                opt: OptDir::Max,
-                objective: Objective::Reach { stay: None, target, steps: None },
-                relation: Relation::Le | Relation::Lt,
-                bound,
-            } if *target == unsafe_set => Some(*bound),
-            _ => None,
-        })
-        .unwrap_or(model.delta);
+    let bound = unsafe_bound(&props, &unsafe_set).unwrap_or(model.delta);
     let c = classify(&m, &unsafe_set, goal.as_deref(), model.delta, bound, &opts);
     let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
-    let best = c.shields.iter().filter(|s| s.meets_bound).max_by(|a, b| {
-        let key = |r: &&safespec::verifier::classes::ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
-        key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
-    });
+    let best = recommended(&c);
     rows.push(Row {
         stage: "classes",
         ok: true,

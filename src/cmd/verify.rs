@@ -9,6 +9,7 @@ use safespec::exit;
 use safespec::lang;
 use safespec::lang::model::{Model, ModelKind};
 use safespec::verifier::check::{self, PropertyResult};
+use safespec::verifier::classes;
 use safespec::verifier::graph::Preds;
 use safespec::verifier::policy::{self, PolicyReport};
 use safespec::verifier::solve::{Interval, SolveOptions};
@@ -194,26 +195,11 @@ fn check_policy(
     props: &[mdp::PropertyIr],
     opts: &SolveOptions,
 ) -> Result<PolicyReport, u8> {
-    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; m.num_states()]);
-    let bound = props
-        .iter()
-        .find_map(|p| match &p.kind {
-            mdp::PropertyKindIr::Bounded {
-                opt: OptDir::Max,
-                objective: Objective::Reach { stay: None, target, steps: None },
-                relation: mdp::Relation::Le | mdp::Relation::Lt,
-                bound,
-            } if *target == unsafe_set => Some(*bound),
-            _ => None,
-        })
-        .unwrap_or(model.delta);
+    let (unsafe_set, goal) = classes::unsafe_and_goal(m);
+    let bound = classes::unsafe_bound(props, &unsafe_set).unwrap_or(model.delta);
     if which == "shield" {
-        let goal = m.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
-        let c = safespec::verifier::classes::classify(m, &unsafe_set, goal.as_deref(), model.delta, bound, opts);
-        let Some(best) = c.shields.iter().filter(|s| s.meets_bound).max_by(|a, b| {
-            let key = |r: &&safespec::verifier::classes::ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
-            key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal)
-        }) else {
+        let c = classes::classify(m, &unsafe_set, goal.as_deref(), model.delta, bound, opts);
+        let Some(best) = classes::recommended(&c) else {
             return Err(fail(&format!("{file}: no shield meets the bound {bound}; there is no shield policy to check")));
         };
         let (sub, stranded) = m.restrict(&best.allowed);

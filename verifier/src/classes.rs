@@ -17,7 +17,7 @@
 
 use crate::graph::Preds;
 use crate::solve::{self, Interval, Reach, Solution, SolveOptions};
-use safespec_compiler::mdp::{Mdp, OptDir};
+use safespec_compiler::mdp::{Mdp, Objective, OptDir, PropertyIr, PropertyKindIr, Relation};
 use serde::Serialize;
 
 /// A state's safety class.
@@ -239,4 +239,34 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
         shields.push(b);
     }
     Classification { classes, pmin, one_step_risk, bound, shields, unshielded }
+}
+/// The MDP's `unsafe` and (non-empty) `goal` labels as state sets.
+pub fn unsafe_and_goal(mdp: &Mdp) -> (Vec<bool>, Option<Vec<bool>>) {
+    let unsafe_set = mdp.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; mdp.num_states()]);
+    let goal = mdp.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
+    (unsafe_set, goal)
+}
+
+/// The bound of the spec's first `Pmax(F unsafe) <= b` (or `< b`) property, which shields and
+/// policies are held to.
+pub fn unsafe_bound(props: &[PropertyIr], unsafe_set: &[bool]) -> Option<f64> {
+    props.iter().find_map(|p| match &p.kind {
+        PropertyKindIr::Bounded {
+            opt: OptDir::Max,
+            objective: Objective::Reach { stay: None, target, steps: None },
+            relation: Relation::Le | Relation::Lt,
+            bound,
+        } if target.as_slice() == unsafe_set => Some(*bound),
+        _ => None,
+    })
+}
+
+/// The recommended shield: among the shields that provably meet the bound, the one leaving the
+/// best reach-avoid probability, then the most permissive; the earlier one wins ties.
+pub fn recommended(c: &Classification) -> Option<&ShieldReport> {
+    let key = |r: &ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
+    c.shields.iter().filter(|s| s.meets_bound).fold(None, |best, s| match best {
+        Some(b) if key(b) >= key(s) => Some(b),
+        _ => Some(s),
+    })
 }
