@@ -145,6 +145,11 @@ impl AnalyticSim {
         &self.next
     }
 
+    /// The compiled reward, if the spec has an expression reward.
+    pub fn reward_program(&self) -> Option<&Program> {
+        self.reward.as_ref()
+    }
+
     /// The compiled safety margin (≥ 0 safe), if the unsafe predicates define one.
     pub fn margin_program(&self) -> Option<&Program> {
         self.margin.as_ref()

@@ -241,7 +241,7 @@ fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
         ),
     });
     progress("re-checking the final policy independently");
-    let problem = AnalyticProblem::new(model, rep.plausible.clone(), Vec::new()).map_err(|e| e.to_string())?;
+    let problem = AnalyticProblem::new(model, &sim, rep.plausible.clone(), Vec::new()).map_err(|e| e.to_string())?;
     let safe = problem.is_safe(&rep.theta).map_err(|e| e.to_string())?;
     rows.push(Row {
         stage: "verify",

@@ -17,7 +17,7 @@
 use super::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, SearchError, SearchProblem, StateActions, StepSettings};
-use crate::analytic::{margin_expr, AnalyticSim};
+use crate::analytic::AnalyticSim;
 use crate::ensemble::rng::SplitMix64;
 use crate::ensemble::{actions, model_bounds};
 use crate::expr::interval::{self, IVal, IntervalEnv};
@@ -27,34 +27,31 @@ use crate::observe::prune::prune;
 use crate::observe::Observation;
 use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use safespec_lang::ast::Sense;
-use safespec_lang::model::{Action, Dynamics, Expr, Model, ObjectiveKind, Policy, RewardKind};
+use safespec_lang::model::{Action, Model, ObjectiveKind, Policy};
 
 type D = Dual<MAX_THETA>;
 
-/// The compiled pieces of the problem.
-struct Compiled {
+/// The compiled pieces of the problem: the simulator's dynamics, reward and margin programs
+/// (their inputs are a prefix of the policy layout, which only appends θ) and the policy.
+struct Compiled<'m> {
     layout: Layout,
-    next: Vec<Program>,
-    reward: Option<Program>,
-    margin: Program,
+    next: &'m [Program],
+    reward: Option<&'m Program>,
+    margin: &'m Program,
     policy: PolicyPrograms,
     scratch: usize,
 }
 
 /// The egg-curling-style problem for one plausible set.
 pub struct AnalyticProblem<'m> {
-    model: &'m Model,
-    c: Compiled,
+    sim: &'m AnalyticSim,
+    c: Compiled<'m>,
     starts: Vec<Vec<f64>>,
     horizon: usize,
     discount: f64,
     sense: Sense,
     instances: Vec<Vec<f64>>,
     bounds: Vec<Interval>,
-}
-
-fn compile_err(what: &str, e: impl std::fmt::Display) -> SearchError {
-    SearchError::Unsupported(format!("cannot compile the {what}: {e}"))
 }
 
 /// The start states of the spec (`start { … }`, missing variables from `init`).
@@ -77,46 +74,17 @@ pub fn start_states(model: &Model) -> Result<Vec<Vec<f64>>, SearchError> {
     Ok(out)
 }
 
-impl Compiled {
-    fn new(model: &Model) -> Result<Compiled, SearchError> {
-        let next_exprs = match &model.dynamics {
-            Dynamics::Expr(v) => v.clone(),
-            _ => {
-                return Err(SearchError::Unsupported(
-                    "policy search needs expression dynamics (`dynamics { x' = … }`); physics scenes are not supported yet".into(),
-                ))
-            }
-        };
+impl<'m> Compiled<'m> {
+    fn new(model: &Model, sim: &'m AnalyticSim) -> Result<Compiled<'m>, SearchError> {
         let policy = PolicyPrograms::new(model)?;
-        let layout = policy.layout;
-        let next = next_exprs
-            .iter()
-            .map(|e| Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("dynamics", er)))
-            .collect::<Result<Vec<_>, _>>()?;
-        let reward = model
-            .rewards
-            .iter()
-            .find_map(|r| match &r.body {
-                RewardKind::Expr(e) => Some(e),
-                RewardKind::Struct(_) => None,
-            })
-            .map(|e| Program::compile(e, layout, StateRef::Current).map_err(|er| compile_err("reward", er)))
-            .transpose()?;
-        let unsafe_exprs: Vec<Expr> = model.unsafe_preds.iter().map(|p| p.expr.clone()).collect();
-        let all = safespec_lang::model::disjunction(unsafe_exprs.iter().cloned());
-        let m = margin_expr(&all).ok_or_else(|| {
+        let margin = sim.margin_program().ok_or_else(|| {
             SearchError::Unsupported("the unsafe predicates have no signed margin (use comparisons joined by `|`, `&`, `!`)".into())
         })?;
-        let margin = Program::compile(&m, layout, StateRef::Next).map_err(|er| compile_err("safety margin", er))?;
-        let scratch = next
-            .iter()
-            .chain(reward.iter())
-            .chain(std::iter::once(&margin))
-            .map(Program::scratch_len)
-            .max()
-            .unwrap_or(0)
-            .max(policy.scratch);
-        Ok(Compiled { layout, next, reward, margin, policy, scratch })
+        let next = sim.next_programs();
+        let reward = sim.reward_program();
+        let scratch =
+            next.iter().chain(reward).chain(std::iter::once(margin)).map(Program::scratch_len).max().unwrap_or(0).max(policy.scratch);
+        Ok(Compiled { layout: policy.layout, next, reward, margin, policy, scratch })
     }
 }
 
@@ -125,16 +93,39 @@ fn eval_err(e: impl std::fmt::Display) -> SearchError {
 }
 
 impl<'m> AnalyticProblem<'m> {
-    /// Build the problem for the plausible box `bounds` with ensemble `instances`.
-    pub fn new(model: &'m Model, bounds: Vec<Interval>, instances: Vec<Vec<f64>>) -> Result<AnalyticProblem<'m>, SearchError> {
-        let c = Compiled::new(model)?;
+    /// Build the problem for `model` simulated by `sim` (compiled from the same model) over the
+    /// plausible box `bounds` with ensemble `instances`.
+    pub fn new(
+        model: &Model,
+        sim: &'m AnalyticSim,
+        bounds: Vec<Interval>,
+        instances: Vec<Vec<f64>>,
+    ) -> Result<AnalyticProblem<'m>, SearchError> {
+        let c = Compiled::new(model, sim)?;
         let (horizon, discount) = match model.objective.as_ref().map(|o| &o.kind) {
             Some(ObjectiveKind::Return { horizon, discount }) => (*horizon as usize, *discount),
             _ => (policy_horizon(model), 1.0),
         };
         let sense = model.objective.as_ref().map(|o| o.sense).unwrap_or(Sense::Maximize);
-        let instances = if instances.is_empty() { vec![bounds.iter().map(Interval::mid).collect()] } else { instances };
-        Ok(AnalyticProblem { model, c, starts: start_states(model)?, horizon: horizon.max(1), discount, sense, instances, bounds })
+        let mut problem = AnalyticProblem {
+            sim,
+            c,
+            starts: start_states(model)?,
+            horizon: horizon.max(1),
+            discount,
+            sense,
+            instances: Vec::new(),
+            bounds: Vec::new(),
+        };
+        problem.set_plausible(bounds, instances);
+        Ok(problem)
+    }
+
+    /// Replace the plausible box and its instances (after pruning); an empty instance list
+    /// stands for the box's midpoint.
+    pub fn set_plausible(&mut self, bounds: Vec<Interval>, instances: Vec<Vec<f64>>) {
+        self.instances = if instances.is_empty() { vec![bounds.iter().map(Interval::mid).collect()] } else { instances };
+        self.bounds = bounds;
     }
 
     /// Roll out from `start` with parameters `params`; returns (return, margins per step).
@@ -177,7 +168,7 @@ impl<'m> AnalyticProblem<'m> {
                 }
             }
             let mut next = Vec::with_capacity(state.len());
-            for p in &self.c.next {
+            for p in self.c.next {
                 next.push(p.eval(&inp, &mut regs).map_err(eval_err)?);
             }
             for (k, s) in next.iter().enumerate() {
@@ -186,7 +177,7 @@ impl<'m> AnalyticProblem<'m> {
                 }
             }
             margins.push(self.c.margin.eval(&inp, &mut regs).map_err(eval_err)?);
-            if let Some(r) = &self.c.reward {
+            if let Some(r) = self.c.reward {
                 let rv = r.eval(&inp, &mut regs).map_err(eval_err)?;
                 ret = ret + rv * S::constant(weight);
             }
@@ -281,10 +272,6 @@ impl<'m> AnalyticProblem<'m> {
         }
         true
     }
-
-    fn interval_sim(&self) -> Result<AnalyticSim, SearchError> {
-        AnalyticSim::new(self.model).map_err(|e| SearchError::Unsupported(e.to_string()))
-    }
 }
 
 fn policy_horizon(model: &Model) -> usize {
@@ -358,9 +345,8 @@ impl SearchProblem for AnalyticProblem<'_> {
                 }
             }
         }
-        let sim = self.interval_sim()?;
         for s in &self.starts {
-            if !self.sound_safe(&sim, s, theta) {
+            if !self.sound_safe(self.sim, s, theta) {
                 return Ok(false);
             }
         }
@@ -492,15 +478,12 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
     let (mut real_evals, mut unsafe_execs) = (0usize, 0usize);
     let mut gathered = Vec::new();
     let mut polish = 0usize;
-    {
-        let p0 = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
-        if !p0.is_safe(&theta)? {
-            return Err(SearchError::UnsafeStart(format!("θ = {theta:?} under the plausible box {:?}", pr.bounds)));
-        }
+    let mut problem = AnalyticProblem::new(model, &sim, pr.bounds.clone(), pr.instances.clone())?;
+    if !problem.is_safe(&theta)? {
+        return Err(SearchError::UnsafeStart(format!("θ = {theta:?} under the plausible box {:?}", pr.bounds)));
     }
     let explore = settings.explore && truth.is_some();
     for _ in 0..settings.iterations {
-        let problem = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
         let (next, it) = step(&problem, &theta, &settings.step)?;
         theta = next;
         report_iters.push(RunIteration { step: it, theta: theta.clone(), plausible: pr.bounds.clone() });
@@ -511,9 +494,9 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
             obs.extend(new_obs.iter().cloned());
             gathered.extend(new_obs);
             pr = plausible(&obs)?;
+            problem.set_plausible(pr.bounds.clone(), pr.instances.clone());
         }
     }
-    let problem = AnalyticProblem::new(model, pr.bounds.clone(), pr.instances.clone())?;
     if explore {
         // The last execution may have narrowed the plausible set after the last step: polish
         // the policy against the final set (steps are still re-checked; none is executed).
