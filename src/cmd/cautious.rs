@@ -227,6 +227,15 @@ pub fn prune_method(p: Option<&Pruned>) -> &'static str {
     }
 }
 
+/// The model's state, action and parameter names, in model order.
+pub fn var_names(model: &Model) -> (Vec<String>, Vec<String>, Vec<String>) {
+    (
+        model.states.iter().map(|s| s.name.clone()).collect(),
+        model.actions.iter().map(|a| a.name().to_string()).collect(),
+        model.params.iter().map(|p| p.name.clone()).collect(),
+    )
+}
+
 /// Serialise `v` as pretty JSON plus a newline.
 pub fn to_json(v: &Value) -> String {
     let mut s = serde_json::to_string_pretty(v).unwrap_or_default();

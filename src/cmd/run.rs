@@ -196,9 +196,7 @@ fn continuous(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
 
 fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
     let sim = AnalyticSim::new(model).map_err(|e| e.to_string())?;
-    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
-    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
-    let params: Vec<String> = model.params.iter().map(|p| p.name.clone()).collect();
+    let (states, actions, params) = cautious::var_names(model);
     progress("building the cautious ensemble");
     let ens = Ensemble::new(&sim, model, model_bounds(model)).map_err(|e| e.to_string())?;
     let starts = safespec::compiler::search::analytic::start_states(model).map_err(|e| e.to_string())?;
@@ -277,12 +275,10 @@ fn scene(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
         return Ok((json!({}), None));
     }
     progress("searching with the scene ensemble (this runs physics episodes)");
-    let mut settings = RunSettings::from_model(model).step;
-    settings.max_halvings = 12;
+    let settings = RunSettings::from_model(model).step;
     let rep =
         sampled::run(sim.as_ref(), model, args.iterations.unwrap_or(model.search.iterations), &settings).map_err(|e| e.to_string())?;
-    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
-    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    let (states, actions, _) = cautious::var_names(model);
     rows.push(Row {
         stage: "search",
         ok: rep.unsafe_executions == 0,

@@ -77,9 +77,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         settings.seed = s;
     }
     let report = run(&model, &observations, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
-    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
-    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
-    let params: Vec<String> = model.params.iter().map(|p| p.name.clone()).collect();
+    let (states, actions, params) = cautious::var_names(&model);
     let iterations: Vec<Value> = report
         .iterations
         .iter()
@@ -157,12 +155,10 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         return Err(Failure::invalid("--observations: pruning is not available for physics scenes yet"));
     }
     let sim = safespec_physics::simulator_for_scene(model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
-    let mut settings = RunSettings::from_model(model).step;
-    settings.max_halvings = 12;
+    let settings = RunSettings::from_model(model).step;
     let iterations = args.iterations.unwrap_or(model.search.iterations);
     let report = sampled::run(sim.as_ref(), model, iterations, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
-    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
-    let actions: Vec<String> = model.actions.iter().map(|a| a.name().to_string()).collect();
+    let (states, actions, _) = cautious::var_names(model);
     let sense = model.objective.as_ref().map(|o| o.sense);
     let iters: Vec<Value> = report
         .iterations

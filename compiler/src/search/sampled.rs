@@ -16,6 +16,9 @@ use crate::sim::Simulator;
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Model, Verdict};
 
+/// At most this many shrinks of a rejected step: every re-check runs physics episodes.
+pub const MAX_HALVINGS: u32 = 12;
+
 /// Relative step of the central differences.
 const FD_STEP: f64 = 1e-4;
 
@@ -197,6 +200,7 @@ pub struct SampledReport {
 /// Search with the ensemble of `model` simulated by `sim`; each accepted policy is executed
 /// once per start state on the real system when the parameters have true values.
 pub fn run(sim: &dyn Simulator, model: &Model, iterations: u32, settings: &StepSettings) -> Result<SampledReport, SearchError> {
+    let settings = &StepSettings { max_halvings: settings.max_halvings.min(MAX_HALVINGS), ..*settings };
     let instances = sampling::instances(&model.ensemble.sampling, &model_bounds(model), model.ensemble.seed)
         .map_err(|e| SearchError::Unsupported(format!("ensemble sampling: {e}")))?;
     let n_instances = instances.len();
