@@ -277,6 +277,17 @@ fn next<'i>(it: &mut impl Iterator<Item = Pair<'i, Rule>>) -> R<Pair<'i, Rule>> 
     it.next().ok_or(Shape)
 }
 
+/// An optional leading name (`NAME:` before a predicate or property, `[NAME]` in `Rmin[NAME]`),
+/// then the pair after it.
+fn optional_name<'i>(it: &mut impl Iterator<Item = Pair<'i, Rule>>) -> R<(Option<Ident>, Pair<'i, Rule>)> {
+    let q = next(it)?;
+    if q.as_rule() == Rule::ident {
+        Ok((Some(ident(q)), next(it)?))
+    } else {
+        Ok((None, q))
+    }
+}
+
 fn string_lit(p: Pair<'_, Rule>) -> String {
     let s = p.as_str();
     s.get(1..s.len().saturating_sub(1)).unwrap_or("").to_string()
@@ -368,14 +379,7 @@ fn build_item(p: Pair<'_, Rule>) -> R<Item> {
             ItemKind::Simulate { scene, args: it.map(build_setting).collect::<R<_>>()? }
         }
         Rule::reward_decl => {
-            let mut q = next(&mut it)?;
-            let name = if q.as_rule() == Rule::ident {
-                let n = ident(q);
-                q = next(&mut it)?;
-                Some(n)
-            } else {
-                None
-            };
+            let (name, q) = optional_name(&mut it)?;
             let body = if q.as_rule() == Rule::reward_struct {
                 RewardBody::Struct(inner(q).map(build_reward_item).collect::<R<_>>()?)
             } else {
@@ -384,14 +388,7 @@ fn build_item(p: Pair<'_, Rule>) -> R<Item> {
             ItemKind::Reward { name, body }
         }
         Rule::unsafe_decl | Rule::goal_decl => {
-            let mut q = next(&mut it)?;
-            let name = if q.as_rule() == Rule::ident {
-                let n = ident(q);
-                q = next(&mut it)?;
-                Some(n)
-            } else {
-                None
-            };
+            let (name, q) = optional_name(&mut it)?;
             let pred = build_expr(q)?;
             if rule == Rule::unsafe_decl {
                 ItemKind::Unsafe { name, pred }
@@ -585,14 +582,7 @@ fn build_cmp(p: Pair<'_, Rule>) -> Cmp {
 fn build_property(p: Pair<'_, Rule>) -> R<Property> {
     let span = span_of(&p);
     let mut it = inner(p);
-    let mut q = next(&mut it)?;
-    let name = if q.as_rule() == Rule::ident {
-        let n = ident(q);
-        q = next(&mut it)?;
-        Some(n)
-    } else {
-        None
-    };
+    let (name, q) = optional_name(&mut it)?;
     let rule = q.as_rule();
     let mut qi = inner(q);
     let kind = match rule {
@@ -621,14 +611,7 @@ fn build_property(p: Pair<'_, Rule>) -> R<Property> {
         }
         Rule::reward_prop => {
             let opt = if next(&mut qi)?.as_str() == "Rmax" { Opt::Max } else { Opt::Min };
-            let mut r = next(&mut qi)?;
-            let reward = if r.as_rule() == Rule::ident {
-                let n = ident(r);
-                r = next(&mut qi)?;
-                Some(n)
-            } else {
-                None
-            };
+            let (reward, r) = optional_name(&mut qi)?;
             let target = build_expr(r)?;
             let cmp = build_cmp(next(&mut qi)?);
             PropertyKind::Reward { opt, reward, target, cmp, bound: build_expr(next(&mut qi)?)? }
