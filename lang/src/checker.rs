@@ -9,7 +9,7 @@ use crate::diagnostics::{Code, Diagnostic};
 use crate::eval::{eval, Env, EvalErrorKind};
 use crate::model::*;
 use crate::scenes;
-use crate::suggest::did_you_mean;
+use crate::suggest::suggest_or;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 /// Default δ when the spec does not set one.
@@ -219,10 +219,9 @@ impl<'a> Checker<'a> {
 
     fn undefined(&mut self, name: &str, span: Span, what: &str) {
         let names = self.names();
-        let help = match did_you_mean(name, names.iter().copied()) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => format!("declare `{name}` first, e.g. `state {name}: real in [0, 1]` or `const {name} = 1`"),
-        };
+        let help = suggest_or(name, names.iter().copied(), || {
+            format!("declare `{name}` first, e.g. `state {name}: real in [0, 1]` or `const {name} = 1`")
+        });
         self.error(Code::Undefined, span, format!("cannot find `{name}` in this spec"), format!("not declared ({what})"), help);
     }
 
@@ -884,10 +883,9 @@ impl<'a> Checker<'a> {
             }
             ast::ExprKind::Call(f, args) => {
                 let Some(func) = Func::from_name(&f.name) else {
-                    let help = match did_you_mean(&f.name, Func::ALL.iter().map(|(_, n)| *n)) {
-                        Some(s) => format!("did you mean `{s}`?"),
-                        None => format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", ")),
-                    };
+                    let help = suggest_or(&f.name, Func::ALL.iter().map(|(_, n)| *n), || {
+                        format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
+                    });
                     self.error(Code::UnknownFunction, f.span, format!("unknown function `{}`", f.name), "not a built-in function", help);
                     // Still check the arguments: their own errors and uses count.
                     for a in args {
@@ -1429,10 +1427,7 @@ impl<'a> Checker<'a> {
                 None => {
                     let labels: Vec<String> =
                         self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
-                    let help = match did_you_mean(&a.name, labels.iter().map(String::as_str)) {
-                        Some(s) => format!("did you mean `{s}`?"),
-                        None => format!("declare it with `action {}`", a.name),
-                    };
+                    let help = suggest_or(&a.name, labels.iter().map(String::as_str), || format!("declare it with `action {}`", a.name));
                     self.error(Code::Undefined, a.span, format!("action `{}` is not declared", a.name), "unknown action", help);
                     None
                 }
@@ -1618,10 +1613,9 @@ impl<'a> Checker<'a> {
 
     fn scene(&mut self, scene: &Ident, args: &[ast::Setting], span: Span) -> Option<Scene> {
         let Some(sig) = scenes::scene(&scene.name) else {
-            let help = match did_you_mean(&scene.name, scenes::SCENES.iter().map(|s| s.name)) {
-                Some(s) => format!("did you mean `{s}`?"),
-                None => format!("built-in scenes: {}", scenes::SCENES.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")),
-            };
+            let help = suggest_or(&scene.name, scenes::SCENES.iter().map(|s| s.name), || {
+                format!("built-in scenes: {}", scenes::SCENES.iter().map(|s| s.name).collect::<Vec<_>>().join(", "))
+            });
             self.error(Code::UnknownScene, scene.span, format!("unknown physics scene `{}`", scene.name), "no such scene", help);
             return None;
         };
@@ -1631,10 +1625,9 @@ impl<'a> Checker<'a> {
         let mut seen: HashMap<&str, Span> = HashMap::new();
         for a in args {
             if sig.args.iter().all(|s| s.name != a.key.name) {
-                let help = match did_you_mean(&a.key.name, sig.args.iter().map(|s| s.name)) {
-                    Some(s) => format!("did you mean `{s}`?"),
-                    None => format!("`{}` takes: {}", sig.name, sig.args.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")),
-                };
+                let help = suggest_or(&a.key.name, sig.args.iter().map(|s| s.name), || {
+                    format!("`{}` takes: {}", sig.name, sig.args.iter().map(|s| s.name).collect::<Vec<_>>().join(", "))
+                });
                 self.error(
                     Code::SceneArgument,
                     a.key.span,
@@ -1795,10 +1788,9 @@ impl<'a> Checker<'a> {
                         }
                         None => {
                             let names: Vec<String> = self.params.iter().map(|p| p.name.clone()).collect();
-                            let help = match did_you_mean(&param.name, names.iter().map(String::as_str)) {
-                                Some(s) => format!("did you mean `{s}`?"),
-                                None => "only declared parameters can be sampled".to_string(),
-                            };
+                            let help = suggest_or(&param.name, names.iter().map(String::as_str), || {
+                                "only declared parameters can be sampled".to_string()
+                            });
                             self.error(
                                 Code::Undefined,
                                 param.span,
@@ -1920,10 +1912,7 @@ impl<'a> Checker<'a> {
         let mut out = Vec::new();
         for s in settings {
             if !keys.contains(&s.key.name.as_str()) {
-                let help = match did_you_mean(&s.key.name, keys.iter().copied()) {
-                    Some(k) => format!("did you mean `{k}`?"),
-                    None => format!("`{block}` settings: {}", keys.join(", ")),
-                };
+                let help = suggest_or(&s.key.name, keys.iter().copied(), || format!("`{block}` settings: {}", keys.join(", ")));
                 self.error(Code::UnknownSetting, s.key.span, format!("unknown {block} setting `{}`", s.key.name), "unknown setting", help);
                 continue;
             }
@@ -2195,10 +2184,7 @@ impl<'a> Checker<'a> {
         for s in values {
             let Some((Sym::State(i), _)) = self.symbols.get(&s.key.name).copied() else {
                 let names: Vec<String> = self.states.iter().map(|s| s.name.clone()).collect();
-                let help = match did_you_mean(&s.key.name, names.iter().map(String::as_str)) {
-                    Some(n) => format!("did you mean `{n}`?"),
-                    None => format!("state variables: {}", names.join(", ")),
-                };
+                let help = suggest_or(&s.key.name, names.iter().map(String::as_str), || format!("state variables: {}", names.join(", ")));
                 self.error(Code::BadStart, s.key.span, format!("`{}` is not a state variable", s.key.name), "not a state variable", help);
                 ok = false;
                 continue;
@@ -2318,10 +2304,9 @@ impl<'a> Checker<'a> {
                             Some(i) => Some(i),
                             None => {
                                 let names: Vec<String> = rewards.iter().filter_map(|x| x.name.clone()).collect();
-                                let help = match did_you_mean(&r.name, names.iter().map(String::as_str)) {
-                                    Some(s) => format!("did you mean `{s}`?"),
-                                    None => format!("declare it with `reward {}: {{ … }}`", r.name),
-                                };
+                                let help = suggest_or(&r.name, names.iter().map(String::as_str), || {
+                                    format!("declare it with `reward {}: {{ … }}`", r.name)
+                                });
                                 self.error(Code::Undefined, r.span, format!("reward `{}` is not declared", r.name), "unknown reward", help);
                                 None
                             }
