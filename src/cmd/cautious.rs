@@ -37,6 +37,11 @@ impl Failure {
         Failure { message: message.into(), code: exit::INVALID }
     }
 
+    /// The exit code of a command's outcome, reporting a failure on stderr.
+    pub fn exit_code(outcome: Result<u8, Failure>) -> u8 {
+        outcome.unwrap_or_else(Failure::report)
+    }
+
     /// Print and return the exit code.
     pub fn report(self) -> u8 {
         if !self.message.is_empty() {

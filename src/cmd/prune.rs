@@ -25,10 +25,7 @@ pub struct Args {
 /// Prune; exit 0 with the plausible set, 2 on invalid input or when no parameter value explains
 /// the observations (the contradicting observation is named).
 pub fn run(args: &Args) -> u8 {
-    match go(args) {
-        Ok(code) => code,
-        Err(f) => f.report(),
-    }
+    Failure::exit_code(go(args))
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {

@@ -31,10 +31,7 @@ pub struct Args {
 /// Compute the safe action set; exit 0 when some action is safe, 1 when none is, 2 on invalid
 /// input.
 pub fn run(args: &Args) -> u8 {
-    match go(args) {
-        Ok(code) => code,
-        Err(f) => f.report(),
-    }
+    Failure::exit_code(go(args))
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {

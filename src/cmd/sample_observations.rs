@@ -34,10 +34,7 @@ pub struct Args {
 
 /// Generate and write; exit 0, or 2 on invalid input.
 pub fn run(args: &Args) -> u8 {
-    match go(args) {
-        Ok(code) => code,
-        Err(f) => f.report(),
-    }
+    Failure::exit_code(go(args))
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {

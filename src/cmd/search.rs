@@ -42,10 +42,7 @@ pub struct Args {
 
 /// Run the search. Exit 0 on success, 1 if any real execution ended unsafe, 2 on bad input.
 pub fn run_cmd(args: &Args) -> u8 {
-    match go(args) {
-        Ok(code) => code,
-        Err(f) => f.report(),
-    }
+    Failure::exit_code(go(args))
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {

@@ -29,10 +29,7 @@ pub struct Args {
 
 /// Simulate; exit 0 when the ensemble's verdict is safe, 1 when unsafe, 2 on invalid input.
 pub fn run(args: &Args) -> u8 {
-    match go(args) {
-        Ok(code) => code,
-        Err(f) => f.report(),
-    }
+    Failure::exit_code(go(args))
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
