@@ -149,6 +149,19 @@ pub fn proven_safe_intervals(
     settings: ActionSettings,
 ) -> Vec<Interval> {
     let s: Vec<Interval> = state.iter().map(|v| Interval::point(*v)).collect();
+    proven_safe_intervals_over(isim, &s, range, params, settings)
+}
+
+/// [`proven_safe_intervals`] over a whole box of states: the intervals returned are proven safe
+/// for every state in `state`, every action in them and every parameter in `params`. Used for
+/// the action tables of compiled artifacts, whose cells must hold for every state they cover.
+pub fn proven_safe_intervals_over(
+    isim: &dyn IntervalSimulator,
+    s: &[Interval],
+    range: Interval,
+    params: &[Interval],
+    settings: ActionSettings,
+) -> Vec<Interval> {
     let range_w = range.width().max(f64::MIN_POSITIVE);
     let tol = settings.rel_tolerance * range_w;
     let w0: Vec<f64> = params.iter().map(Interval::width).collect();
@@ -169,7 +182,7 @@ pub fn proven_safe_intervals(
             if spent > settings.max_evaluations {
                 return merge(out);
             }
-            match isim.classify(&s, &[a], &b) {
+            match isim.classify(s, &[a], &b) {
                 BoxSafety::Safe => {}
                 BoxSafety::Unsafe => {
                     dead = true;
@@ -182,7 +195,7 @@ pub fn proven_safe_intervals(
                     // itself must be split.
                     let mid: Vec<Interval> = b.iter().map(|x| Interval::point(x.mid())).collect();
                     spent += 1;
-                    match isim.classify(&s, &[a], &mid) {
+                    match isim.classify(s, &[a], &mid) {
                         BoxSafety::Unsafe => {
                             dead = true;
                             break;
