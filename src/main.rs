@@ -41,6 +41,8 @@ enum Command {
     Classifier(cmd::classifier::Args),
     /// Safe policy search: QP steps (Clarabel), each re-checked soundly before it is taken.
     Search(cmd::search::Args),
+    /// Write the artifact a robot runtime loads: safety function, shield, policy, provenance.
+    Compile(cmd::compile::Args),
     /// The main job: check, then verify + shield (discrete) or ensemble + safe search + re-check (continuous).
     Run(cmd::run::Args),
 }
@@ -68,6 +70,7 @@ fn main() -> ExitCode {
         Command::Classifier(a) => cmd::classifier::run(a),
         Command::Search(a) => cmd::search::run_cmd(a),
         Command::Run(a) => cmd::run::run(a),
+        Command::Compile(a) => cmd::compile::run(a),
     };
     ExitCode::from(code)
 }

@@ -7,6 +7,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
 pub mod analytic;
+pub mod artifact;
 pub mod ensemble;
 pub mod expr;
 pub mod learn;

@@ -26,6 +26,18 @@ pub enum Format {
     Json,
 }
 
+/// Output format of `verify`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum VerifyFormat {
+    /// A table for humans.
+    #[default]
+    Text,
+    /// One JSON object.
+    Json,
+    /// JUnit XML for CI systems (with `--artifact`): one test case per property.
+    Junit,
+}
+
 /// Arguments of `verify`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -48,9 +60,22 @@ pub struct Args {
     /// Relative precision of the sound bounds.
     #[arg(long, default_value_t = 1e-6)]
     pub epsilon: f64,
-    /// Output format.
+    /// Output format (`junit` needs `--artifact`).
     #[arg(long, value_enum, default_value_t)]
-    pub format: Format,
+    pub format: VerifyFormat,
+    /// Check a compiled artifact (`safespec compile`) against the spec: held-out false
+    /// negatives of its safety function, its policy under every plausible parameter, and (discrete
+    /// specs) the properties and its shield. A tampered artifact is rejected (exit 2).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["prism", "policy"])]
+    pub artifact: Option<String>,
+    /// With --artifact: held-out points as CSV (state columns, action columns, then `label`
+    /// with `safe` / `unsafe`) instead of a grid labelled by the true-parameter simulator.
+    #[arg(long, value_name = "CSV", requires = "artifact")]
+    pub heldout: Option<String>,
+    /// With --artifact: held-out grid points per state and action axis (default: the
+    /// property's `grid`, else 20), labelled by the simulator at the parameters' `true` values.
+    #[arg(long, value_name = "N", requires = "artifact", conflicts_with = "heldout")]
+    pub heldout_grid: Option<u32>,
     /// With --prism and --goal: compute only the reach-avoid maximum (the other fields are
     /// printed as null). For benchmarks.
     #[arg(long, requires = "goal")]
@@ -115,6 +140,9 @@ pub fn run(args: &Args) -> u8 {
     if !(args.epsilon > 0.0 && args.epsilon < 1.0) {
         return fail("--epsilon must be in (0, 1)");
     }
+    if args.format == VerifyFormat::Junit && args.artifact.is_none() {
+        return fail("`--format junit` reports the properties of an artifact check: add `--artifact FILE`");
+    }
     let opts = SolveOptions { epsilon: args.epsilon, ..SolveOptions::default() };
     if let Some(p) = &args.prism {
         return run_prism(args, p, &opts);
@@ -124,6 +152,9 @@ pub fn run(args: &Args) -> u8 {
         Ok(x) => x,
         Err(c) => return c,
     };
+    if let Some(artifact) = &args.artifact {
+        return super::verify_artifact::run(args, artifact, file, &src, &model);
+    }
     match model.kind {
         ModelKind::Discrete => run_discrete(args, file, &src, &model, &opts),
         ModelKind::Continuous => {
@@ -173,8 +204,8 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
         policy,
     };
     match args.format {
-        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
-        Format::Text => io::stdout(&text_report(&report)),
+        VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&text_report(&report)),
     }
     if args.stats {
         io::stderr(&format!("build: {build_millis:.1} ms\n"));
@@ -345,8 +376,8 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         io::stderr(&format!("build_seconds {t_build:.3}\ncheck_seconds {t_check:.3}\nmdp_bytes {}\n", m.heap_bytes()));
     }
     match args.format {
-        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string(&report).unwrap_or_default())),
-        Format::Text => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string(&report).unwrap_or_default())),
+        VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
     }
     exit::OK
 }
