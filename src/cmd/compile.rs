@@ -60,28 +60,61 @@ pub fn run(args: &Args) -> u8 {
     Failure::exit_code(go(args))
 }
 
+/// What to build an artifact from, besides the spec.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Observation file narrowing the plausible set.
+    pub observations: Option<String>,
+    /// Already narrowed plausible box (e.g. by `run`'s real executions); wins over
+    /// `observations` for the box, while the file is still recorded.
+    pub plausible: Option<Vec<safespec::compiler::expr::Interval>>,
+    /// NP-SVM model file to ship as the safety function.
+    pub classifier: Option<String>,
+    /// Policy file (`{"theta": {...}}`).
+    pub policy_file: Option<String>,
+    /// Policy parameters (wins over `policy_file`).
+    pub theta: Option<Vec<f64>>,
+    /// Action-table cells per state axis.
+    pub cells: u32,
+}
+
+/// Build and seal the artifact of `model` (from `file`, source `src`): `Ok(None)` when a
+/// discrete spec has no shield meeting its bound (reported on stderr).
+pub fn build(file: &str, src: &str, model: &Model, opts: &Options) -> Result<Option<(Artifact, String, String)>, Failure> {
+    let mut data = Vec::new();
+    let (mut art, summary) = match model.kind {
+        ModelKind::Discrete => {
+            if opts.classifier.is_some() || opts.observations.is_some() {
+                return Err(Failure::invalid("`--classifier` and `--observations` apply to continuous specs only"));
+            }
+            match discrete(file, src, model)? {
+                Some(x) => x,
+                None => return Ok(None),
+            }
+        }
+        ModelKind::Continuous => continuous(file, model, opts, &mut data)?,
+    };
+    art.spec = build::spec_ref(model, src);
+    art.policy = policy(file, model, opts, &mut data)?;
+    art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
+    let text = art.seal().map_err(|e| Failure::invalid(format!("{}: {e}", e.code())))?;
+    Ok(Some((art, text, summary)))
+}
+
 fn go(args: &Args) -> Result<u8, Failure> {
     if args.format == Format::Json && args.out.is_none() {
         return Err(Failure::invalid("`--format json` prints a summary on stdout, so it needs `--out FILE` for the artifact"));
     }
     let (src, model) = load_model(&args.spec).map_err(|code| Failure { message: String::new(), code })?;
-    let mut data = Vec::new();
-    let (mut art, summary) = match model.kind {
-        ModelKind::Discrete => {
-            if args.classifier.is_some() || args.observations.is_some() {
-                return Err(Failure::invalid("`--classifier` and `--observations` apply to continuous specs only"));
-            }
-            match discrete(args, &src, &model)? {
-                Some(x) => x,
-                None => return Ok(exit::VIOLATED),
-            }
-        }
-        ModelKind::Continuous => continuous(args, &model, &mut data)?,
+    let opts = Options {
+        observations: args.observations.clone(),
+        plausible: None,
+        classifier: args.classifier.clone(),
+        policy_file: args.policy.clone(),
+        theta: None,
+        cells: args.cells,
     };
-    art.spec = build::spec_ref(&model, &src);
-    art.policy = policy(args, &model, &mut data)?;
-    art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
-    let text = art.seal().map_err(|e| Failure::invalid(format!("{}: {e}", e.code())))?;
+    let Some((art, text, summary)) = build(&args.spec, &src, &model, &opts)? else { return Ok(exit::VIOLATED) };
     match &args.out {
         Some(out) => {
             io::write_atomic(Path::new(out), text.as_bytes()).map_err(Failure::invalid)?;
@@ -118,16 +151,19 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String), Failure> {
     Ok((DataRef { role: role.into(), file: path.into(), sha256: sha256_hex(text.as_bytes()) }, text))
 }
 
-fn continuous(args: &Args, model: &Model, data: &mut Vec<DataRef>) -> Result<(Artifact, String), Failure> {
+fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String), Failure> {
     let sim = cautious::simulator_for(model)?;
-    let (ens, _) = cautious::plausible(sim.as_ref(), model, args.observations.as_deref())?;
-    if let Some(obs) = &args.observations {
+    let (mut ens, _) = cautious::plausible(sim.as_ref(), model, opts.observations.as_deref())?;
+    if let Some(b) = &opts.plausible {
+        ens = safespec::compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
+    }
+    if let Some(obs) = &opts.observations {
         data.push(file_ref("observations", obs)?.0);
     }
     let vars = build::variables(model);
     let (_, _, params) = cautious::var_names(model);
     let plausible = build::ranges(&params, &ens.bounds);
-    let (safety, what) = match &args.classifier {
+    let (safety, what) = match &opts.classifier {
         Some(path) => {
             let (r, text) = file_ref("classifier", path)?;
             data.push(r);
@@ -144,8 +180,8 @@ fn continuous(args: &Args, model: &Model, data: &mut Vec<DataRef>) -> Result<(Ar
             (Safety::Classifier { model: svm.file().clone() }, format!("NP-SVM classifier with {} centres", svm.file().centres.len()))
         }
         None => {
-            let settings = TableSettings { cells: args.cells, ..TableSettings::default() };
-            let table = build::action_table(&ens, &vars, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+            let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
+            let table = build::action_table(&ens, &vars, &settings).map_err(|e| Failure::invalid(format!("{file}: {e}")))?;
             let nonempty = table.cells.iter().filter(|c| !c.is_empty()).count();
             let what =
                 format!("sound action table, {} cells ({} with a safe action), verdict {}", table.cells.len(), nonempty, table.verdict);
@@ -155,15 +191,15 @@ fn continuous(args: &Args, model: &Model, data: &mut Vec<DataRef>) -> Result<(Ar
     Ok((empty(vars, safety, plausible), format!("{what}; plausible {}", cautious::box_text(&params, &ens.bounds))))
 }
 
-fn discrete(args: &Args, src: &str, model: &Model) -> Result<Option<(Artifact, String)>, Failure> {
-    let m = build_mdp(&args.spec, src, model).map_err(|code| Failure { message: String::new(), code })?;
-    let props = mdp::lower_properties(model, &m).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+fn discrete(file: &str, src: &str, model: &Model) -> Result<Option<(Artifact, String)>, Failure> {
+    let m = build_mdp(file, src, model).map_err(|code| Failure { message: String::new(), code })?;
+    let props = mdp::lower_properties(model, &m).map_err(|e| Failure::invalid(format!("{file}: {e}")))?;
     let opts = SolveOptions::default();
     let (unsafe_set, goal) = unsafe_and_goal(&m);
     let bound = unsafe_bound(&props, &unsafe_set).unwrap_or(model.delta);
     let c = classify(&m, &unsafe_set, goal.as_deref(), model.delta, bound, &opts);
     let Some(best) = recommended(&c) else {
-        io::stderr(&format!("error: {}: no shield meets Pmax(F unsafe) <= {bound}; nothing safe to compile\n", args.spec));
+        io::stderr(&format!("error: {file}: no shield meets Pmax(F unsafe) <= {bound}; nothing safe to compile\n"));
         return Ok(None);
     };
     let shield = build::shield_table(&m, &best.allowed, &best.name, bound, best.worst_pmax_unsafe.upper);
@@ -179,19 +215,25 @@ fn discrete(args: &Args, src: &str, model: &Model) -> Result<Option<(Artifact, S
 }
 
 /// The policy parameters: from `--policy` (every θ named, nothing else) or the spec's initial θ.
-fn policy(args: &Args, model: &Model, data: &mut Vec<DataRef>) -> Result<Option<Policy>, Failure> {
+fn policy(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<Option<Policy>, Failure> {
     let Some(PolicyDecl::Expr { theta, .. }) = &model.policy else {
-        return match &args.policy {
-            Some(_) => Err(Failure::invalid(format!("{}: the spec declares no parametric policy for `--policy`", args.spec))),
+        return match &opts.policy_file {
+            Some(_) => Err(Failure::invalid(format!("{file}: the spec declares no parametric policy for `--policy`"))),
             None => Ok(None),
         };
     };
     let theta_names: Vec<String> = theta.iter().map(|(n, _)| n.clone()).collect();
     let mut values: Vec<f64> = theta.iter().map(|(_, v)| *v).collect();
-    if let Some(path) = &args.policy {
+    if let Some(path) = &opts.policy_file {
         let (r, text) = file_ref("policy", path)?;
         data.push(r);
         values = policy_values(path, &text, &theta_names)?;
+    }
+    if let Some(t) = &opts.theta {
+        if t.len() != theta_names.len() {
+            return Err(Failure::invalid(format!("{file}: {} policy parameters given, the spec has {}", t.len(), theta_names.len())));
+        }
+        values.clone_from(t);
     }
     Ok(Some(Policy { theta_names, theta: values }))
 }

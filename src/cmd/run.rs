@@ -6,8 +6,10 @@
 //! the policy.
 
 use super::cautious::{self, named, named_box};
+use super::compile::{self, Options};
 use super::io;
 use super::verify::{build_mdp, load_model, Format};
+use super::verify_artifact::{self, Settings};
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::ensemble::actions::{safe_actions, ActionSettings};
 use safespec::compiler::ensemble::{model_bounds, Ensemble};
@@ -24,11 +26,15 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Arguments of `run`.
+///
+/// With `--out DIR` the directory receives `report.json`, `artifact.json` (the compiled
+/// artifact, re-verified before it is written) and `policy.json` (continuous specs).
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The spec to run.
     pub spec: String,
-    /// Keep the report (`report.json`) and the policy (`policy.json`) in this directory.
+    /// Keep the report (`report.json`), the artifact (`artifact.json`) and the policy
+    /// (`policy.json`) in this directory.
     #[arg(long)]
     pub out: Option<String>,
     /// Policy-search iterations (default: the spec's `search { iterations }`).
@@ -71,9 +77,10 @@ pub fn run(args: &Args) -> u8 {
             model.params.len()
         ),
     }];
+    let mut artifact = None;
     let result = match model.kind {
-        ModelKind::Discrete => discrete(args, &src, &model, &mut rows),
-        ModelKind::Continuous => continuous(args, &model, &mut rows),
+        ModelKind::Discrete => discrete(args, &src, &model, &mut rows, &mut artifact),
+        ModelKind::Continuous => continuous(args, &src, &model, &mut rows, &mut artifact),
     };
     let (report, policy) = match result {
         Ok(x) => x,
@@ -96,6 +103,9 @@ pub fn run(args: &Args) -> u8 {
             return exit::INVALID;
         }
         let mut files = vec![("report.json", cautious::to_json(&doc))];
+        if let Some(text) = &artifact {
+            files.push(("artifact.json", text.clone()));
+        }
         if let Some(p) = &policy {
             files.push(("policy.json", cautious::to_json(p)));
         }
@@ -131,7 +141,49 @@ pub fn run(args: &Args) -> u8 {
 
 type Outcome = Result<(Value, Option<Value>), String>;
 
-fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+/// Compile the artifact and re-verify it through the runtime's loader, as CI would; adds the
+/// `compile` and `gate` rows and returns the gate's report.
+fn gate(
+    args: &Args,
+    src: &str,
+    model: &Model,
+    opts: &Options,
+    rows: &mut Vec<Row>,
+    artifact: &mut Option<String>,
+) -> Result<Value, String> {
+    progress("compiling the artifact");
+    let fail = |f: cautious::Failure| f.message;
+    let Some((art, text, summary)) = compile::build(&args.spec, src, model, opts).map_err(fail)? else {
+        rows.push(Row { stage: "compile", ok: false, text: "no artifact: no shield meets the bound".into() });
+        return Ok(Value::Null);
+    };
+    rows.push(Row { stage: "compile", ok: true, text: format!("{summary}; sha256 {}", art.content_sha256) });
+    progress("verifying the artifact (as `safespec verify --artifact` does)");
+    let rt = safespec::runtime::query::Runtime::from_json(&text).map_err(|e| format!("{}: {e}", e.code()))?;
+    let outcomes = verify_artifact::check(&Settings { epsilon: 1e-6, ..Settings::default() }, &args.spec, src, model, &rt).map_err(fail)?;
+    let verdict = verify_artifact::verdict(&outcomes);
+    let list: Vec<String> = outcomes
+        .iter()
+        .map(|o| {
+            format!(
+                "{} {}",
+                o.name,
+                match o.holds {
+                    Some(true) => "holds",
+                    Some(false) => "VIOLATED",
+                    None => "unknown",
+                }
+            )
+        })
+        .collect();
+    rows.push(Row { stage: "gate", ok: verdict == "holds", text: format!("{verdict}: {}", list.join(", ")) });
+    *artifact = Some(text);
+    Ok(
+        json!({"content_sha256": art.content_sha256, "verdict": verdict, "properties": outcomes.iter().map(verify_artifact::Outcome::json).collect::<Vec<_>>()}),
+    )
+}
+
+fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
     progress("building the explicit MDP");
     let m = build_mdp(&args.spec, src, model).map_err(|_| "the MDP could not be built".to_string())?;
     rows.push(Row {
@@ -176,7 +228,9 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outco
             ))
         ),
     });
+    let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact)?;
     let report = json!({
+        "gate": gate,
         "states": m.num_states(),
         "choices": m.num_choices(),
         "transitions": m.num_transitions(),
@@ -187,14 +241,14 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>) -> Outco
     Ok((report, None))
 }
 
-fn continuous(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+fn continuous(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
     match &model.dynamics {
         Dynamics::Scene(_) => scene(args, model, rows),
-        _ => expressions(args, model, rows),
+        _ => expressions(args, src, model, rows, artifact),
     }
 }
 
-fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
     let sim = AnalyticSim::new(model).map_err(|e| e.to_string())?;
     let (states, actions, params) = cautious::var_names(model);
     progress("building the cautious ensemble");
@@ -218,7 +272,8 @@ fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
         });
     }
     if model.policy.is_none() {
-        return Ok((json!({"safe_actions": safe_rep}), None));
+        let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact)?;
+        return Ok((json!({"safe_actions": safe_rep, "gate": gate}), None));
     }
     progress("searching for a better safe policy");
     let mut settings = RunSettings::from_model(model);
@@ -252,7 +307,10 @@ fn expressions(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
     });
     let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
     let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
+    let opts = Options { plausible: Some(rep.plausible.clone()), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
+    let gate = gate(args, src, model, &opts, rows, artifact)?;
     let report = json!({
+        "gate": gate,
         "safe_actions": safe_rep,
         "search": {
             "iterations": rep.iterations.len(),

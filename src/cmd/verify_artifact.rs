@@ -33,14 +33,31 @@ const DEFAULT_GRID: u32 = 20;
 /// At most this many held-out grid points in all.
 const MAX_GRID_POINTS: usize = 1_000_000;
 
+/// What the checks need besides the spec and the artifact.
+#[derive(Debug, Clone, Default)]
+pub struct Settings {
+    /// Labelled held-out CSV (instead of the simulator-labelled grid).
+    pub heldout: Option<String>,
+    /// Held-out grid points per axis.
+    pub heldout_grid: Option<u32>,
+    /// Relative precision of the discrete solver.
+    pub epsilon: f64,
+}
+
 /// The outcome of one property.
-struct Outcome {
-    name: String,
-    kind: &'static str,
-    holds: Option<bool>,
-    figures: Map<String, Value>,
-    counterexample: Option<Value>,
-    note: String,
+pub struct Outcome {
+    /// Property name.
+    pub name: String,
+    /// `heldout`, `policy_safe`, `probability` or `shield`.
+    pub kind: &'static str,
+    /// Holds, violated, or undecided (`None`, never "safe").
+    pub holds: Option<bool>,
+    /// Figures (counts, rates, probability bounds).
+    pub figures: Map<String, Value>,
+    /// A replayed counterexample, where one exists.
+    pub counterexample: Option<Value>,
+    /// How it was decided.
+    pub note: String,
 }
 
 impl Outcome {
@@ -48,7 +65,8 @@ impl Outcome {
         Outcome { name: name.into(), kind, holds: None, figures: Map::new(), counterexample: None, note: String::new() }
     }
 
-    fn json(&self) -> Value {
+    /// The JSON form of `properties[]`.
+    pub fn json(&self) -> Value {
         let mut m = Map::new();
         m.insert("name".into(), json!(self.name));
         m.insert("kind".into(), json!(self.kind));
@@ -78,17 +96,9 @@ fn go(args: &Args, path: &str, file: &str, src: &str, model: &Model) -> Result<u
             art.spec.name, art.spec.canonical_sha256, want.canonical_sha256
         )));
     }
-    let outcomes = match model.kind {
-        ModelKind::Discrete => discrete(args, file, src, model, art)?,
-        ModelKind::Continuous => continuous(args, model, &rt)?,
-    };
-    let verdict = if outcomes.iter().any(|o| o.holds == Some(false)) {
-        "violated"
-    } else if outcomes.iter().all(|o| o.holds == Some(true)) {
-        "holds"
-    } else {
-        "unknown"
-    };
+    let settings = Settings { heldout: args.heldout.clone(), heldout_grid: args.heldout_grid, epsilon: args.epsilon };
+    let outcomes = check(&settings, file, src, model, &rt)?;
+    let verdict = verdict(&outcomes);
     match args.format {
         Format::Json => {
             let doc = json!({
@@ -120,6 +130,25 @@ fn go(args: &Args, path: &str, file: &str, src: &str, model: &Model) -> Result<u
         }
     }
     Ok(if verdict == "holds" { exit::OK } else { exit::VIOLATED })
+}
+
+/// `holds` when every property holds, `violated` when one is violated, else `unknown`.
+pub fn verdict(outcomes: &[Outcome]) -> &'static str {
+    if outcomes.iter().any(|o| o.holds == Some(false)) {
+        "violated"
+    } else if outcomes.iter().all(|o| o.holds == Some(true)) {
+        "holds"
+    } else {
+        "unknown"
+    }
+}
+
+/// Every check of a loaded artifact against its spec (the spec hash is the caller's check).
+pub fn check(settings: &Settings, file: &str, src: &str, model: &Model, rt: &Runtime) -> Result<Vec<Outcome>, Failure> {
+    match model.kind {
+        ModelKind::Discrete => discrete(settings, file, src, model, rt.artifact()),
+        ModelKind::Continuous => continuous(settings, model, rt),
+    }
 }
 
 /// JUnit XML: one test case per property; violated and unknown ones are failures.
@@ -155,7 +184,7 @@ fn xml(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;").replace('\'', "&apos;")
 }
 
-fn discrete(args: &Args, file: &str, src: &str, model: &Model, art: &Artifact) -> Result<Vec<Outcome>, Failure> {
+fn discrete(args: &Settings, file: &str, src: &str, model: &Model, art: &Artifact) -> Result<Vec<Outcome>, Failure> {
     let m = build_mdp(file, src, model).map_err(|code| Failure { message: String::new(), code })?;
     let props = mdp::lower_properties(model, &m).map_err(|e| Failure::invalid(format!("{file}: {e}")))?;
     let opts = SolveOptions { epsilon: args.epsilon, ..SolveOptions::default() };
@@ -192,7 +221,7 @@ fn discrete(args: &Args, file: &str, src: &str, model: &Model, art: &Artifact) -
     Ok(out)
 }
 
-fn continuous(args: &Args, model: &Model, rt: &Runtime) -> Result<Vec<Outcome>, Failure> {
+fn continuous(args: &Settings, model: &Model, rt: &Runtime) -> Result<Vec<Outcome>, Failure> {
     let sim = cautious::simulator_for(model)?;
     let mut asked: Vec<(String, &PropertyKind)> = model
         .properties
@@ -223,7 +252,7 @@ fn true_params(model: &Model) -> Option<Vec<f64>> {
 
 #[expect(clippy::too_many_arguments, reason = "the property's fields plus the shared context")]
 fn heldout(
-    args: &Args,
+    args: &Settings,
     model: &Model,
     sim: &dyn Simulator,
     rt: &Runtime,
