@@ -1,0 +1,224 @@
+//! Artifact integrity and runtime queries: every tampering is detected, table cells are found
+//! by the same rule they were proven for, and queries never call the unknown safe.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+
+use proptest::prelude::*;
+use safespec_runtime::artifact::{
+    ActionTable, Artifact, ArtifactError, Policy, Provenance, Range, Safety, Shield, ShieldRow, SpecRef, Variables,
+};
+use safespec_runtime::query::{cell_bounds, cell_of, Runtime, SafeSet};
+
+fn base(safety: Safety, states: Vec<Range>, actions: Vec<Range>) -> Artifact {
+    Artifact {
+        format: String::new(),
+        schema_version: 0,
+        spec: SpecRef { name: "t".into(), kind: "continuous".into(), canonical_sha256: "00".into() },
+        variables: Variables { states, actions },
+        plausible: vec![Range { name: "p".into(), lo: 0.5, hi: 10.0 }],
+        safety,
+        policy: Some(Policy { theta_names: vec!["th0".into()], theta: vec![-2.0] }),
+        provenance: Provenance { tool: "test".into(), seed: 1, data: Vec::new() },
+        content_sha256: String::new(),
+    }
+}
+
+/// A 1-D table: 4 cells of x ∈ [0, 2], action u ∈ [0, 10], cell k allows [0, k + 0.5].
+fn table() -> (Artifact, String) {
+    let cells = (0..4).map(|k| vec![[0.0, f64::from(k) + 0.5]]).collect();
+    let t = ActionTable { verdict: "all".into(), over_box: true, cells_per_axis: vec![4], cells };
+    let mut a = base(
+        Safety::Table(t),
+        vec![Range { name: "x".into(), lo: 0.0, hi: 2.0 }],
+        vec![Range { name: "u".into(), lo: 0.0, hi: 10.0 }],
+    );
+    let text = a.seal().unwrap();
+    (a, text)
+}
+
+fn shield() -> (Artifact, String) {
+    let s = Shield {
+        name: "most_permissive".into(),
+        bound: 0.01,
+        worst_pmax_unsafe: 0.001,
+        actions: vec!["left".into(), "right".into(), "stay".into()],
+        states: vec![
+            ShieldRow { state: vec![0, 0], allowed: vec![1, 2] },
+            ShieldRow { state: vec![0, 1], allowed: vec![] },
+            ShieldRow { state: vec![1, 0], allowed: vec![0] },
+        ],
+    };
+    let mut a = base(
+        Safety::Shield(s),
+        vec![Range { name: "x".into(), lo: 0.0, hi: 1.0 }, Range { name: "y".into(), lo: 0.0, hi: 1.0 }],
+        Vec::new(),
+    );
+    a.spec.kind = "discrete".into();
+    a.plausible.clear();
+    a.policy = None;
+    let text = a.seal().unwrap();
+    (a, text)
+}
+
+#[test]
+fn sealed_artifacts_load_back_identically() {
+    for (a, text) in [table(), shield()] {
+        let back = Artifact::from_json(&text).unwrap();
+        assert_eq!(back, a);
+        assert_eq!(back.clone().seal().unwrap(), text, "sealing is deterministic");
+    }
+}
+
+#[test]
+fn wrong_schema_version_and_format_are_named() {
+    let (_, text) = table();
+    let v2 = text.replacen("\"schema_version\": 1", "\"schema_version\": 2", 1);
+    assert_eq!(Artifact::from_json(&v2).unwrap_err(), ArtifactError::SchemaVersion(2));
+    let other = text.replacen("safespec-artifact", "safespec-model", 1);
+    assert!(matches!(Artifact::from_json(&other), Err(ArtifactError::Format(_))));
+    assert_eq!(ArtifactError::SchemaVersion(2).code(), "safespec::A0003");
+}
+
+#[test]
+fn table_queries_follow_the_cells() {
+    let (_, text) = table();
+    let rt = Runtime::from_json(&text).unwrap();
+    // x = 0.7 is in cell 1 ([0.5, 1.0]): safe up to 1.5.
+    assert!(rt.is_safe(&[0.7], &[1.5]).unwrap());
+    assert!(!rt.is_safe(&[0.7], &[1.6]).unwrap());
+    // Border x = 0.5 belongs to the lower cell (both are proven): up to 0.5.
+    assert!(!rt.is_safe(&[0.5], &[0.6]).unwrap());
+    // Outside the state box, NaN anywhere: never safe.
+    assert!(!rt.is_safe(&[2.1], &[0.0]).unwrap());
+    assert!(!rt.is_safe(&[f64::NAN], &[0.0]).unwrap());
+    assert!(!rt.is_safe(&[0.7], &[f64::NAN]).unwrap());
+    assert_eq!(rt.safe_actions(&[1.9]).unwrap(), SafeSet::Intervals(vec![[0.0, 3.5]]));
+    assert_eq!(rt.nearest_safe(&[1.9], &[7.0]).unwrap(), Some(vec![3.5]));
+    assert_eq!(rt.nearest_safe(&[1.9], &[2.0]).unwrap(), Some(vec![2.0]));
+    assert_eq!(rt.nearest_safe(&[5.0], &[2.0]).unwrap(), None);
+    assert!(rt.is_safe(&[0.7, 1.0], &[1.0]).is_err(), "wrong arity is an error, not an answer");
+    let mut out = [false; 3];
+    rt.is_safe_batch(&[0.1, 0.7, 1.9], &[0.4, 1.6, 3.0], &mut out).unwrap();
+    assert_eq!(out, [true, false, true]);
+    assert_eq!(rt.nearest_safe_batch(&[0.1, 9.0], &[9.0, 1.0]).unwrap(), vec![Some(0.5), None]);
+}
+
+#[test]
+fn shield_queries_use_exact_state_values() {
+    let (_, text) = shield();
+    let rt = Runtime::from_json(&text).unwrap();
+    assert_eq!(rt.action_labels(), ["left", "right", "stay"]);
+    assert!(rt.is_safe(&[0.0, 0.0], &[1.0]).unwrap());
+    assert!(!rt.is_safe(&[0.0, 0.0], &[0.0]).unwrap());
+    assert!(!rt.is_safe(&[0.0, 1.0], &[2.0]).unwrap(), "a state with nothing allowed");
+    assert!(!rt.is_safe(&[1.0, 1.0], &[0.0]).unwrap(), "an unknown state is never safe");
+    assert!(!rt.is_safe(&[0.5, 0.0], &[0.0]).unwrap(), "a non-integer state is never safe");
+    assert!(rt.is_safe(&[0.0, 0.0], &[7.0]).is_err(), "an unknown action is an error");
+    assert_eq!(rt.safe_actions(&[1.0, 0.0]).unwrap(), SafeSet::Labels(vec![0]));
+    assert_eq!(rt.nearest_safe(&[0.0, 0.0], &[0.0]).unwrap(), Some(vec![1.0]));
+    assert_eq!(rt.nearest_safe(&[0.0, 1.0], &[0.0]).unwrap(), None);
+}
+
+#[test]
+fn inconsistent_content_is_rejected_even_when_sealed() {
+    let (mut a, _) = table();
+    if let Safety::Table(t) = &mut a.safety {
+        t.cells[2] = vec![[1.0, 0.5]];
+    }
+    assert!(matches!(a.seal(), Err(ArtifactError::Invalid(_))));
+    let (mut b, _) = shield();
+    if let Safety::Shield(s) = &mut b.safety {
+        s.states[0].allowed = vec![5];
+    }
+    assert!(matches!(b.seal(), Err(ArtifactError::Invalid(_))));
+}
+
+fn texts() -> [String; 2] {
+    [table().1, shield().1]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    /// Any single changed byte is rejected.
+    #[test]
+    fn a_flipped_byte_is_always_detected(which in 0usize..2, pos in any::<prop::sample::Index>(), delta in 1u8..=255) {
+        let text = &texts()[which];
+        let mut bytes = text.clone().into_bytes();
+        let i = pos.index(bytes.len());
+        bytes[i] = bytes[i].wrapping_add(delta);
+        if let Ok(s) = String::from_utf8(bytes) {
+            prop_assert!(Artifact::from_json(&s).is_err(), "byte {} changed and still accepted", i);
+        }
+    }
+
+    /// Changing any number (to any other value) is rejected.
+    #[test]
+    fn a_changed_number_is_always_detected(which in 0usize..2, pick in any::<prop::sample::Index>(), value in -1e6f64..1e6) {
+        let text = &texts()[which];
+        let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+        let mut nums = Vec::new();
+        collect_numbers(&v, String::new(), &mut nums);
+        let path = &nums[pick.index(nums.len())];
+        let slot = v.pointer_mut(path).unwrap();
+        prop_assume!(slot.as_f64() != Some(value));
+        *slot = serde_json::json!(value);
+        let mut s = serde_json::to_string_pretty(&v).unwrap();
+        s.push('\n');
+        prop_assert!(Artifact::from_json(&s).is_err(), "{} changed and still accepted", path);
+    }
+
+    /// Dropping any field is rejected.
+    #[test]
+    fn a_dropped_field_is_always_detected(which in 0usize..2, pick in any::<prop::sample::Index>()) {
+        let text = &texts()[which];
+        let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+        let mut fields = Vec::new();
+        collect_fields(&v, String::new(), &mut fields);
+        let (parent, key) = &fields[pick.index(fields.len())];
+        v.pointer_mut(parent).unwrap().as_object_mut().unwrap().remove(key);
+        let mut s = serde_json::to_string_pretty(&v).unwrap();
+        s.push('\n');
+        prop_assert!(Artifact::from_json(&s).is_err(), "{}/{} dropped and still accepted", parent, key);
+    }
+
+    /// The cell a query picks always contains the queried value (the cell was proven over
+    /// exactly those bounds), for any range and cell count.
+    #[test]
+    fn cell_of_picks_a_cell_holding_the_value(lo in -1e3f64..1e3, w in 1e-9f64..1e4, n in 1u32..5000, t in 0.0f64..=1.0) {
+        let hi = lo + w;
+        let v = (lo + t * w).min(hi);
+        let k = cell_of(lo, hi, n, v).unwrap();
+        let (a, b) = cell_bounds(lo, hi, n, k);
+        prop_assert!(a <= v && v <= b, "v {} not in cell {} = [{}, {}]", v, k, a, b);
+        prop_assert!(k < n);
+    }
+}
+
+#[test]
+fn cell_of_rejects_outside_and_nan() {
+    assert_eq!(cell_of(0.0, 1.0, 4, 1.5), None);
+    assert_eq!(cell_of(0.0, 1.0, 4, f64::NAN), None);
+    assert_eq!(cell_of(0.0, 1.0, 4, 1.0), Some(3));
+    assert_eq!(cell_of(0.0, 1.0, 4, 0.0), Some(0));
+}
+
+fn collect_numbers(v: &serde_json::Value, path: String, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Number(_) => out.push(path),
+        serde_json::Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| collect_numbers(x, format!("{path}/{i}"), out)),
+        serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| collect_numbers(x, format!("{path}/{k}"), out)),
+        _ => {}
+    }
+}
+
+fn collect_fields(v: &serde_json::Value, path: String, out: &mut Vec<(String, String)>) {
+    match v {
+        serde_json::Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| collect_fields(x, format!("{path}/{i}"), out)),
+        serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| {
+            out.push((path.clone(), k.clone()));
+            collect_fields(x, format!("{path}/{k}"), out);
+        }),
+        _ => {}
+    }
+}
