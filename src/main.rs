@@ -39,6 +39,8 @@ enum Command {
     Map(cmd::map::Args),
     /// Neyman-Pearson safety classifier (FN = 0) on labelled CSV: `train` and `eval`.
     Classifier(cmd::classifier::Args),
+    /// Learn the safety function (seed Algorithm 1): real drives + ensemble simulations, held-out figures.
+    Learn(cmd::learn::Args),
     /// Safe policy search: QP steps (Clarabel), each re-checked soundly before it is taken.
     Search(cmd::search::Args),
     /// Write the artifact a robot runtime loads: safety function, shield, policy, provenance.
@@ -68,6 +70,7 @@ fn main() -> ExitCode {
         Command::Classes(a) => cmd::classes::run(a),
         Command::Map(a) => cmd::map::run(a),
         Command::Classifier(a) => cmd::classifier::run(a),
+        Command::Learn(a) => cmd::learn::run(a),
         Command::Search(a) => cmd::search::run_cmd(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Compile(a) => cmd::compile::run(a),

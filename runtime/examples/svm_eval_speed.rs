@@ -28,7 +28,7 @@ fn main() {
             margin: 0.0,
             fn_rate_bound_95: None,
         },
-        training: Training { solver: "bench".into(), c_unsafe: 1.0, c_safe: 1.0, seed: 0, fit_seconds: 0.0, n_support: m },
+        training: Training { solver: "bench".into(), c_unsafe: 1.0, c_safe: 1.0, seed: 0, n_support: m },
         checksum: String::new(),
     };
     let Ok(svm) = Svm::from_parts(file) else { return };

@@ -120,7 +120,8 @@ pub struct SvmFile {
     pub threshold: f64,
     /// Calibration figures.
     pub calibration: Calibration,
-    /// Training facts worth keeping (solver, fit time, sizes); free-form but checksummed.
+    /// Training facts worth keeping (solver, costs, seed, sizes); checksummed. No timing: the same
+    /// data and seed give a byte-identical model file.
     pub training: Training,
     /// FNV-1a 64 checksum (hex) over all of the above.
     pub checksum: String,
@@ -137,8 +138,6 @@ pub struct Training {
     pub c_safe: f64,
     /// Seed of every random choice.
     pub seed: u64,
-    /// Wall-clock seconds of the fit (feature map + solve + calibration).
-    pub fit_seconds: f64,
     /// Support vectors of the lifted problem (points with a non-zero dual variable).
     pub n_support: usize,
 }
@@ -406,7 +405,6 @@ fn checksum(f: &SvmFile) -> String {
     h.f64(t.c_unsafe);
     h.f64(t.c_safe);
     h.u64(t.seed);
-    h.f64(t.fit_seconds);
     h.u64(t.n_support as u64);
     format!("{:016x}", h.0)
 }
@@ -499,7 +497,7 @@ mod tests {
                 margin: 0.2,
                 fn_rate_bound_95: None,
             },
-            training: Training { solver: "test".into(), c_unsafe: 1.0, c_safe: 1.0, seed: 0, fit_seconds: 0.0, n_support: 3 },
+            training: Training { solver: "test".into(), c_unsafe: 1.0, c_safe: 1.0, seed: 0, n_support: 3 },
             checksum: String::new(),
         };
         Svm::from_parts(file).unwrap()

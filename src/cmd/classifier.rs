@@ -26,6 +26,9 @@ pub enum Sub {
     Train(TrainArgs),
     /// Confusion figures of a model on labelled points (positive = unsafe), with the
     /// finite-sample certificate. Exit 1 if an unsafe point is classified safe.
+    ///
+    /// `fit_seconds` is always null here: a model file records no timing (the same data and
+    /// seed give a byte-identical file), so the fit time is reported by `classifier train` only.
     Eval(EvalArgs),
 }
 
@@ -174,6 +177,7 @@ fn train(a: &TrainArgs) -> Result<u8, String> {
             let v = serde_json::json!({
                 "out": a.out.display().to_string(),
                 "report": r,
+                "fit_seconds": r.fit_seconds,
                 "threshold": trained.model.threshold(),
                 "margin": cal.margin,
                 "n_calibration_unsafe": cal.n_calibration_unsafe,
@@ -218,7 +222,8 @@ fn eval(a: &EvalArgs) -> Result<u8, String> {
                 "accuracy": ev.accuracy, "precision": ev.precision,
                 "n": ev.n, "n_unsafe": ev.n_unsafe,
                 "n_support": f.training.n_support, "n_centres": f.centres.len(),
-                "fit_seconds": f.training.fit_seconds,
+                // The model file holds no timing (determinism); `classifier train` reports it.
+                "fit_seconds": serde_json::Value::Null,
                 "certificate": {
                     "heldout_fn_rate_bound_95": ev.fn_rate_bound_95,
                     "calibration_fn_rate_bound_95": f.calibration.fn_rate_bound_95,
@@ -232,7 +237,7 @@ fn eval(a: &EvalArgs) -> Result<u8, String> {
         Format::Text => {
             let prec = ev.precision.map(|p| format!("{p:.4}")).unwrap_or_else(|| "undefined (nothing classified unsafe)".into());
             let mut s = format!(
-                "fn {}  fp {}  tp {}  tn {}\naccuracy {:.4}  precision {prec}\nsupport vectors {}, centres {}, fit {:.3} s\n",
+                "fn {}  fp {}  tp {}  tn {}\naccuracy {:.4}  precision {prec}\nsupport vectors {}, centres {} (fit time: see `classifier train`)\n",
                 ev.fn_,
                 ev.fp,
                 ev.tp,
@@ -240,7 +245,6 @@ fn eval(a: &EvalArgs) -> Result<u8, String> {
                 ev.accuracy,
                 f.training.n_support,
                 f.centres.len(),
-                f.training.fit_seconds
             );
             match ev.fn_rate_bound_95 {
                 Some(b) => s.push_str(&format!("0 FN among {} unsafe points: FN rate ≤ {b:.3e} (95 %, one-sided)\n", ev.n_unsafe)),

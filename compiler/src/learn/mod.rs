@@ -38,12 +38,15 @@
 //! structure (C+ on unsafe, C− on safe points), smooth objective, and the NP threshold step
 //! sits on top of either.
 
+pub mod algorithm;
 pub mod data;
 pub mod dataset;
 pub mod error;
 pub mod newton;
 pub mod nystrom;
+pub mod real;
 pub mod rng;
+pub mod svg;
 pub mod threshold;
 
 #[cfg(test)]
@@ -177,7 +180,8 @@ pub struct TrainReport {
     pub solver_gap: f64,
     /// Unsafe training points classified safe (always 0: checked).
     pub train_fn: usize,
-    /// Wall-clock seconds of the whole fit.
+    /// Wall-clock seconds of the whole fit. Reported here only, never stored in the model file,
+    /// which must be byte-identical for the same data and seed.
     pub fit_seconds: f64,
 }
 
@@ -256,7 +260,6 @@ pub fn train(data: &Labelled, cfg: &TrainConfig) -> Result<Trained, LearnError> 
             c_unsafe: cfg.c_unsafe,
             c_safe: cfg.c_safe,
             seed: cfg.seed,
-            fit_seconds: 0.0,
             n_support,
         },
         checksum: String::new(),
@@ -277,7 +280,6 @@ pub fn train(data: &Labelled, cfg: &TrainConfig) -> Result<Trained, LearnError> 
     file.calibration.margin = t.margin;
     file.calibration.fn_rate_bound_95 = t.fn_rate_bound_95;
     let fit_seconds = start.elapsed().as_secs_f64();
-    file.training.fit_seconds = fit_seconds;
     let model = Svm::from_parts(file).map_err(|e| LearnError::Model(e.to_string()))?;
     let train_fn =
         train_idx.iter().chain(&cal_idx).filter(|&&i| label(i)).filter_map(|&i| data.x.get(i)).filter(|x| model.is_safe(x)).count();

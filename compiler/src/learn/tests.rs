@@ -82,13 +82,8 @@ fn same_seed_same_model() {
     let d = smooth(400, 3);
     let cfg = TrainConfig { seed: 11, ..TrainConfig::default() };
     let (a, b) = (train(&d, &cfg).unwrap().model, train(&d, &cfg).unwrap().model);
-    let strip = |m: &Svm| {
-        let mut f = m.file().clone();
-        f.training.fit_seconds = 0.0;
-        f.checksum.clear();
-        f
-    };
-    assert_eq!(strip(&a), strip(&b));
+    // No timing in the file: the same data and seed give the same bytes.
+    assert_eq!(a.to_json(), b.to_json());
 }
 
 #[test]

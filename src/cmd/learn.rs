@@ -1,0 +1,242 @@
+//! `safespec learn SPEC --real trajectories.csv`: the seed's Algorithm 1 — learn the safety
+//! function from real drives plus cautious-ensemble simulations, with per-iteration held-out
+//! figures. The loop lives in `safespec_compiler::learn::algorithm`; this is the shell.
+
+use super::cautious::{self, Failure};
+use super::io;
+use safespec::compiler::learn::algorithm::{Learner, LoopReport, Settings};
+use safespec::compiler::learn::{real, svg, LearnError};
+use safespec::exit;
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+/// Output formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Format {
+    /// One line per model.
+    #[default]
+    Text,
+    /// One JSON document (byte-identical for the same inputs and seed: no timing in it).
+    Json,
+}
+
+/// Arguments of `learn`.
+#[derive(Debug, clap::Args)]
+#[command(after_long_help = "Seed Algorithm 1. X_real starts as the rows of --real (every row a visited, hence safe, \
+(state, action) pair; header: the spec's state and action names in any order, optionally a `trajectory` column). \
+The operator's points are perturbed and labelled by the cautious ensemble, S0 is trained; then each iteration picks \
+the best policy S_i calls safe along its trajectory among random candidates, drives it on the \"real\" system (the \
+simulator at the parameters' `true` values, asking S_i before every action), adds the visited points to X_real, \
+perturbs them, and retrains. After every training, falsification looks for points the classifier calls safe and \
+the ensemble calls unsafe and adds them as unsafe training points.\n\n\
+Every model is evaluated on a held-out grid over the state × action box labelled by the true-parameter simulator \
+(never used for training); positive = unsafe. Exit 1 if any model has a held-out false negative or a real drive \
+hit an unsafe state, 2 on invalid input. Progress goes to stderr.")]
+pub struct Args {
+    /// The spec file (continuous, with a `policy` and `true` parameter values).
+    pub spec: String,
+    /// Operator trajectories (CSV; `-` for standard input).
+    #[arg(long)]
+    pub real: String,
+    /// Loop iterations after S0 (K + 1 models are trained and reported).
+    #[arg(long, default_value_t = 3)]
+    pub iterations: usize,
+    /// Write the final model (runtime SVM JSON) here, atomically.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Draw the seed's Figure 9 view of every iteration into this SVG file.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Held-out grid points per axis (default: the spec's `heldout … grid N`, else 40).
+    #[arg(long)]
+    pub grid: Option<usize>,
+    /// Random candidate policies per iteration.
+    #[arg(long)]
+    pub candidates: Option<usize>,
+    /// Perturbations per new real point (default: the spec's `perturb N`, else 20).
+    #[arg(long)]
+    pub perturb: Option<usize>,
+    /// Points of a sweep drive (physics scenes).
+    #[arg(long)]
+    pub sweep_points: Option<usize>,
+    /// Points the ensemble judges per falsification round (0 = no falsification).
+    #[arg(long)]
+    pub falsify: Option<usize>,
+    /// Perturbation half-width of a variable, NAME=VALUE in its units (repeatable; default: the
+    /// spec's `perturb … radius`, else 5 % of the variable's range).
+    #[arg(long, value_name = "NAME=VALUE")]
+    pub radius: Vec<String>,
+    /// Fraction of each class held out to calibrate the threshold (default: the spec's).
+    #[arg(long)]
+    pub calibration: Option<f64>,
+    /// Threshold margin: factor × (k-th lowest − lowest unsafe calibration score).
+    #[arg(long)]
+    pub margin_k: Option<usize>,
+    /// See `--margin-k`.
+    #[arg(long)]
+    pub margin_factor: Option<f64>,
+    /// Do not simulate perturbations of the operator's points before S0.
+    #[arg(long)]
+    pub no_initial_sim: bool,
+    /// Output format (stdout).
+    #[arg(long, value_enum, default_value_t)]
+    pub format: Format,
+}
+
+/// Run `learn`.
+pub fn run(a: &Args) -> u8 {
+    Failure::exit_code(go(a))
+}
+
+fn go(a: &Args) -> Result<u8, Failure> {
+    let model = cautious::load_spec(&a.spec)?;
+    let sim = cautious::simulator_for(&model)?;
+    let mut settings = Settings::from_model(&model, a.iterations, a.seed).map_err(|e| Failure::invalid(format!("{}: {e}", a.spec)))?;
+    if let Some(g) = a.grid {
+        settings.grid = g;
+    }
+    if let Some(c) = a.candidates {
+        settings.candidates = c;
+    }
+    if let Some(p) = a.perturb {
+        settings.perturb_count = p;
+    }
+    if let Some(s) = a.sweep_points {
+        settings.sweep_points = s;
+    }
+    if let Some(f) = a.falsify {
+        settings.falsify_budget = f;
+    }
+    settings.initial_sim = !a.no_initial_sim;
+    if let Some(c) = a.calibration {
+        settings.train.calibration = c;
+    }
+    if let Some(k) = a.margin_k {
+        settings.train.margin.k = k;
+    }
+    if let Some(f) = a.margin_factor {
+        settings.train.margin.factor = f;
+    }
+    let names = safespec::compiler::learn::algorithm::feature_names(&model);
+    for item in a.radius.iter().flat_map(|r| r.split(',')) {
+        let (n, v) = item.split_once('=').ok_or_else(|| Failure::invalid(format!("--radius `{item}`: expected NAME=VALUE")))?;
+        let k = names
+            .iter()
+            .position(|x| x == n.trim())
+            .ok_or_else(|| Failure::invalid(format!("--radius: unknown variable `{}` (the spec's: {})", n.trim(), names.join(", "))))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| Failure::invalid(format!("--radius `{item}`: the value must be a finite number ≥ 0")))?;
+        if let Some(slot) = settings.radius.get_mut(k) {
+            *slot = v;
+        }
+    }
+    let learner = Learner::new(&model, sim.as_ref(), settings.extra_starts).map_err(|e| Failure::invalid(format!("{}: {e}", a.spec)))?;
+    let text = io::read_text(&a.real).map_err(Failure::invalid)?;
+    let (lo, hi) = learner.feature_box();
+    let operator = real::parse(&text, learner.features(), lo, hi).map_err(|e| match e {
+        LearnError::Csv { line, message } => Failure::invalid(format!("{}:{line}: {message}", a.real)),
+        other => Failure::invalid(format!("{}: {other}", a.real)),
+    })?;
+    let start = std::time::Instant::now();
+    let mut progress = |line: &str| io::stderr(&format!("learn [{:>6.1} s] {line}\n", start.elapsed().as_secs_f64()));
+    let report = learner.run(&operator, &settings, &mut progress).map_err(|e| Failure::invalid(e.to_string()))?;
+    if let Some(path) = &a.svg {
+        let picture = svg::render(&report).map_err(|e| Failure::invalid(e.to_string()))?;
+        io::write_atomic(path, picture.as_bytes()).map_err(Failure::invalid)?;
+    }
+    if let (Some(path), Some(m)) = (&a.out, report.final_model()) {
+        io::write_atomic(path, m.to_json().as_bytes()).map_err(Failure::invalid)?;
+    }
+    io::stderr(&format!("learn: done in {:.1} s\n", start.elapsed().as_secs_f64()));
+    match a.format {
+        Format::Json => io::stdout(&cautious::to_json(&to_json(&model.name, &report, &settings))),
+        Format::Text => io::stdout(&text_report(&report)),
+    }
+    let violated = report.iterations.iter().any(|it| it.heldout.fn_ > 0 || it.policy.as_ref().is_some_and(|p| p.real_violations > 0));
+    Ok(if violated { exit::VIOLATED } else { exit::OK })
+}
+
+fn to_json(spec: &str, r: &LoopReport, s: &Settings) -> Value {
+    let iterations: Vec<Value> = r
+        .iterations
+        .iter()
+        .map(|it| {
+            let e = &it.heldout;
+            json!({
+                "iteration": it.iteration,
+                "fn": e.fn_, "fp": e.fp, "tp": e.tp, "tn": e.tn,
+                "accuracy": e.accuracy, "precision": e.precision,
+                "heldout_fn_rate_bound_95": e.fn_rate_bound_95,
+                "n_train": it.n_train, "n_support": it.n_support, "n_centres": it.n_centres,
+                "x_real": it.sizes.real,
+                "x_sim_safe": it.sizes.sim_safe, "x_sim_unsafe": it.sizes.sim_unsafe,
+                "pruned_safe": it.sizes.pruned_safe, "pruned_unsafe": it.sizes.pruned_unsafe,
+                "falsified": it.falsified, "falsified_total": it.falsified_total,
+                "train_fn": it.train_fn, "threshold": it.threshold,
+                "simulations": it.simulations,
+                "policy": it.policy.as_ref().map(|p| json!({
+                    "theta": cautious::named(&p.theta.iter().map(|t| t.0.clone()).collect::<Vec<_>>(), &p.theta.iter().map(|t| t.1).collect::<Vec<_>>()),
+                    "objective": p.objective, "reach": p.reach,
+                    "visited": p.visited.len(), "real_violations": p.real_violations,
+                })),
+            })
+        })
+        .collect();
+    let last = r.iterations.last();
+    json!({
+        "spec": spec,
+        "features": r.features,
+        "drive": r.mode,
+        "seed": s.seed,
+        "settings": {
+            "iterations": s.iterations, "candidates": s.candidates, "perturb": s.perturb_count,
+            "radius": cautious::named(&r.features, &s.radius), "exclusion_radius": s.exclusion_radius,
+            "sweep_points": s.sweep_points, "horizon": s.horizon, "falsify": s.falsify_budget,
+            "falsify_rounds": s.falsify_rounds, "initial_sim": s.initial_sim,
+        },
+        "heldout": { "grid": s.grid, "n": r.heldout.len(), "n_unsafe": r.heldout.n_unsafe() },
+        "iterations": iterations,
+        "final": last.map(|it| json!({
+            "fn": it.heldout.fn_, "accuracy": it.heldout.accuracy, "precision": it.heldout.precision,
+        })),
+    })
+}
+
+fn text_report(r: &LoopReport) -> String {
+    let mut s =
+        format!("held-out: {} points ({} unsafe) labelled by the true-parameter simulator\n", r.heldout.len(), r.heldout.n_unsafe());
+    for it in &r.iterations {
+        let e = &it.heldout;
+        let prec = e.precision.map_or_else(|| "-".into(), |p| format!("{p:.3}"));
+        let pol = it.policy.as_ref().map_or_else(
+            || "operator data".into(),
+            |p| {
+                let th: Vec<String> = p.theta.iter().map(|(n, v)| format!("{n}={v:.3}")).collect();
+                format!("policy {} (reach {:.2}, {} visited)", th.join(" "), p.reach, p.visited.len())
+            },
+        );
+        s.push_str(&format!(
+            "S{}: FN {} FP {} TP {} TN {}  accuracy {:.3}  precision {prec}  | train {} (real {}, sim safe {}, sim unsafe {}), {} SV, falsified {} | {pol}\n",
+            it.iteration,
+            e.fn_,
+            e.fp,
+            e.tp,
+            e.tn,
+            e.accuracy,
+            it.n_train,
+            it.sizes.real,
+            it.sizes.sim_safe,
+            it.sizes.sim_unsafe,
+            it.n_support,
+            it.falsified
+        ));
+    }
+    s
+}
