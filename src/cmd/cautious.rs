@@ -176,7 +176,7 @@ pub fn plausible<'a>(sim: &'a dyn Simulator, model: &Model, obs_file: Option<&st
     let obs = load_observations(path, sim)?;
     let pruned = observe::prune(sim, model, &declared, &obs).map_err(|e| match &e {
         observe::PruneError::Contradiction { line, .. } => Failure::invalid(format!("{path}:{line}: {e}")),
-        observe::PruneError::Sampling(_) => Failure::invalid(format!("{path}: {e}")),
+        observe::PruneError::Sampling(_) | observe::PruneError::Noise(_) => Failure::invalid(format!("{path}: {e}")),
     })?;
     let mut ens = Ensemble::new(sim, model, pruned.bounds.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
     ens.instances.clone_from(&pruned.instances);

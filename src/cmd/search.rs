@@ -5,10 +5,12 @@
 use super::cautious::{self, named, named_box, Failure, Format};
 use super::io;
 use safespec::compiler::analytic::AnalyticSim;
+use safespec::compiler::observe::NoiseModel;
 use safespec::compiler::search::analytic::{run, RunSettings};
 use safespec::compiler::search::{sampled, StateActions};
 use safespec::exit;
 use safespec::lang::model::{Dynamics, Model};
+use safespec::runtime::svm::Svm;
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -26,12 +28,29 @@ pub struct Args {
     /// Do not execute policies on the real system during the search.
     #[arg(long)]
     pub no_explore: bool,
-    /// Bound of the uniform noise added to real observations during exploration.
+    /// Bound of the uniform noise added to real observations during exploration (must not
+    /// exceed the spec's `observation_noise`, the bound pruning assumes).
     #[arg(long, default_value_t = 0.0)]
     pub noise: f64,
+    /// Gaussian observation noise σ instead: real observations get N(0, σ²) noise, and pruning
+    /// keeps every parameter not rejected by the k·σ per-observation and k·σ·√n residual-sum
+    /// tests, with k union-bounded over all observations of the run so that the true
+    /// parameters survive with probability ≥ --confidence (the spec's bounded
+    /// `observation_noise` is then not used).
+    #[arg(long, conflicts_with = "noise")]
+    pub noise_sigma: Option<f64>,
+    /// Confidence of Gaussian pruning (with --noise-sigma), strictly between 0 and 1.
+    #[arg(long, default_value_t = 0.99, requires = "noise_sigma")]
+    pub confidence: f64,
     /// Seed of the exploration noise (default: the spec's ensemble seed).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// A learned safety classifier (JSON from `safespec classifier train` or the learning
+    /// loop; features = the spec's state then action variables): the QP's margins become
+    /// `threshold − decision` at the states the policy visits, and every step is re-checked
+    /// with the classifier's exact decision *and* the sound ensemble proof.
+    #[arg(long)]
+    pub classifier: Option<String>,
     /// Write the final policy parameters as JSON here (atomically).
     #[arg(long)]
     pub out: Option<String>,
@@ -58,7 +77,14 @@ fn go(args: &Args) -> Result<u8, Failure> {
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         return Err(Failure::invalid("--noise must be a finite number ≥ 0"));
     }
-    if args.noise > model.ensemble.observation_noise {
+    if let Some(s) = args.noise_sigma {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(Failure::invalid("--noise-sigma must be a finite number > 0"));
+        }
+        if !(args.confidence > 0.0 && args.confidence < 1.0) {
+            return Err(Failure::invalid("--confidence must lie strictly between 0 and 1"));
+        }
+    } else if args.noise > model.ensemble.observation_noise {
         return Err(Failure::invalid(format!(
             "--noise {} exceeds the spec's observation_noise {}: the true parameters could then be pruned away",
             args.noise, model.ensemble.observation_noise
@@ -70,6 +96,12 @@ fn go(args: &Args) -> Result<u8, Failure> {
     }
     settings.explore = !args.no_explore;
     settings.real_noise = args.noise;
+    settings.noise_sigma = args.noise_sigma;
+    if let Some(path) = &args.classifier {
+        let text = std::fs::read_to_string(path).map_err(|e| Failure::invalid(format!("{path}: {e}")))?;
+        settings.classifier = Some(Svm::from_json(&text).map_err(|e| Failure::invalid(format!("{path}: {e}")))?);
+    }
+    settings.confidence = args.confidence;
     if let Some(s) = args.seed {
         settings.seed = s;
     }
@@ -107,6 +139,13 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "real_evaluations": report.real_evaluations,
         "unsafe_executions": report.unsafe_executions,
         "polish_steps": report.polish_steps,
+        "noise": noise_json(&report.noise),
+        "margins": if args.classifier.is_some() { "classifier" } else { "ensemble" },
+        "real_observations": report
+            .observations
+            .iter()
+            .map(|o| json!({"state": named(&states, &o.state), "action": named(&actions, &o.action), "next": named(&states, &o.next)}))
+            .collect::<Vec<Value>>(),
         "plausible": named_box(&params, &report.plausible),
         "best_safe_for_plausible_set": best,
     });
@@ -150,6 +189,9 @@ fn go(args: &Args) -> Result<u8, Failure> {
 fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
     if args.observations.is_some() {
         return Err(Failure::invalid("--observations: pruning is not available for physics scenes yet"));
+    }
+    if args.classifier.is_some() || args.noise_sigma.is_some() {
+        return Err(Failure::invalid("--classifier and --noise-sigma are not available for physics scenes yet"));
     }
     let sim = safespec_physics::simulator_for_scene(model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
     let settings = RunSettings::from_model(model).step;
@@ -207,6 +249,20 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         }
     }
     Ok(if report.unsafe_executions > 0 { exit::VIOLATED } else { exit::OK })
+}
+
+/// The noise model pruning assumed, for reports.
+fn noise_json(n: &NoiseModel) -> Value {
+    match n {
+        NoiseModel::Bounded(b) => json!({"model": "bounded", "bound": b}),
+        NoiseModel::Gaussian(g) => json!({
+            "model": "gaussian",
+            "sigma": g.sigma,
+            "confidence": g.confidence,
+            "union_bound_observations": g.max_observations,
+            "k": g.k(),
+        }),
+    }
 }
 
 /// For specs with one state and one action variable: `final.actions`, the policy's action at

@@ -3,14 +3,17 @@
 //! [`parse`] reads observation files (CSV with a header naming the state columns, the action
 //! columns and the next-state columns, e.g. `x,u,x_next`; or JSON: an array of objects with the
 //! same keys, optionally wrapped as `{"observations": [...]}`) with errors located at
-//! `file:line`. [`prune`] narrows the plausible parameter box by each observation.
+//! `file:line`. [`prune`] narrows the plausible parameter box by each observation; [`noise`] holds
+//! the noise models (bounded, or Gaussian at a stated confidence) it prunes under.
 
 pub mod generate;
+pub mod noise;
 pub mod parse;
 pub mod prune;
 
+pub use noise::{GaussianNoise, NoiseModel};
 pub use parse::{parse_observations, ObserveError};
-pub use prune::{prune, PruneError, PruneMethod, Pruned};
+pub use prune::{prune, prune_with, PruneError, PruneMethod, Pruned};
 
 /// One observed transition.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,10 +11,15 @@
 //! monotone. For simulators without an interval view (physics scenes) the ensemble's sampled
 //! instances are filtered point by point instead.
 //!
+//! Under Gaussian noise ([`prune_with`] with [`NoiseModel::Gaussian`]) the tolerance is k·σ at a
+//! stated confidence and a second, joint test bounds the sum of the residuals (see
+//! [`super::noise`]); the true parameter then survives with that probability rather than surely.
+//!
 //! An observation matches a prediction when every next-state variable is within
 //! `noise · (1 + 1e-9) + 1e-12 · (1 + |observed|)` — the declared noise plus a few ulps of slack
 //! for the rounding of the generator and the simulator.
 
+use super::noise::{GaussianNoise, NoiseModel};
 use super::Observation;
 use crate::ensemble::{sampling, SamplingError};
 use crate::expr::Interval;
@@ -42,6 +47,9 @@ pub enum PruneError {
     /// Instances could not be re-sampled.
     #[error(transparent)]
     Sampling(#[from] SamplingError),
+    /// The noise model is unusable.
+    #[error("{0}")]
+    Noise(String),
 }
 
 /// How the plausible set was computed.
@@ -166,10 +174,149 @@ fn render_box(sim: &dyn Simulator, b: &[Interval]) -> String {
     }
 }
 
+/// The residual-sum test of a Gaussian noise model over a parameter box: `Some(false)` when
+/// every parameter in `b` fails it for some state variable (drop the box), `Some(true)` when
+/// every parameter passes it (and the per-observation test) for every variable, `None` when
+/// undecided.
+fn sum_test(isim: &dyn IntervalSimulator, obs: &[Observation], b: &[Interval], g: &GaussianNoise) -> Option<bool> {
+    let dims = obs.first().map_or(0, |o| o.next.len());
+    let mut lo = vec![0.0; dims];
+    let mut hi = vec![0.0; dims];
+    let single = g.single_tolerance();
+    let mut all_inside = true;
+    for o in obs {
+        let s: Vec<Interval> = o.state.iter().map(|v| Interval::point(*v)).collect();
+        let a: Vec<Interval> = o.action.iter().map(|v| Interval::point(*v)).collect();
+        let Some(nb) = isim.next_box(&s, &a, b) else {
+            // Cannot evaluate somewhere in the box: no residual bound from this observation.
+            for (l, h) in lo.iter_mut().zip(hi.iter_mut()) {
+                *l = f64::NEG_INFINITY;
+                *h = f64::INFINITY;
+            }
+            all_inside = false;
+            continue;
+        };
+        for (j, (n, y)) in nb.iter().zip(&o.next).enumerate() {
+            // residual y − f(θ) over the box: [y − n.hi, y − n.lo].
+            if let (Some(l), Some(h)) = (lo.get_mut(j), hi.get_mut(j)) {
+                *l += y - n.hi;
+                *h += y - n.lo;
+            }
+            if (y - n.lo).abs().max((y - n.hi).abs()) > tolerance(single, *y) {
+                all_inside = false;
+            }
+        }
+    }
+    let t = g.sum_tolerance(obs.len());
+    let slack = |v: f64| tolerance(t, v);
+    if lo.iter().zip(&hi).any(|(l, h)| *l > slack(*l) || *h < -slack(*h)) {
+        return Some(false);
+    }
+    if all_inside && lo.iter().zip(&hi).all(|(l, h)| *l >= -t && *h <= t) {
+        return Some(true);
+    }
+    None
+}
+
+/// Narrow `bounds` by the residual-sum test of `g` over all `obs` jointly (bisection as in
+/// [`narrow`]); `None` when no parameter in `bounds` passes it.
+pub fn narrow_sum(
+    isim: &dyn IntervalSimulator,
+    obs: &[Observation],
+    bounds: &[Interval],
+    g: &GaussianNoise,
+    limits: PruneLimits,
+) -> Option<Vec<Interval>> {
+    if obs.is_empty() {
+        return Some(bounds.to_vec());
+    }
+    let widths: Vec<f64> = bounds.iter().map(Interval::width).collect();
+    let mut hull: Option<Vec<Interval>> = None;
+    let mut stack = vec![bounds.to_vec()];
+    let mut spent = 0usize;
+    while let Some(b) = stack.pop() {
+        if hull.as_ref().is_some_and(|h| h.iter().zip(&b).all(|(h, x)| h.encloses(x))) {
+            continue;
+        }
+        spent += 1;
+        let verdict = sum_test(isim, obs, &b, g);
+        if verdict == Some(false) {
+            continue;
+        }
+        let widest = b
+            .iter()
+            .zip(&widths)
+            .enumerate()
+            .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        match widest {
+            Some((i, rel)) if verdict.is_none() && rel > limits.min_rel_width && spent < limits.budget => {
+                let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
+                let mut left = b.clone();
+                let mut right = b;
+                if let (Some(x), Some(y)) = (left.get_mut(i), right.get_mut(i)) {
+                    *x = l;
+                    *y = r;
+                }
+                stack.push(right);
+                stack.push(left);
+            }
+            _ => {
+                hull = Some(match hull {
+                    None => b,
+                    Some(h) => h.iter().zip(&b).map(|(p, q)| p.hull(q)).collect(),
+                });
+            }
+        }
+    }
+    hull
+}
+
+/// Whether the point simulator with `params` passes both tests of `g` on `obs`.
+pub fn consistent_gaussian(sim: &dyn Simulator, obs: &[Observation], params: &[f64], g: &GaussianNoise) -> bool {
+    let single = g.single_tolerance();
+    let mut sums: Vec<f64> = Vec::new();
+    for o in obs {
+        let Ok(out) = sim.step(&o.state, &o.action, params) else { return false };
+        if sums.is_empty() {
+            sums = vec![0.0; out.next.len()];
+        }
+        for ((p, y), s) in out.next.iter().zip(&o.next).zip(sums.iter_mut()) {
+            if (p - y).abs() > tolerance(single, *y) {
+                return false;
+            }
+            *s += y - p;
+        }
+    }
+    let t = g.sum_tolerance(obs.len());
+    sums.iter().all(|s| s.abs() <= tolerance(t, *s))
+}
+
 /// The plausible set of `model`'s parameters given `observations`, starting from `bounds`
-/// (normally the declared ranges).
+/// (normally the declared ranges), under the spec's bounded `observation_noise`.
 pub fn prune(sim: &dyn Simulator, model: &Model, bounds: &[Interval], observations: &[Observation]) -> Result<Pruned, PruneError> {
-    let noise = model.ensemble.observation_noise;
+    prune_with(sim, model, bounds, observations, &NoiseModel::Bounded(model.ensemble.observation_noise))
+}
+
+/// [`prune`] under an explicit noise model. For [`NoiseModel::Gaussian`], each observation is
+/// first applied on its own with the tolerance k·σ, then the box is narrowed by the
+/// residual-sum test of the observations seen so far, after each one (every prefix is one test
+/// of the union bound in [`super::noise`]).
+pub fn prune_with(
+    sim: &dyn Simulator,
+    model: &Model,
+    bounds: &[Interval],
+    observations: &[Observation],
+    noise_model: &NoiseModel,
+) -> Result<Pruned, PruneError> {
+    let noise = noise_model.single_tolerance();
+    let gaussian = match noise_model {
+        NoiseModel::Gaussian(g) => {
+            g.validate().map_err(|e| PruneError::Noise(e.to_string()))?;
+            Some(*g)
+        }
+        NoiseModel::Bounded(_) => None,
+    };
     let contradiction = |k: usize, o: &Observation, region: String| PruneError::Contradiction {
         index: k + 1,
         line: o.line,
@@ -181,6 +328,10 @@ pub fn prune(sim: &dyn Simulator, model: &Model, bounds: &[Interval], observatio
         let mut b = bounds.to_vec();
         for (k, o) in observations.iter().enumerate() {
             b = narrow(isim, o, &b, noise, PruneLimits::default()).ok_or_else(|| contradiction(k, o, render_box(sim, &b)))?;
+            if let (Some(g), Some(seen)) = (&gaussian, observations.get(..=k)) {
+                b = narrow_sum(isim, seen, &b, g, PruneLimits { budget: 2048, ..PruneLimits::default() })
+                    .ok_or_else(|| contradiction(k, o, render_box(sim, &b)))?;
+            }
         }
         let instances = sampling::instances(&model.ensemble.sampling, &b, model.ensemble.seed)?;
         return Ok(Pruned { bounds: b, instances, method: PruneMethod::Box, observations: observations.len() });
@@ -188,7 +339,10 @@ pub fn prune(sim: &dyn Simulator, model: &Model, bounds: &[Interval], observatio
     let mut instances = sampling::instances(&model.ensemble.sampling, bounds, model.ensemble.seed)?;
     for (k, o) in observations.iter().enumerate() {
         let n = instances.len();
-        instances.retain(|p| consistent(sim, o, p, noise));
+        match (&gaussian, observations.get(..=k)) {
+            (Some(g), Some(seen)) => instances.retain(|p| consistent_gaussian(sim, seen, p, g)),
+            _ => instances.retain(|p| consistent(sim, o, p, noise)),
+        }
         if instances.is_empty() {
             return Err(contradiction(k, o, format!("any of the {n} remaining instances")));
         }

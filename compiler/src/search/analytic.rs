@@ -14,6 +14,7 @@
 //!   `true` values), records the transitions as observations, and prunes the plausible box with
 //!   them, so later steps may be bolder — never bolder than the box allows.
 
+use super::classifier::{ClassifierProblem, PolicyStates};
 use super::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, SearchError, SearchProblem, StateActions, StepSettings};
@@ -23,7 +24,8 @@ use crate::ensemble::{actions, model_bounds};
 use crate::expr::interval::{self, IVal, IntervalEnv};
 use crate::expr::scalar::{Dual, Scalar};
 use crate::expr::{Interval, Layout, Program, StateRef};
-use crate::observe::prune::prune;
+use crate::observe::noise::{GaussianNoise, NoiseModel};
+use crate::observe::prune::prune_with;
 use crate::observe::Observation;
 use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use safespec_lang::ast::Sense;
@@ -274,6 +276,37 @@ impl<'m> AnalyticProblem<'m> {
     }
 }
 
+impl PolicyStates for AnalyticProblem<'_> {
+    fn visited_states(&self, theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError> {
+        let mut out: Vec<Vec<f64>> = Vec::new();
+        for s in &self.starts {
+            out.push(s.clone());
+            if self.horizon < 2 {
+                continue;
+            }
+            for p in &self.instances {
+                let mut x = s.clone();
+                for _ in 1..self.horizon {
+                    let a = self.action_at(&x, theta)?;
+                    let o = self.sim.step(&x, &a, p).map_err(eval_err)?;
+                    if !o.is_safe() {
+                        break;
+                    }
+                    x = o.next;
+                    if !out.contains(&x) {
+                        out.push(x.clone());
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+        self.action_at(state, theta)
+    }
+}
+
 fn policy_horizon(model: &Model) -> usize {
     model
         .properties
@@ -365,6 +398,16 @@ pub struct RunSettings {
     pub explore: bool,
     /// Bound of the uniform noise on real observations (≤ the spec's observation noise).
     pub real_noise: f64,
+    /// Gaussian observation noise σ: when set, the real system's observations get `N(0, σ²)`
+    /// noise (instead of `real_noise`) and pruning uses the Gaussian tests of
+    /// [`crate::observe::noise`] at `confidence`, union-bounded over every observation of the
+    /// run (the given ones plus one per start state, step and iteration).
+    pub noise_sigma: Option<f64>,
+    /// Confidence 1 − δ of Gaussian pruning. Default: 0.99.
+    pub confidence: f64,
+    /// Take the QP margins from this learned classifier ([`super::classifier`]); every step is
+    /// still re-checked by the sound interval proof as well.
+    pub classifier: Option<safespec_runtime::svm::Svm>,
     /// Seed for the real system's noise.
     pub seed: u64,
 }
@@ -378,6 +421,9 @@ impl RunSettings {
             step: StepSettings { trust_region: s.trust_region, regularization: s.regularization, margin: s.margin, max_halvings: 30 },
             explore: true,
             real_noise: 0.0,
+            noise_sigma: None,
+            confidence: 0.99,
+            classifier: None,
             seed: model.ensemble.seed,
         }
     }
@@ -422,6 +468,31 @@ pub struct RunReport {
     pub observations: Vec<Observation>,
     /// Steps taken after the last execution against the final plausible set (not executed).
     pub polish_steps: usize,
+    /// The noise model pruning assumed.
+    pub noise: NoiseModel,
+}
+
+/// The noise the real system adds to what is observed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RealNoise {
+    /// Uniform in [−b, b].
+    Uniform(f64),
+    /// `N(0, σ²)`.
+    Gaussian(f64),
+}
+
+impl RealNoise {
+    fn draw(self, rng: &mut SplitMix64) -> f64 {
+        match self {
+            RealNoise::Uniform(b) => b * (2.0 * rng.next_f64() - 1.0),
+            RealNoise::Gaussian(s) => {
+                // Box–Muller; 1 − U ∈ (0, 1] keeps the logarithm finite.
+                let u1 = 1.0 - rng.next_f64();
+                let u2 = rng.next_f64();
+                s * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+            }
+        }
+    }
 }
 
 /// Execute `theta` on the real system (true parameters) from each start; returns
@@ -431,7 +502,7 @@ fn execute(
     problem: &AnalyticProblem<'_>,
     truth: &[f64],
     theta: &[f64],
-    noise: f64,
+    noise: RealNoise,
     rng: &mut SplitMix64,
 ) -> Result<(usize, f64, Vec<Observation>), SearchError> {
     let mut unsafe_n = 0;
@@ -445,7 +516,7 @@ fn execute(
             let o = sim.step(&x, &a, truth).map_err(eval_err)?;
             total += weight * o.reward;
             weight *= problem.discount;
-            let seen: Vec<f64> = o.next.iter().map(|v| v + noise * (2.0 * rng.next_f64() - 1.0)).collect();
+            let seen: Vec<f64> = o.next.iter().map(|v| v + noise.draw(rng)).collect();
             obs.push(Observation { state: x.clone(), action: a, next: seen, line: 0 });
             if !o.is_safe() {
                 unsafe_n += 1;
@@ -471,7 +542,25 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
     let truth: Option<Vec<f64>> = model.params.iter().map(|p| p.true_value).collect();
     let mut obs: Vec<Observation> = observations.to_vec();
     let declared = model_bounds(model);
-    let plausible = |obs: &[Observation]| prune(&sim, model, &declared, obs).map_err(|e| SearchError::Eval(e.to_string()));
+    let starts_n = start_states(model)?.len();
+    let horizon = match model.objective.as_ref().map(|o| &o.kind) {
+        Some(ObjectiveKind::Return { horizon, .. }) => *horizon as usize,
+        _ => policy_horizon(model),
+    }
+    .max(1);
+    let budgeted = observations.len() + settings.iterations as usize * starts_n * horizon;
+    let noise_model = match settings.noise_sigma {
+        Some(sigma) => NoiseModel::Gaussian(GaussianNoise {
+            sigma,
+            confidence: settings.confidence,
+            max_observations: budgeted,
+            state_dims: model.states.len(),
+        }),
+        None => NoiseModel::Bounded(model.ensemble.observation_noise),
+    };
+    let real_noise = settings.noise_sigma.map_or(RealNoise::Uniform(settings.real_noise), RealNoise::Gaussian);
+    let plausible =
+        |obs: &[Observation]| prune_with(&sim, model, &declared, obs, &noise_model).map_err(|e| SearchError::Eval(e.to_string()));
     let mut pr = plausible(&obs)?;
     let mut rng = SplitMix64::new(settings.seed, 0x5EA4C);
     let mut report_iters = Vec::new();
@@ -483,12 +572,22 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         return Err(SearchError::UnsafeStart(format!("θ = {theta:?} under the plausible box {:?}", pr.bounds)));
     }
     let explore = settings.explore && truth.is_some();
+    let features = super::classifier::feature_names(model);
+    let one_step = |problem: &AnalyticProblem<'_>, theta: &[f64]| match &settings.classifier {
+        Some(svm) => step(&ClassifierProblem::new(problem, problem, svm, &features, true)?, theta, &settings.step),
+        None => step(problem, theta, &settings.step),
+    };
+    if let Some(svm) = &settings.classifier {
+        if !ClassifierProblem::new(&problem, &problem, svm, &features, true)?.is_safe(&theta)? {
+            return Err(SearchError::UnsafeStart(format!("θ = {theta:?}: the classifier does not call the initial policy safe")));
+        }
+    }
     for _ in 0..settings.iterations {
-        let (next, it) = step(&problem, &theta, &settings.step)?;
+        let (next, it) = one_step(&problem, &theta)?;
         theta = next;
         report_iters.push(RunIteration { step: it, theta: theta.clone(), plausible: pr.bounds.clone() });
         if let (true, Some(t)) = (explore, truth.as_ref()) {
-            let (u, _, new_obs) = execute(&sim, &problem, t, &theta, settings.real_noise, &mut rng)?;
+            let (u, _, new_obs) = execute(&sim, &problem, t, &theta, real_noise, &mut rng)?;
             real_evals += problem.starts.len();
             unsafe_execs += u;
             obs.extend(new_obs.iter().cloned());
@@ -501,7 +600,7 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         // The last execution may have narrowed the plausible set after the last step: polish
         // the policy against the final set (steps are still re-checked; none is executed).
         for _ in 0..settings.iterations {
-            let (next, it) = step(&problem, &theta, &settings.step)?;
+            let (next, it) = one_step(&problem, &theta)?;
             let done = !it.accepted || it.step_norm < 1e-12;
             theta = next;
             polish += 1;
@@ -516,7 +615,7 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
     let real_return = match truth.as_ref() {
         Some(t) => {
             let mut r2 = SplitMix64::new(settings.seed, 0xF1AA1);
-            Some(execute(&sim, &problem, t, &theta, 0.0, &mut r2)?.1)
+            Some(execute(&sim, &problem, t, &theta, RealNoise::Uniform(0.0), &mut r2)?.1)
         }
         None => None,
     };
@@ -544,5 +643,6 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         best_safe,
         observations: gathered,
         polish_steps: polish,
+        noise: noise_model,
     })
 }

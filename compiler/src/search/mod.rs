@@ -8,6 +8,7 @@
 //! specs with expression dynamics and drives the loop with real executions and pruning.
 
 pub mod analytic;
+pub mod classifier;
 pub mod policy;
 pub mod qp;
 pub mod sampled;

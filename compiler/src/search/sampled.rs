@@ -100,6 +100,16 @@ impl<'a> SampledProblem<'a> {
     }
 }
 
+impl super::classifier::PolicyStates for SampledProblem<'_> {
+    fn visited_states(&self, _theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError> {
+        Ok(self.starts.clone())
+    }
+
+    fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+        self.policy.action_at(state, theta)
+    }
+}
+
 fn fd_step(t: f64) -> f64 {
     FD_STEP * t.abs().max(1.0)
 }

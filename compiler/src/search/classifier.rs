@@ -1,0 +1,120 @@
+//! Safe steps whose margins come from a learned NP-SVM safety classifier (seed 5.3 with the
+//! `S` of Algorithm 1) instead of the ensemble.
+//!
+//! The classifier calls a state-action point safe only if `decision(z) < threshold`, with
+//! features `z = [state; action]` ([`feature_names`], the order safespec's learning loop uses).
+//! Its margin at a visited state `x` is `g(x, θ) = threshold − decision([x; π_θ(x)])`, positive
+//! where safe. The QP linearises `g` in θ by central finite differences through the policy
+//! (step `1e-6 · max(1, |θ_k|)`; the states are held fixed at those the current policy visits).
+//! The true re-check of a candidate evaluates the classifier's exact, non-linearised decision at
+//! the states the *candidate* visits (fresh states for horizons above 1), and — when the wrapped
+//! problem has one — also its own check (the sound interval proof, or the ensemble verdict), so
+//! a classifier can make the search more cautious but never bolder than the ensemble allows.
+
+use super::qp::Linearised;
+use super::{SearchError, SearchProblem};
+use safespec_runtime::svm::Svm;
+
+/// The classifier features of a model: state variables, then action variables.
+pub fn feature_names(model: &safespec_lang::model::Model) -> Vec<String> {
+    model.states.iter().map(|s| s.name.clone()).chain(model.actions.iter().map(|a| a.name().to_string())).collect()
+}
+
+/// What a problem tells about the states its policy visits.
+pub trait PolicyStates {
+    /// The states at which the policy acts under θ (start states and, for longer horizons, the
+    /// states reached under the plausible instances).
+    fn visited_states(&self, theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError>;
+    /// The (clipped) action the policy takes in `state`.
+    fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError>;
+}
+
+/// A problem whose margins come from `svm`.
+pub struct ClassifierProblem<'a> {
+    inner: &'a dyn SearchProblem,
+    states: &'a dyn PolicyStates,
+    svm: &'a Svm,
+    ensemble_check: bool,
+}
+
+impl<'a> ClassifierProblem<'a> {
+    /// Wrap `inner` (its objective, and its safety check when `ensemble_check`); `features`
+    /// are the spec's state then action names, which must be the classifier's features.
+    pub fn new(
+        inner: &'a dyn SearchProblem,
+        states: &'a dyn PolicyStates,
+        svm: &'a Svm,
+        features: &[String],
+        ensemble_check: bool,
+    ) -> Result<ClassifierProblem<'a>, SearchError> {
+        if svm.file().features != features {
+            return Err(SearchError::Unsupported(format!(
+                "the classifier's features [{}] are not the spec's state and action variables [{}]",
+                svm.file().features.join(", "),
+                features.join(", ")
+            )));
+        }
+        Ok(ClassifierProblem { inner, states, svm, ensemble_check })
+    }
+
+    /// `threshold − decision` at `state` under θ (NaN decisions give −∞: unsafe).
+    pub fn margin(&self, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+        let a = self.states.policy_action(state, theta)?;
+        let mut z = state.to_vec();
+        z.extend(a);
+        let d = self.svm.decision(&z);
+        Ok(if d.is_finite() { self.svm.threshold() - d } else { f64::NEG_INFINITY })
+    }
+}
+
+fn fd_step(t: f64) -> f64 {
+    1e-6 * t.abs().max(1.0)
+}
+
+impl SearchProblem for ClassifierProblem<'_> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+
+    fn objective(&self, theta: &[f64]) -> Result<(f64, Vec<f64>), SearchError> {
+        self.inner.objective(theta)
+    }
+
+    fn constraints(&self, theta: &[f64]) -> Result<Vec<Linearised>, SearchError> {
+        let mut out = Vec::new();
+        for x in self.states.visited_states(theta)? {
+            let value = self.margin(&x, theta)?;
+            if !value.is_finite() {
+                return Err(SearchError::Eval(format!("the classifier cannot evaluate the state {x:?}")));
+            }
+            let mut gradient = Vec::with_capacity(theta.len());
+            for k in 0..theta.len() {
+                let h = fd_step(theta.get(k).copied().unwrap_or(0.0));
+                let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
+                if let (Some(u), Some(d)) = (up.get_mut(k), down.get_mut(k)) {
+                    *u += h;
+                    *d -= h;
+                }
+                let g = (self.margin(&x, &up)? - self.margin(&x, &down)?) / (2.0 * h);
+                gradient.push(if g.is_finite() { g } else { 0.0 });
+            }
+            out.push(Linearised { value, gradient });
+        }
+        Ok(out)
+    }
+
+    fn is_safe(&self, theta: &[f64]) -> Result<bool, SearchError> {
+        for x in self.states.visited_states(theta)? {
+            let a = self.states.policy_action(&x, theta)?;
+            let mut z = x;
+            z.extend(a);
+            if !self.svm.is_safe(&z) {
+                return Ok(false);
+            }
+        }
+        if self.ensemble_check {
+            return self.inner.is_safe(theta);
+        }
+        Ok(true)
+    }
+}
