@@ -111,3 +111,16 @@ fn tampered_model_is_rejected() {
         bin().args(["classifier", "eval", "--model"]).arg(dir.join("bad.json")).arg("--data").arg(dir.join("held.csv")).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn same_data_and_seed_give_a_byte_identical_model() {
+    let dir = tmpdir("determinism");
+    let data = csv(600, 4);
+    let first = train(&dir, &data, &["--seed", "3"]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let a = std::fs::read(dir.join("model.json")).unwrap();
+    assert!(train(&dir, &data, &["--seed", "3"]).status.success());
+    let b = std::fs::read(dir.join("model.json")).unwrap();
+    assert_eq!(a, b, "the model file must not depend on timing");
+    assert!(!String::from_utf8_lossy(&a).contains("fit_seconds"));
+}

@@ -20,6 +20,15 @@ pub enum Format {
     Json,
 }
 
+/// Feature standardisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scaling {
+    /// Mid-range and half-range of the spec's declared variable ranges.
+    Spec,
+    /// Mid-range and half-range of each training set.
+    Data,
+}
+
 /// Arguments of `learn`.
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = "Seed Algorithm 1. X_real starts as the rows of --real (every row a visited, hence safe, \
@@ -69,6 +78,14 @@ pub struct Args {
     /// spec's `perturb … radius`, else 5 % of the variable's range).
     #[arg(long, value_name = "NAME=VALUE")]
     pub radius: Vec<String>,
+    /// Standardise features by the spec's variable ranges (`spec`) or by the training data's
+    /// (`data`: better when the interesting region is a sliver of a wide range, e.g. egg
+    /// curling's push u ∈ [0.1, 100] with safe pushes below 1).
+    #[arg(long, value_enum, default_value_t = Scaling::Spec)]
+    pub scaling: Scaling,
+    /// RBF width on standardised features (default: the spec's `gamma`, else automatic).
+    #[arg(long)]
+    pub gamma: Option<f64>,
     /// Fraction of each class held out to calibrate the threshold (default: the spec's).
     #[arg(long)]
     pub calibration: Option<f64>,
@@ -111,6 +128,12 @@ fn go(a: &Args) -> Result<u8, Failure> {
         settings.falsify_budget = f;
     }
     settings.initial_sim = !a.no_initial_sim;
+    if a.scaling == Scaling::Data {
+        settings.train.scaling = None;
+    }
+    if let Some(g) = a.gamma {
+        settings.train.kernel = safespec::compiler::learn::KernelChoice::Rbf(Some(g));
+    }
     if let Some(c) = a.calibration {
         settings.train.calibration = c;
     }
