@@ -168,3 +168,23 @@ fn a_closed_stdout_pipe_exits_cleanly() {
     assert_eq!(status.code(), Some(0), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// The artifacts the CI recipe ships (examples/ci/) still verify against their specs; when a
+/// spec changes deliberately, recompile them with `safespec compile SPEC -o examples/ci/…`.
+#[test]
+fn the_ci_example_artifacts_verify() {
+    for (spec, art) in [
+        ("specs/egg_curling.safe", "examples/ci/egg_curling.artifact.json"),
+        ("specs/cliff_grid.safe", "examples/ci/cliff_grid.artifact.json"),
+    ] {
+        let (code, out, err) = safespec(&["verify", spec, "--artifact", art, "--format", "junit"]);
+        assert_eq!(code, 0, "{spec}: {err}\n{out}");
+        assert!(out.starts_with("<?xml") && out.contains("failures=\"0\""), "{out}");
+        // And compiling the spec again gives the very same bytes.
+        let fresh = tmp(&format!("fresh-{}", art.replace('/', "_")));
+        let (code, _, err) = safespec(&["compile", spec, "--out", &fresh]);
+        assert_eq!(code, 0, "{err}");
+        let shipped = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/").to_string() + art).unwrap();
+        assert_eq!(std::fs::read(&fresh).unwrap(), shipped, "{art} is stale: recompile it");
+    }
+}

@@ -27,11 +27,8 @@ fn base(safety: Safety, states: Vec<Range>, actions: Vec<Range>) -> Artifact {
 fn table() -> (Artifact, String) {
     let cells = (0..4).map(|k| vec![[0.0, f64::from(k) + 0.5]]).collect();
     let t = ActionTable { verdict: "all".into(), over_box: true, cells_per_axis: vec![4], cells };
-    let mut a = base(
-        Safety::Table(t),
-        vec![Range { name: "x".into(), lo: 0.0, hi: 2.0 }],
-        vec![Range { name: "u".into(), lo: 0.0, hi: 10.0 }],
-    );
+    let mut a =
+        base(Safety::Table(t), vec![Range { name: "x".into(), lo: 0.0, hi: 2.0 }], vec![Range { name: "u".into(), lo: 0.0, hi: 10.0 }]);
     let text = a.seal().unwrap();
     (a, text)
 }
@@ -219,6 +216,66 @@ fn collect_fields(v: &serde_json::Value, path: String, out: &mut Vec<(String, St
             out.push((path.clone(), k.clone()));
             collect_fields(x, format!("{path}/{k}"), out);
         }),
+        _ => {}
+    }
+}
+
+/// The shipped JSON Schema names exactly the fields the serialiser writes, object by object, and
+/// requires all of them (so the schema cannot drift from the format).
+#[test]
+fn json_schema_matches_the_serialised_fields() {
+    let schema: serde_json::Value = serde_json::from_str(include_str!("../artifact.schema.json")).unwrap();
+    let defs = schema["$defs"].clone();
+    for (_, text) in [table(), shield()] {
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        check_object(&v, &schema, &defs, "");
+    }
+}
+
+fn resolve<'a>(s: &'a serde_json::Value, defs: &'a serde_json::Value) -> &'a serde_json::Value {
+    match s.get("$ref").and_then(|r| r.as_str()) {
+        Some(r) => &defs[r.trim_start_matches("#/$defs/")],
+        None => s,
+    }
+}
+
+fn check_object(v: &serde_json::Value, s: &serde_json::Value, defs: &serde_json::Value, at: &str) {
+    let s = resolve(s, defs);
+    if let Some(alts) = s.get("oneOf").and_then(|a| a.as_array()) {
+        // The alternative whose `kind` const (or type) matches.
+        let alt = alts
+            .iter()
+            .find(|a| match (a["properties"]["kind"]["const"].as_str(), v.get("kind").and_then(|k| k.as_str())) {
+                (Some(c), Some(k)) => c == k,
+                _ => (a["type"] == "null") == v.is_null(),
+            })
+            .unwrap_or_else(|| panic!("{at}: no schema alternative for {v}"));
+        return check_object(v, alt, defs, at);
+    }
+    match v {
+        serde_json::Value::Object(m) => {
+            let Some(props) = s.get("properties").and_then(|p| p.as_object()) else { return };
+            let mut keys: Vec<&String> = m.keys().collect();
+            let mut want: Vec<&String> = props.keys().collect();
+            keys.sort();
+            want.sort();
+            if s.get("additionalProperties") == Some(&serde_json::Value::Bool(false)) {
+                assert_eq!(keys, want, "{at}: fields differ from the schema");
+                let mut req: Vec<&str> = s["required"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+                req.sort_unstable();
+                assert_eq!(req, want.iter().map(|k| k.as_str()).collect::<Vec<_>>(), "{at}: every field is required");
+            }
+            for (k, x) in m {
+                check_object(x, &props[k.as_str()], defs, &format!("{at}/{k}"));
+            }
+        }
+        serde_json::Value::Array(a) => {
+            if let Some(items) = s.get("items") {
+                for (i, x) in a.iter().enumerate() {
+                    check_object(x, items, defs, &format!("{at}/{i}"));
+                }
+            }
+        }
         _ => {}
     }
 }
