@@ -48,7 +48,9 @@ fn every_iteration_keeps_fn_zero_and_reports_the_fields() {
     let its = v["iterations"].as_array().unwrap();
     assert_eq!(its.len(), 3, "S0 plus two iterations");
     for it in its {
-        for key in ["fn", "fp", "tp", "tn", "accuracy", "precision", "n_train", "n_support", "x_real", "x_sim_safe", "x_sim_unsafe", "falsified"] {
+        for key in
+            ["fn", "fp", "tp", "tn", "accuracy", "precision", "n_train", "n_support", "x_real", "x_sim_safe", "x_sim_unsafe", "falsified"]
+        {
             assert!(it.get(key).is_some(), "missing {key}: {it}");
         }
         assert_eq!(it["fn"], 0, "held-out FN: {it}");
@@ -77,15 +79,7 @@ fn same_seed_gives_byte_identical_json_and_model() {
 fn bad_real_row_is_located_and_exits_2_without_output() {
     let dir = tmpdir("bad");
     std::fs::write(dir.join("bad.csv"), "x,u\n1.0,0.1\n1.0,oops\n").unwrap();
-    let out = bin()
-        .arg("learn")
-        .arg(spec())
-        .arg("--real")
-        .arg(dir.join("bad.csv"))
-        .arg("--out")
-        .arg(dir.join("m.json"))
-        .output()
-        .unwrap();
+    let out = bin().arg("learn").arg(spec()).arg("--real").arg(dir.join("bad.csv")).arg("--out").arg(dir.join("m.json")).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.csv:3:") && err.contains("oops"), "{err}");
