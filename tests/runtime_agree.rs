@@ -62,10 +62,8 @@ fn table_runtime_equals_the_compilers_cells_and_is_sound() {
     let isim = sim.interval().unwrap();
     let boxes: Vec<Vec<Interval>> = (0..64).map(|k| cell_box(&vars, 64, k)).collect();
     // The compiler's answer for each cell, recomputed independently of the table.
-    let proven: Vec<Vec<Interval>> = boxes
-        .iter()
-        .map(|b| proven_safe_intervals_over(isim, b, Interval::new(0.1, 100.0), &ens.bounds, settings.actions))
-        .collect();
+    let proven: Vec<Vec<Interval>> =
+        boxes.iter().map(|b| proven_safe_intervals_over(isim, b, Interval::new(0.1, 100.0), &ens.bounds, settings.actions)).collect();
     let rt = artifact(&model, Safety::Table(table));
     let mut rng = Rng(7);
     let (mut safe, mut unsafe_) = (0, 0);
@@ -106,7 +104,7 @@ fn classifier_runtime_equals_the_trained_model() {
         data.x.push(vec![x, u]);
     }
     let trained = train(&data, &TrainConfig::default()).unwrap();
-    let rt = artifact(&model, Safety::Classifier { model: trained.model.file().clone() });
+    let rt = artifact(&model, Safety::Classifier { model: Box::new(trained.model.file().clone()) });
     let mut rng = Rng(13);
     let mut safe = 0;
     for _ in 0..QUERIES {

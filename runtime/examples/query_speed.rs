@@ -58,7 +58,7 @@ fn classifier() -> Option<Runtime> {
         checksum: String::new(),
     };
     let model = safespec_runtime::svm::Svm::from_parts(file).ok()?.file().clone();
-    artifact(vec![range("x", -1.0, 1.0)], vec![range("u", -1.0, 1.0)], Safety::Classifier { model })
+    artifact(vec![range("x", -1.0, 1.0)], vec![range("u", -1.0, 1.0)], Safety::Classifier { model: Box::new(model) })
 }
 
 fn table() -> Option<Runtime> {

@@ -106,7 +106,7 @@ pub enum Safety {
     /// Neyman-Pearson SVM over the state variables followed by the action variables.
     Classifier {
         /// The model file (itself checksummed).
-        model: SvmFile,
+        model: Box<SvmFile>,
     },
     /// Discrete shield.
     Shield(Shield),
@@ -340,7 +340,7 @@ impl Artifact {
         match &self.safety {
             Safety::Table(t) => self.validate_table(t),
             Safety::Classifier { model } => {
-                let svm = Svm::from_file(model.clone()).map_err(ArtifactError::Classifier)?;
+                let svm = Svm::from_file((**model).clone()).map_err(ArtifactError::Classifier)?;
                 let want = self.variables.states.len() + self.variables.actions.len();
                 if svm.dim() != want {
                     return bad(format!("the classifier has {} features, the spec {want} state and action variables", svm.dim()));

@@ -74,7 +74,7 @@ impl Runtime {
         let function = match &artifact.safety {
             Safety::Table(t) => Function::Table(t.clone()),
             Safety::Classifier { model } => {
-                Function::Classifier(Box::new(Svm::from_file(model.clone()).map_err(ArtifactError::Classifier)?))
+                Function::Classifier(Box::new(Svm::from_file((**model).clone()).map_err(ArtifactError::Classifier)?))
             }
             Safety::Shield(Shield { actions, states, .. }) => Function::Shield {
                 labels: actions.clone(),
@@ -236,6 +236,14 @@ impl Runtime {
 
     fn allowed(&self, state: &[f64]) -> Option<&[usize]> {
         let Function::Shield { rows, .. } = &self.function else { return None };
+        // Small states are keyed from a stack buffer: no allocation per query.
+        let mut buf = [0i64; 16];
+        if let Some(slots) = buf.get_mut(..state.len()) {
+            for (slot, v) in slots.iter_mut().zip(state) {
+                *slot = discrete_value(*v)?;
+            }
+            return rows.get(&*slots).map(Vec::as_slice);
+        }
         let key: Option<Vec<i64>> = state.iter().map(|v| discrete_value(*v)).collect();
         rows.get(&key?).map(Vec::as_slice)
     }

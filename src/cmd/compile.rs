@@ -177,7 +177,10 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
                     want.join(", ")
                 )));
             }
-            (Safety::Classifier { model: svm.file().clone() }, format!("NP-SVM classifier with {} centres", svm.file().centres.len()))
+            (
+                Safety::Classifier { model: Box::new(svm.file().clone()) },
+                format!("NP-SVM classifier with {} centres", svm.file().centres.len()),
+            )
         }
         None => {
             let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };

@@ -11,10 +11,12 @@ use super::io;
 use super::verify::{build_mdp, Args, VerifyFormat as Format};
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::artifact as build;
+use safespec::compiler::ensemble::Ensemble;
 use safespec::compiler::expr::Interval;
 use safespec::compiler::learn::data::Labelled;
 use safespec::compiler::mdp;
 use safespec::compiler::search::analytic::{start_states, AnalyticProblem};
+use safespec::compiler::search::sampled::SampledProblem;
 use safespec::compiler::search::SearchProblem;
 use safespec::compiler::sim::Simulator;
 use safespec::exit;
@@ -385,8 +387,7 @@ fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failu
         return Ok(o);
     };
     if matches!(model.dynamics, Dynamics::Scene(_)) {
-        o.note = "physics scenes have no interval form: the policy cannot be proven here".into();
-        return Ok(o);
+        return scene_policy(model, art, o);
     }
     let asim = AnalyticSim::new(model).map_err(|e| Failure::invalid(e.to_string()))?;
     let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
@@ -419,6 +420,48 @@ fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failu
         }
     }
     o.note = "not proven safe, and no unsafe rollout found at the probed parameters".into();
+    Ok(o)
+}
+
+/// Physics scenes: one episode per start state and ensemble instance drawn in the artifact's
+/// plausible box, judged by the spec's verdict rule. Not a proof between instances; the note says
+/// so, and an unsafe instance is reported as a counterexample only after it replays.
+fn scene_policy(model: &Model, art: &Artifact, mut o: Outcome) -> Result<Outcome, Failure> {
+    let Some(pol) = &art.policy else { return Ok(o) };
+    let sim = cautious::simulator_for(model)?;
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let ens = Ensemble::new(sim.as_ref(), model, bounds).map_err(|e| Failure::invalid(e.to_string()))?;
+    let n = ens.instances.len();
+    let problem = SampledProblem::new(sim.as_ref(), model, ens.instances.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
+    o.figures.insert("theta".into(), cautious::named(&pol.theta_names, &pol.theta));
+    o.figures.insert("instances".into(), json!(n));
+    let safe = problem.is_safe(&pol.theta).map_err(|e| Failure::invalid(e.to_string()))?;
+    let (states, actions, params) = cautious::var_names(model);
+    for s0 in problem.starts() {
+        let a = problem.policy().action_at(s0, &pol.theta).map_err(|e| Failure::invalid(e.to_string()))?;
+        for p in &ens.instances {
+            let unsafe_now = |p: &[f64]| sim.step(s0, &a, p).map_or(true, |out| !out.is_safe());
+            if unsafe_now(p) && !safe {
+                o.holds = Some(false);
+                o.counterexample = Some(json!({
+                    "params": cautious::named(&params, p),
+                    "steps": [{"state": cautious::named(&states, s0), "action": cautious::named(&actions, &a)}],
+                    "replays": unsafe_now(p),
+                }));
+                o.note = format!("an unsafe episode under a plausible instance (verdict {})", cautious::verdict_name(ens.verdict));
+                return Ok(o);
+            }
+        }
+    }
+    if safe {
+        o.holds = Some(true);
+        o.note = format!(
+            "safe on {n} ensemble instances under verdict {} (physics scene: checked on instances, not proven between them)",
+            cautious::verdict_name(ens.verdict)
+        );
+    } else {
+        o.note = "not safe under the ensemble verdict, and no single unsafe episode replayed".into();
+    }
     Ok(o)
 }
 
