@@ -77,7 +77,7 @@ pub fn run(args: &Args) -> u8 {
             model.params.len()
         ),
     }];
-    let mut artifact = None;
+    let mut artifact: Vec<(&'static str, String)> = Vec::new();
     let result = match model.kind {
         ModelKind::Discrete => discrete(args, &src, &model, &mut rows, &mut artifact),
         ModelKind::Continuous => continuous(args, &src, &model, &mut rows, &mut artifact),
@@ -103,9 +103,7 @@ pub fn run(args: &Args) -> u8 {
             return exit::INVALID;
         }
         let mut files = vec![("report.json", cautious::to_json(&doc))];
-        if let Some(text) = &artifact {
-            files.push(("artifact.json", text.clone()));
-        }
+        files.extend(artifact.iter().map(|(n, t)| (*n, t.clone())));
         if let Some(p) = &policy {
             files.push(("policy.json", cautious::to_json(p)));
         }
@@ -149,7 +147,7 @@ fn gate(
     model: &Model,
     opts: &Options,
     rows: &mut Vec<Row>,
-    artifact: &mut Option<String>,
+    artifact: &mut Vec<(&'static str, String)>,
 ) -> Result<Value, String> {
     progress("compiling the artifact");
     let fail = |f: cautious::Failure| f.message;
@@ -177,13 +175,13 @@ fn gate(
         })
         .collect();
     rows.push(Row { stage: "gate", ok: verdict == "holds", text: format!("{verdict}: {}", list.join(", ")) });
-    *artifact = Some(text);
+    artifact.push(("artifact.json", text));
     Ok(
         json!({"content_sha256": art.content_sha256, "verdict": verdict, "properties": outcomes.iter().map(verify_artifact::Outcome::json).collect::<Vec<_>>()}),
     )
 }
 
-fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
+fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
     progress("building the explicit MDP");
     let m = build_mdp(&args.spec, src, model).map_err(|_| "the MDP could not be built".to_string())?;
     rows.push(Row {
@@ -241,14 +239,14 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact
     Ok((report, None))
 }
 
-fn continuous(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
+fn continuous(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
     match &model.dynamics {
         Dynamics::Scene(_) => scene(args, model, rows),
         _ => expressions(args, src, model, rows, artifact),
     }
 }
 
-fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Option<String>) -> Outcome {
+fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
     let sim = AnalyticSim::new(model).map_err(|e| e.to_string())?;
     let (states, actions, params) = cautious::var_names(model);
     progress("building the cautious ensemble");
@@ -309,6 +307,9 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
     let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
     let opts = Options { plausible: Some(rep.plausible.clone()), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
     let gate = gate(args, src, model, &opts, rows, artifact)?;
+    if let Some(svg) = picture(model, &sim, &problem, &rep.theta, artifact) {
+        artifact.push(("safe_actions.svg", svg));
+    }
     let report = json!({
         "gate": gate,
         "safe_actions": safe_rep,
@@ -324,6 +325,42 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
         "policy_safe": safe,
     });
     Ok((report, Some(policy)))
+}
+
+/// The one-state, one-action picture of the artifact, the true system and the policy.
+fn picture(
+    model: &Model,
+    sim: &AnalyticSim,
+    problem: &AnalyticProblem<'_>,
+    theta: &[f64],
+    files: &[(&'static str, String)],
+) -> Option<String> {
+    use safespec::compiler::sim::Simulator;
+    let text = files.iter().find(|(n, _)| *n == "artifact.json").map(|(_, t)| t)?;
+    let art = safespec::runtime::artifact::Artifact::from_json(text).ok()?;
+    let ([s], [a]) = (art.variables.states.as_slice(), art.variables.actions.as_slice()) else { return None };
+    let truth_p: Vec<f64> = model.params.iter().map(|p| p.true_value).collect::<Option<_>>()?;
+    let top = match &art.safety {
+        safespec::runtime::artifact::Safety::Table(t) => t.cells.iter().flatten().map(|iv| iv[1]).fold(a.lo, f64::max),
+        _ => a.hi,
+    };
+    let a_hi = (a.lo + 4.0 * (top - a.lo)).min(a.hi);
+    let mut truth = Vec::new();
+    for i in 0..=80u32 {
+        let x = s.lo + (s.hi - s.lo) * f64::from(i) / 80.0;
+        for j in 0..=80u32 {
+            let u = a.lo + (a_hi - a.lo) * f64::from(j) / 80.0;
+            let bad = sim.step(&[x], &[u], &truth_p).map_or(true, |o| !o.is_safe());
+            truth.push((x, u, bad));
+        }
+    }
+    let policy: Vec<(f64, f64)> = (0..=100u32)
+        .filter_map(|i| {
+            let x = s.lo + (s.hi - s.lo) * f64::from(i) / 100.0;
+            problem.action_at(&[x], theta).ok().and_then(|v| v.first().copied()).map(|u| (x, u))
+        })
+        .collect();
+    super::plot::table_svg(&art, &truth, &policy)
 }
 
 fn scene(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
