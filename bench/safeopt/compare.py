@@ -14,7 +14,7 @@ SafeOpt figures per run: `best` = the best true reward among its truly safe eval
 oracle's pick, the most favourable reading for SafeOpt), `rec` = the true reward of the point it
 recommends at the end (`get_maximum`), `unsafe` = evaluations whose true x' broke the constraint.
 safespec: `final` = the true reward of its final policy (proven safe for the final plausible
-set; at σ > 0 with confidence --confidence, default 0.99), `unsafe` = real executions that ended
+set; at σ > 0 with confidence --confidence, default 0.999), `unsafe` = real executions that ended
 unsafe, `evals` = real executions (≤ 10).
 
 Env: SEEDS (default 5), BUDGETS (SafeOpt evaluation budgets, default "10 30"), SIGMAS
@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BIN = os.path.join(ROOT, "target", "release", "safespec")
+BIN = os.environ.get("SAFESPEC_BIN", os.path.join(ROOT, "target", "release", "safespec"))
 P_TRUE = 2.0
 
 

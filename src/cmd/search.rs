@@ -40,7 +40,7 @@ pub struct Args {
     #[arg(long, conflicts_with = "noise")]
     pub noise_sigma: Option<f64>,
     /// Confidence of Gaussian pruning (with --noise-sigma), strictly between 0 and 1.
-    #[arg(long, default_value_t = 0.99, requires = "noise_sigma")]
+    #[arg(long, default_value_t = 0.999, requires = "noise_sigma")]
     pub confidence: f64,
     /// Seed of the exploration noise (default: the spec's ensemble seed).
     #[arg(long)]

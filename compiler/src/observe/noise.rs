@@ -138,6 +138,96 @@ fn acklam(p: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analytic::AnalyticSim;
+    use crate::ensemble::model_bounds;
+    use crate::ensemble::rng::SplitMix64;
+    use crate::observe::prune::{consistent_gaussian, prune_with};
+    use crate::observe::Observation;
+    use crate::sim::Simulator;
+
+    fn egg() -> safespec_lang::model::Model {
+        let src = "spec t\nstate x: real in [0, 2] init 1\naction u: real in [0.1, 100]\nparam p: real in [0.5, 10] true 2\n\
+                   dynamics {\n  x' = x - max(0, ln(p * u))\n}\nunsafe fallen: x < 0\nreward x'\n\
+                   ensemble {\n  p: grid 16\n  verdict all\n  observation_noise 0.01\n  seed 1\n}\n";
+        safespec_lang::check_source(src).model.unwrap()
+    }
+
+    fn gauss(rng: &mut SplitMix64) -> f64 {
+        let u1 = 1.0 - rng.next_f64();
+        let u2 = rng.next_f64();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// `n` observations at random states and pushes (p u > 1 mostly), noise N(0, σ²).
+    fn observations(sim: &AnalyticSim, n: usize, sigma: f64, seed: u64) -> Vec<Observation> {
+        let mut rng = SplitMix64::new(seed, 3);
+        (0..n)
+            .map(|i| {
+                let x = 1.0 + rng.next_f64();
+                let u = 0.6 + 2.0 * rng.next_f64();
+                let next = sim.step(&[x], &[u], &[2.0]).unwrap().next[0] + sigma * gauss(&mut rng);
+                Observation { state: vec![x], action: vec![u], next: vec![next], line: i + 2 }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn true_parameter_survives_at_the_stated_confidence() {
+        // Confidence 0.8 over 200 runs of 8 observations: at most 20 % may lose p = 2 (the
+        // union bound makes the real rate far smaller); 0.8 keeps the test meaningful and fast.
+        let model = egg();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let g = GaussianNoise { sigma: 0.02, confidence: 0.8, max_observations: 8, state_dims: 1 };
+        let mut lost = 0;
+        for seed in 0..200 {
+            let obs = observations(&sim, 8, 0.02, seed);
+            match prune_with(&sim, &model, &model_bounds(&model), &obs, &NoiseModel::Gaussian(g)) {
+                Ok(p) if p.bounds[0].lo <= 2.0 && 2.0 <= p.bounds[0].hi => {}
+                _ => lost += 1,
+            }
+        }
+        assert!(lost <= 40, "lost the true parameter in {lost} of 200 runs");
+    }
+
+    #[test]
+    fn box_encloses_every_grid_point_passing_the_point_tests() {
+        // Independent reference: the point tests on a fine grid of p; every passing p must lie
+        // inside the pruned box (the box narrowing is sound), and the box is not much wider.
+        let model = egg();
+        let sim = AnalyticSim::new(&model).unwrap();
+        for seed in 0..5 {
+            let obs = observations(&sim, 12, 0.02, 100 + seed);
+            let g = GaussianNoise { sigma: 0.02, confidence: 0.99, max_observations: 12, state_dims: 1 };
+            let b = prune_with(&sim, &model, &model_bounds(&model), &obs, &NoiseModel::Gaussian(g)).unwrap().bounds[0];
+            let pass: Vec<f64> = (0..=20000)
+                .map(|i| 1.5 + f64::from(i) / 20000.0)
+                .filter(|p| (1..=obs.len()).all(|n| consistent_gaussian(&sim, &obs[..n], &[*p], &g)))
+                .collect();
+            let (lo, hi) = (pass[0], pass[pass.len() - 1]);
+            assert!(b.lo <= lo && hi <= b.hi, "seed {seed}: box {b:?} misses passing points [{lo}, {hi}]");
+            assert!(b.width() <= (hi - lo) + 1e-3, "seed {seed}: box {b:?} much wider than [{lo}, {hi}]");
+        }
+    }
+
+    #[test]
+    fn residual_sum_test_narrows_more_than_per_observation_bands() {
+        let model = egg();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let obs = observations(&sim, 40, 0.02, 7);
+        let g = GaussianNoise { sigma: 0.02, confidence: 0.99, max_observations: 40, state_dims: 1 };
+        let both = prune_with(&sim, &model, &model_bounds(&model), &obs, &NoiseModel::Gaussian(g)).unwrap().bounds[0];
+        let bands = prune_with(&sim, &model, &model_bounds(&model), &obs, &NoiseModel::Bounded(g.single_tolerance())).unwrap().bounds[0];
+        assert!(both.width() < 0.7 * bands.width(), "sum test {both:?} vs bands {bands:?}");
+        assert!(both.lo <= 2.0 && 2.0 <= both.hi);
+    }
+
+    #[test]
+    fn invalid_gaussian_model_is_an_error_not_a_panic() {
+        let model = egg();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let g = GaussianNoise { sigma: -1.0, confidence: 0.99, max_observations: 1, state_dims: 1 };
+        assert!(prune_with(&sim, &model, &model_bounds(&model), &[], &NoiseModel::Gaussian(g)).is_err());
+    }
 
     #[test]
     fn quantiles_match_tables() {

@@ -403,7 +403,7 @@ pub struct RunSettings {
     /// [`crate::observe::noise`] at `confidence`, union-bounded over every observation of the
     /// run (the given ones plus one per start state, step and iteration).
     pub noise_sigma: Option<f64>,
-    /// Confidence 1 − δ of Gaussian pruning. Default: 0.99.
+    /// Confidence 1 − δ of Gaussian pruning. Default: 0.999.
     pub confidence: f64,
     /// Take the QP margins from this learned classifier ([`super::classifier`]); every step is
     /// still re-checked by the sound interval proof as well.
@@ -422,7 +422,7 @@ impl RunSettings {
             explore: true,
             real_noise: 0.0,
             noise_sigma: None,
-            confidence: 0.99,
+            confidence: 0.999,
             classifier: None,
             seed: model.ensemble.seed,
         }

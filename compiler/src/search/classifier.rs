@@ -118,3 +118,64 @@ impl SearchProblem for ClassifierProblem<'_> {
         Ok(true)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analytic::AnalyticSim;
+    use crate::learn::{train, Labelled, TrainConfig};
+    use crate::search::analytic::{run, AnalyticProblem, RunSettings};
+
+    fn egg() -> safespec_lang::model::Model {
+        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();
+        safespec_lang::check_source(&src).model.unwrap()
+    }
+
+    /// An NP-SVM over (x, u) labelled by the declared ensemble (unsafe when p = 10 pushes the egg
+    /// off), on the part of the action range near the safe boundary.
+    fn classifier() -> Svm {
+        let n = 24;
+        let mut data = Labelled { features: vec!["x".into(), "u".into()], ..Labelled::default() };
+        for i in 0..=n {
+            for k in 0..=n {
+                let x = 2.0 * f64::from(i) / f64::from(n);
+                let u = 0.1 + 2.9 * f64::from(k) / f64::from(n);
+                data.x.push(vec![x, u]);
+                data.unsafe_.push(x - f64::max(0.0, (10.0 * u).ln()) < 0.0);
+            }
+        }
+        train(&data, &TrainConfig::default()).unwrap().model
+    }
+
+    #[test]
+    fn classifier_steps_are_safe_for_the_classifier_and_the_sound_check() {
+        let model = egg();
+        let svm = classifier();
+        let mut s = RunSettings::from_model(&model);
+        s.explore = false;
+        s.iterations = 8;
+        s.classifier = Some(svm.clone());
+        let r = run(&model, &[], &s).unwrap();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let plain = AnalyticProblem::new(&model, &sim, r.plausible.clone(), Vec::new()).unwrap();
+        for it in &r.iterations {
+            let u = plain.action_at(&[1.0], &it.theta).unwrap()[0];
+            assert!(svm.is_safe(&[1.0, u]), "classifier calls the step to u = {u} unsafe");
+            assert!(plain.is_safe(&it.theta).unwrap(), "the sound check fails at u = {u}");
+        }
+        let u = r.actions[0].1[0];
+        assert!(u <= std::f64::consts::E / 10.0 + 1e-12, "{u}");
+        assert!(r.iterations.iter().any(|i| i.step.accepted), "no step taken");
+    }
+
+    #[test]
+    fn feature_mismatch_is_reported() {
+        let model = egg();
+        let sim = AnalyticSim::new(&model).unwrap();
+        let p = AnalyticProblem::new(&model, &sim, crate::ensemble::model_bounds(&model), Vec::new()).unwrap();
+        let svm = classifier();
+        let wrong = vec!["u".to_string(), "x".to_string()];
+        assert!(matches!(ClassifierProblem::new(&p, &p, &svm, &wrong, true), Err(SearchError::Unsupported(_))));
+        assert!(ClassifierProblem::new(&p, &p, &svm, &feature_names(&model), true).is_ok());
+    }
+}

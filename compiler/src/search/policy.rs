@@ -2,6 +2,7 @@
 //! action ranges; also the θ names and initial values, and the closed-form objective if any.
 
 use super::SearchError;
+use crate::expr::scalar::{Dual, Scalar};
 use crate::expr::{Layout, Program, StateRef};
 use safespec_lang::model::{Action, Expr, Model, ObjectiveKind, Policy};
 
@@ -75,6 +76,42 @@ impl PolicyPrograms {
             .unwrap_or(0)
             .max(layout.len());
         Ok(PolicyPrograms { layout, theta: theta.clone(), actions: out, objective, scratch })
+    }
+
+    /// The (clipped) action in `state` and its Jacobian `∂a_i/∂θ_k` (dual numbers through the
+    /// policy; zero rows where the action is clipped). Needs `θ.len() ≤ MAX_THETA`.
+    pub fn action_jacobian(&self, state: &[f64], theta: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f64>>), SearchError> {
+        type D = Dual<MAX_THETA>;
+        let l = self.layout;
+        let n = theta.len();
+        let mut inp = vec![D::constant(0.0); l.len()];
+        for (k, v) in state.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.state(k)) {
+                *slot = D::constant(*v);
+            }
+        }
+        for (k, t) in theta.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.theta(k)) {
+                *slot = D::variable(*t, k);
+            }
+        }
+        let mut regs = vec![D::constant(0.0); self.scratch];
+        let mut a = vec![0.0; l.actions];
+        let mut jac = vec![vec![0.0; n]; l.actions];
+        for p in &self.actions {
+            let u = p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?;
+            let v = u.value();
+            let clipped = v < p.lo || v > p.hi;
+            if let (Some(slot), Some(row)) = (a.get_mut(p.action), jac.get_mut(p.action)) {
+                *slot = v.clamp(p.lo, p.hi);
+                if !clipped {
+                    for (r, d) in row.iter_mut().zip(u.d.iter()) {
+                        *r = *d;
+                    }
+                }
+            }
+        }
+        Ok((a, jac))
     }
 
     /// The (clipped) action the policy takes in `state`.

@@ -13,14 +13,18 @@ use super::{SearchError, SearchProblem};
 use crate::ensemble::{model_bounds, sampling};
 use crate::expr::scalar::{Dual, Scalar};
 use crate::sim::Simulator;
+use rayon::prelude::*;
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Model, Verdict};
 
 /// At most this many shrinks of a rejected step: every re-check runs physics episodes.
 pub const MAX_HALVINGS: u32 = 12;
 
-/// Relative step of the central differences.
+/// Relative step of the central differences of the return.
 const FD_STEP: f64 = 1e-4;
+
+/// Half-width of the margin secants, as a fraction of the action's range.
+pub const ACTION_FD: f64 = 0.004;
 
 /// The problem over an ensemble of simulator instances.
 pub struct SampledProblem<'a> {
@@ -30,6 +34,7 @@ pub struct SampledProblem<'a> {
     instances: Vec<Vec<f64>>,
     verdict: Verdict,
     sense: Sense,
+    action_range: Vec<(f64, f64)>,
 }
 
 impl<'a> SampledProblem<'a> {
@@ -45,7 +50,15 @@ impl<'a> SampledProblem<'a> {
             v => v,
         };
         let sense = model.objective.as_ref().map(|o| o.sense).unwrap_or(Sense::Maximize);
-        Ok(SampledProblem { sim, policy, starts, instances, verdict, sense })
+        let action_range = model
+            .actions
+            .iter()
+            .map(|a| match a {
+                safespec_lang::model::Action::Var { lo, hi, .. } => (*lo, *hi),
+                safespec_lang::model::Action::Label { .. } => (0.0, 0.0),
+            })
+            .collect();
+        Ok(SampledProblem { sim, policy, starts, instances, verdict, sense, action_range })
     }
 
     /// The start states.
@@ -66,15 +79,42 @@ impl<'a> SampledProblem<'a> {
         }
     }
 
-    /// Margin of one episode (a failed simulation counts as maximally unsafe).
-    fn margin(&self, start: &[f64], params: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
-        let a = self.policy.action_at(start, theta)?;
-        Ok(match self.sim.step(start, &a, params) {
+    /// Margin of one episode with action `a` (a failed simulation counts as maximally unsafe).
+    fn margin_at(&self, start: &[f64], params: &[f64], a: &[f64]) -> f64 {
+        match self.sim.step(start, a, params) {
             Ok(o) => {
                 o.margin.unwrap_or(if o.is_safe() { 1.0 } else { -1.0 }).min(if o.is_safe() { f64::INFINITY } else { -f64::MIN_POSITIVE })
             }
             Err(_) => -1.0,
-        })
+        }
+    }
+
+    /// The margin at `a` and its derivative in each action variable: a central secant over
+    /// ±[`ACTION_FD`] of the action's range (one-sided at a range end). A physics episode is
+    /// not differentiable and chaotic at small scales, so a secant at the scale of a
+    /// meaningful action change is both steadier and cheaper than differencing every θ.
+    fn margin_and_action_slope(&self, start: &[f64], params: &[f64], a: &[f64]) -> (f64, Vec<f64>) {
+        let value = self.margin_at(start, params, a);
+        let mut slope = Vec::with_capacity(a.len());
+        for (i, ai) in a.iter().enumerate() {
+            let (lo, hi) = self.action_range.get(i).copied().unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let h = if (hi - lo).is_finite() { ACTION_FD * (hi - lo) } else { ACTION_FD * ai.abs().max(1.0) };
+            let up_a = (ai + h).min(hi);
+            let down_a = (ai - h).max(lo);
+            if up_a <= down_a {
+                slope.push(0.0);
+                continue;
+            }
+            let (mut up, mut down) = (a.to_vec(), a.to_vec());
+            if let (Some(u), Some(d)) = (up.get_mut(i), down.get_mut(i)) {
+                *u = up_a;
+                *d = down_a;
+            }
+            let mu = if up_a == *ai { value } else { self.margin_at(start, params, &up) };
+            let md = if down_a == *ai { value } else { self.margin_at(start, params, &down) };
+            slope.push((mu - md) / (up_a - down_a));
+        }
+        (value, slope)
     }
 
     fn mean_return(&self, theta: &[f64]) -> Result<f64, SearchError> {
@@ -82,8 +122,14 @@ impl<'a> SampledProblem<'a> {
         let mut n = 0.0;
         for s in &self.starts {
             let a = self.policy.action_at(s, theta)?;
-            for p in &self.instances {
-                sum += self.sim.step(s, &a, p).map_err(|e| SearchError::Eval(e.to_string()))?.reward;
+            // Parallel episodes, summed in instance order (deterministic).
+            let rewards: Vec<Result<f64, SearchError>> = self
+                .instances
+                .par_iter()
+                .map(|p| self.sim.step(s, &a, p).map(|o| o.reward).map_err(|e| SearchError::Eval(e.to_string())))
+                .collect();
+            for r in rewards {
+                sum += r?;
                 n += 1.0;
             }
         }
@@ -148,27 +194,32 @@ impl SearchProblem for SampledProblem<'_> {
     }
 
     fn constraints(&self, theta: &[f64]) -> Result<Vec<Linearised>, SearchError> {
+        let need = self.required();
         let mut out = Vec::new();
         for s in &self.starts {
-            for p in &self.instances {
-                let value = self.margin(s, p, theta)?;
-                if value < 0.0 {
-                    // Instances already unsafe at θ are outvoted under `fraction` verdicts;
-                    // linearising them would make the QP infeasible for no reason.
-                    continue;
-                }
-                let mut gradient = Vec::with_capacity(theta.len());
-                for k in 0..theta.len() {
-                    let h = fd_step(theta.get(k).copied().unwrap_or(0.0));
-                    let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
-                    if let (Some(u), Some(d)) = (up.get_mut(k), down.get_mut(k)) {
-                        *u += h;
-                        *d -= h;
-                    }
-                    gradient.push((self.margin(s, p, &up)? - self.margin(s, p, &down)?) / (2.0 * h));
-                }
-                out.push(Linearised { value, gradient });
-            }
+            // ∂g/∂θ = ∂g/∂a · ∂a/∂θ: the policy part exactly (dual numbers), the episode part a
+            // secant in the action; the instances' episodes are independent, so run in parallel.
+            let (a, jac) = self.policy.action_jacobian(s, theta)?;
+            let rows: Vec<(f64, Vec<f64>)> = self.instances.par_iter().map(|p| self.margin_and_action_slope(s, p, &a)).collect();
+            let mut safe: Vec<Linearised> = rows
+                .into_iter()
+                // Instances already unsafe at θ are outvoted under `fraction` verdicts;
+                // linearising them would make the QP infeasible for no reason.
+                .filter(|(value, _)| *value >= 0.0)
+                .map(|(value, slope)| {
+                    let gradient = (0..theta.len())
+                        .map(|k| slope.iter().zip(&jac).map(|(s, row)| s * row.get(k).copied().unwrap_or(0.0)).sum::<f64>())
+                        .map(|g| if g.is_finite() { g } else { 0.0 })
+                        .collect();
+                    Linearised { value, gradient }
+                })
+                .collect();
+            // Under `fraction >= s` only `need` instances must stay safe: the barely safe ones
+            // beyond that may be given up, so constrain the `need` with the largest margins
+            // (the true check still counts every instance).
+            safe.sort_by(|a, b| b.value.total_cmp(&a.value));
+            safe.truncate(need);
+            out.extend(safe);
         }
         Ok(out)
     }
@@ -177,7 +228,7 @@ impl SearchProblem for SampledProblem<'_> {
         let need = self.required();
         for s in &self.starts {
             let a = self.policy.action_at(s, theta)?;
-            let safe = self.instances.iter().filter(|p| self.sim.step(s, &a, p).map(|o| o.is_safe()).unwrap_or(false)).count();
+            let safe = self.instances.par_iter().filter(|p| self.sim.step(s, &a, p).map(|o| o.is_safe()).unwrap_or(false)).count();
             if safe < need {
                 return Ok(false);
             }
