@@ -123,10 +123,16 @@ impl Runtime {
                 if action.len() != expected {
                     return Err(QueryError::Arity { what: "action", expected, got: action.len() });
                 }
-                let mut x = Vec::with_capacity(state.len() + action.len());
-                x.extend_from_slice(state);
-                x.extend_from_slice(action);
-                Ok(svm.is_safe(&x))
+                // Features are the state then the action; small queries use a stack buffer.
+                let n = state.len() + action.len();
+                let mut buf = [0.0f64; 16];
+                if let Some(x) = buf.get_mut(..n) {
+                    let (s, a) = x.split_at_mut(state.len());
+                    s.copy_from_slice(state);
+                    a.copy_from_slice(action);
+                    return Ok(svm.is_safe(x));
+                }
+                Ok(svm.is_safe(&[state, action].concat()))
             }
             Function::Shield { labels, .. } => {
                 let [a] = action else { return Err(QueryError::Arity { what: "action", expected: 1, got: action.len() }) };

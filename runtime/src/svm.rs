@@ -256,9 +256,9 @@ fn rbf_sum(dims: &[Vec<f64>], weight: &[f64], coef: &[f64], x: &[f64]) -> f64 {
 }
 
 /// `exp(a)` for `a ≤ 0` (clamped below at −700, where the value is < 1e-304 anyway): range
-/// reduction `a = k ln2 + r`, `|r| ≤ ln2 / 2`, degree-12 Taylor polynomial (relative error
-/// < 2e-16 before rounding), and `2^k` built from the exponent bits. Branch-free so that loops
-/// over it vectorise.
+/// reduction `a = k ln2 + r`, `|r| ≤ ln2 / 2`, then `exp(r) = exp(r/8)^8` with a degree-7
+/// Taylor polynomial (relative error < 1e-14 in all, tested against `f64::exp`), and `2^k` built
+/// from the exponent bits. Branch-free so that loops over it vectorise.
 #[inline(always)]
 fn exp_nonpositive(a: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
@@ -269,23 +269,16 @@ fn exp_nonpositive(a: f64) -> f64 {
     let shifted = a * LOG2E + SHIFTER;
     let k = shifted - SHIFTER;
     let r = (a - k * LN2_HI) - k * LN2_LO;
-    let mut p = 1.0 / 479_001_600.0;
-    for c in [
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
-        p = p * r + c;
+    // exp(r) = exp(r / 8)^8: a degree-7 Taylor polynomial on |r / 8| ≤ ln2 / 16 (truncation
+    // < 4e-16 relative, 8× after the three squarings), fewer operations than degree 12 on |r|.
+    let q = r * 0.125;
+    let mut p = 1.0 / 5_040.0;
+    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+        p = p * q + c;
     }
+    let p = p * p;
+    let p = p * p;
+    let p = p * p;
     // The low mantissa bits of `shifted` hold k (two's complement); k ∈ [−1010, 0].
     let ki = (shifted.to_bits() as i64).wrapping_sub(SHIFTER.to_bits() as i64);
     let scale = f64::from_bits((ki.wrapping_add(1023) as u64) << 52);
