@@ -188,3 +188,44 @@ fn the_ci_example_artifacts_verify() {
         assert_eq!(std::fs::read(&fresh).unwrap(), shipped, "{art} is stale: recompile it");
     }
 }
+
+/// A learned NP-SVM ships as the safety function: `learn --out` → `compile --classifier` →
+/// `verify --artifact` (held-out FN = 0 against the true system); a classifier over other
+/// features is refused.
+#[test]
+fn a_learned_classifier_ships_and_verifies() {
+    let real = tmp("egg-real.csv");
+    std::fs::write(&real, "x,u\n1.0,0.12\n0.5,0.11\n1.5,0.2\n").unwrap();
+    let model = tmp("egg-model.json");
+    let (code, _, err) = safespec(&[
+        "learn",
+        "specs/egg_curling.safe",
+        "--real",
+        &real,
+        "--iterations",
+        "1",
+        "--grid",
+        "20",
+        "--radius",
+        "u=0.2",
+        "--scaling",
+        "data",
+        "--out",
+        &model,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let a = compile("specs/egg_curling.safe", &["--classifier", &model], "egg-cls.json");
+    let (code, v) = verify_json("specs/egg_curling.safe", &a);
+    assert_eq!(code, 0, "{v}");
+    let h = v["properties"].as_array().unwrap().iter().find(|p| p["kind"] == "heldout").unwrap().clone();
+    assert_eq!(h["fn"], 0, "{h}");
+    let data = tmp("other.csv");
+    let rows: String = (0..40).map(|i| format!("{},{},{}\n", f64::from(i) / 40.0, 0.5, if i < 20 { "safe" } else { "unsafe" })).collect();
+    std::fs::write(&data, format!("a,b,label\n{rows}")).unwrap();
+    let other = tmp("other-model.json");
+    let (code, _, err) = safespec(&["classifier", "train", "--data", &data, "--out", &other]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = safespec(&["compile", "specs/egg_curling.safe", "--classifier", &other, "--out", &tmp("never2.json")]);
+    assert!(err.contains("features are (a, b)"), "{err}");
+    assert_eq!(code, 2, "{err}");
+}
