@@ -109,6 +109,12 @@ pub fn normal_quantile_upper(p: f64) -> f64 {
     }
 }
 
+/// The standard normal quantile Φ⁻¹(p) for 0 < p < 1 (relative error below 1.15e-9; for
+/// quadrature nodes, not for confidence bands — use [`normal_quantile_upper`] there).
+pub fn normal_quantile(p: f64) -> f64 {
+    acklam(p.clamp(1e-300, 1.0 - 1e-16))
+}
+
 /// Acklam's rational approximation of the standard normal quantile Φ⁻¹(p) (relative error
 /// below 1.15e-9 over (0, 1)).
 fn acklam(p: f64) -> f64 {

@@ -1,6 +1,12 @@
 //! Safe policy search for specs with expression dynamics (e.g. egg curling).
 //!
-//! * Policy: the spec's `policy { theta …; u = expr }`, actions clipped to their ranges.
+//! * Policy: the spec's `policy { theta …; u = expr }`, actions clipped to their ranges. With
+//!   `noise u = σ` the policy is Gaussian around that mean, truncated at ±[`TRUNCATION`]·σ: the
+//!   objective is its expectation by a 16-node stratified quadrature of the truncated normal
+//!   (common random numbers across steps), differentiated *pathwise* (u = μ_θ(x) + σε, dual
+//!   numbers through μ) — exact for the quadrature, with none of a likelihood-ratio estimate's
+//!   variance; margins are linearised at both ends of the band and the mean, and the sound
+//!   check covers every action in the band; the real system draws truncated-normal actions.
 //! * Objective: a closed form over θ, or the return of rollouts from the declared start states
 //!   averaged over the plausible ensemble instances (a uniform prior over the plausible set).
 //!   Gradients are exact, by forward-mode dual numbers through the compiled policy, dynamics and
@@ -54,6 +60,27 @@ pub struct AnalyticProblem<'m> {
     sense: Sense,
     instances: Vec<Vec<f64>>,
     bounds: Vec<Interval>,
+    /// Gaussian exploration σ per action variable (0 = deterministic), from `noise u = σ`.
+    explore: Vec<f64>,
+}
+
+/// A Gaussian policy's noise is truncated at ±`TRUNCATION`·σ: the safety check covers every
+/// action in that band (a band of actions, not a point, goes into the interval proof), and the
+/// real system draws from the truncated distribution.
+pub const TRUNCATION: f64 = 3.0;
+
+/// Stratified quadrature nodes of the standard normal truncated at ±[`TRUNCATION`]: the
+/// midpoints in probability of `NODES` equally likely bins.
+const NODES: usize = 16;
+
+/// Φ(−[`TRUNCATION`]).
+const TAIL: f64 = 0.001_349_898_031_630_094_6;
+
+fn quadrature_nodes() -> Vec<f64> {
+    #[expect(clippy::cast_precision_loss, reason = "small counts")]
+    let m = NODES as f64;
+    #[expect(clippy::cast_precision_loss, reason = "small counts")]
+    (0..NODES).map(|j| crate::observe::noise::normal_quantile(TAIL + (j as f64 + 0.5) / m * (1.0 - 2.0 * TAIL))).collect()
 }
 
 /// The start states of the spec (`start { … }`, missing variables from `init`).
@@ -109,6 +136,17 @@ impl<'m> AnalyticProblem<'m> {
             _ => (policy_horizon(model), 1.0),
         };
         let sense = model.objective.as_ref().map(|o| o.sense).unwrap_or(Sense::Maximize);
+        let mut explore = vec![0.0; model.actions.len()];
+        if let Some(Policy::Expr { noise, .. }) = &model.policy {
+            for (i, sigma) in noise {
+                if !(sigma.is_finite() && *sigma >= 0.0) {
+                    return Err(SearchError::Unsupported(format!("exploration noise σ = {sigma} must be finite and ≥ 0")));
+                }
+                if let Some(slot) = explore.get_mut(*i) {
+                    *slot = *sigma;
+                }
+            }
+        }
         let mut problem = AnalyticProblem {
             sim,
             c,
@@ -118,6 +156,7 @@ impl<'m> AnalyticProblem<'m> {
             sense,
             instances: Vec::new(),
             bounds: Vec::new(),
+            explore,
         };
         problem.set_plausible(bounds, instances);
         Ok(problem)
@@ -130,8 +169,35 @@ impl<'m> AnalyticProblem<'m> {
         self.bounds = bounds;
     }
 
-    /// Roll out from `start` with parameters `params`; returns (return, margins per step).
-    fn rollout<S: Scalar>(&self, start: &[f64], params: &[f64], theta: &[S]) -> Result<(S, Vec<S>), SearchError> {
+    /// Whether the policy is Gaussian (some action has exploration noise).
+    pub fn is_stochastic(&self) -> bool {
+        self.explore.iter().any(|s| *s > 0.0)
+    }
+
+    /// Offsets (in σ) at which the safety margins are taken: the mean, and for a Gaussian
+    /// policy both ends of the truncated band.
+    fn margin_offsets(&self) -> Vec<f64> {
+        if self.is_stochastic() {
+            vec![-TRUNCATION, 0.0, TRUNCATION]
+        } else {
+            vec![0.0]
+        }
+    }
+
+    /// Offsets (in σ) of the objective's quadrature: the stratified nodes of the truncated
+    /// normal for a Gaussian policy (the same node at every step of a rollout: common random
+    /// numbers), the mean alone otherwise.
+    fn objective_offsets(&self) -> Vec<f64> {
+        if self.is_stochastic() {
+            quadrature_nodes()
+        } else {
+            vec![0.0]
+        }
+    }
+
+    /// Roll out from `start` with parameters `params` and every action at mean + `offset`·σ
+    /// (clipped); returns (return, margins per step).
+    fn rollout<S: Scalar>(&self, start: &[f64], params: &[f64], theta: &[S], offset: f64) -> Result<(S, Vec<S>), SearchError> {
         let l = self.c.layout;
         let mut inp = vec![S::constant(0.0); l.len()];
         let mut regs = vec![S::constant(0.0); self.c.scratch.max(l.len())];
@@ -156,7 +222,8 @@ impl<'m> AnalyticProblem<'m> {
                 }
             }
             for a in &self.c.policy.actions {
-                let u = a.program.eval(&inp, &mut regs).map_err(eval_err)?;
+                let sigma = self.explore.get(a.action).copied().unwrap_or(0.0);
+                let u = a.program.eval(&inp, &mut regs).map_err(eval_err)? + S::constant(offset * sigma);
                 // Clipping to the declared range: the derivative is zero where clipped.
                 let u = if u.value() < a.lo {
                     S::constant(a.lo)
@@ -198,6 +265,30 @@ impl<'m> AnalyticProblem<'m> {
         self.c.policy.action_at(state, theta)
     }
 
+    /// A Gaussian policy's action in `state`: mean + σ·ε per action, ε standard normal
+    /// truncated at ±[`TRUNCATION`] (by rejection), clipped to the range; the mean for a
+    /// deterministic policy.
+    pub fn sample_action(&self, state: &[f64], theta: &[f64], rng: &mut SplitMix64) -> Result<Vec<f64>, SearchError> {
+        let mut a = self.action_at(state, theta)?;
+        for p in &self.c.policy.actions {
+            let sigma = self.explore.get(p.action).copied().unwrap_or(0.0);
+            if sigma <= 0.0 {
+                continue;
+            }
+            let eps = loop {
+                let e = RealNoise::Gaussian(1.0).draw(rng);
+                if e.abs() <= TRUNCATION {
+                    break e;
+                }
+            };
+            let mean = self.c.policy.action_mean(p, state, theta)?;
+            if let Some(slot) = a.get_mut(p.action) {
+                *slot = (mean + sigma * eps).clamp(p.lo, p.hi);
+            }
+        }
+        Ok(a)
+    }
+
     /// The actions the policy takes at the start states (for reports).
     pub fn start_actions(&self, theta: &[f64]) -> Result<StateActions, SearchError> {
         self.starts.iter().map(|s| Ok((s.clone(), self.action_at(s, theta)?))).collect()
@@ -210,6 +301,9 @@ impl<'m> AnalyticProblem<'m> {
         let mut a = vec![Interval::point(0.0); self.c.layout.actions];
         for p in &self.c.policy.actions {
             let IVal::Num(u) = interval::eval(&p.expr, &env, StateRef::Current).ok()? else { return None };
+            // A Gaussian policy may take any action in the truncated band around its mean.
+            let band = TRUNCATION * self.explore.get(p.action).copied().unwrap_or(0.0);
+            let u = Interval::new(u.lo - band, u.hi + band);
             let clipped = Interval::new(u.lo.clamp(p.lo, p.hi), u.hi.clamp(p.lo, p.hi));
             if let Some(slot) = a.get_mut(p.action) {
                 *slot = clipped;
@@ -339,11 +433,14 @@ impl SearchProblem for AnalyticProblem<'_> {
         } else {
             let mut sum = D::constant(0.0);
             let mut count = 0.0;
+            let offsets = self.objective_offsets();
             for s in &self.starts {
                 for p in &self.instances {
-                    let (r, _) = self.rollout(s, p, &th)?;
-                    sum = sum + r;
-                    count += 1.0;
+                    for o in &offsets {
+                        let (r, _) = self.rollout(s, p, &th, *o)?;
+                        sum = sum + r;
+                        count += 1.0;
+                    }
                 }
             }
             sum / D::constant(count.max(1.0))
@@ -357,11 +454,14 @@ impl SearchProblem for AnalyticProblem<'_> {
         let n = theta.len();
         let th = Self::seeded(theta);
         let mut out = Vec::new();
+        let offsets = self.margin_offsets();
         for s in &self.starts {
             for p in &self.instances {
-                let (_, margins) = self.rollout(s, p, &th)?;
-                for m in margins {
-                    out.push(Linearised { value: m.v, gradient: m.d.iter().take(n).copied().collect() });
+                for o in &offsets {
+                    let (_, margins) = self.rollout(s, p, &th, *o)?;
+                    for m in margins {
+                        out.push(Linearised { value: m.v, gradient: m.d.iter().take(n).copied().collect() });
+                    }
                 }
             }
         }
@@ -370,11 +470,14 @@ impl SearchProblem for AnalyticProblem<'_> {
 
     fn is_safe(&self, theta: &[f64]) -> Result<bool, SearchError> {
         // Fast rejection on the instances, then the sound check over the whole box.
+        let offsets = self.margin_offsets();
         for s in &self.starts {
             for p in &self.instances {
-                match self.rollout::<f64>(s, p, theta) {
-                    Ok((_, margins)) if margins.iter().all(|m| *m >= 0.0) => {}
-                    _ => return Ok(false),
+                for o in &offsets {
+                    match self.rollout::<f64>(s, p, theta, *o) {
+                        Ok((_, margins)) if margins.iter().all(|m| *m >= 0.0) => {}
+                        _ => return Ok(false),
+                    }
                 }
             }
         }
@@ -503,6 +606,7 @@ fn execute(
     truth: &[f64],
     theta: &[f64],
     noise: RealNoise,
+    stochastic: bool,
     rng: &mut SplitMix64,
 ) -> Result<(usize, f64, Vec<Observation>), SearchError> {
     let mut unsafe_n = 0;
@@ -512,7 +616,7 @@ fn execute(
         let mut x = s.clone();
         let mut weight = 1.0;
         for _ in 0..problem.horizon {
-            let a = problem.action_at(&x, theta)?;
+            let a = if stochastic { problem.sample_action(&x, theta, rng)? } else { problem.action_at(&x, theta)? };
             let o = sim.step(&x, &a, truth).map_err(eval_err)?;
             total += weight * o.reward;
             weight *= problem.discount;
@@ -587,7 +691,7 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         theta = next;
         report_iters.push(RunIteration { step: it, theta: theta.clone(), plausible: pr.bounds.clone() });
         if let (true, Some(t)) = (explore, truth.as_ref()) {
-            let (u, _, new_obs) = execute(&sim, &problem, t, &theta, real_noise, &mut rng)?;
+            let (u, _, new_obs) = execute(&sim, &problem, t, &theta, real_noise, true, &mut rng)?;
             real_evals += problem.starts.len();
             unsafe_execs += u;
             obs.extend(new_obs.iter().cloned());
@@ -615,7 +719,7 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
     let real_return = match truth.as_ref() {
         Some(t) => {
             let mut r2 = SplitMix64::new(settings.seed, 0xF1AA1);
-            Some(execute(&sim, &problem, t, &theta, RealNoise::Uniform(0.0), &mut r2)?.1)
+            Some(execute(&sim, &problem, t, &theta, RealNoise::Uniform(0.0), false, &mut r2)?.1)
         }
         None => None,
     };
@@ -645,4 +749,59 @@ pub fn run(model: &Model, observations: &[Observation], settings: &RunSettings) 
         polish_steps: polish,
         noise: noise_model,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn egg(extra_policy: &str) -> Model {
+        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();
+        let src = src.replace("  u = exp(th0 + th1 * x)\n", &format!("  u = exp(th0 + th1 * x)\n{extra_policy}"));
+        let c = safespec_lang::check_source(&src);
+        c.model.unwrap_or_else(|| panic!("{:?}", c.diagnostics))
+    }
+
+    #[test]
+    fn quadrature_nodes_are_symmetric_and_inside_the_band() {
+        let n = quadrature_nodes();
+        assert_eq!(n.len(), NODES);
+        for (a, b) in n.iter().zip(n.iter().rev()) {
+            assert!((a + b).abs() < 1e-8, "{a} {b}");
+        }
+        assert!(n.iter().all(|e| e.abs() < TRUNCATION));
+        // Variance of the truncated normal at ±3: 1 − 2·3·φ(3)/(1 − 2Φ(−3)) ≈ 0.9733 (the
+        // probability midpoints of 16 bins under-weight the tails a little: ≈ 0.91).
+        #[expect(clippy::cast_precision_loss, reason = "small counts")]
+        let var = n.iter().map(|e| e * e).sum::<f64>() / NODES as f64;
+        assert!((var - 0.9733).abs() < 0.08, "{var}");
+    }
+
+    #[test]
+    fn gaussian_policy_keeps_the_whole_band_safe() {
+        // Without exploration the declared box (p ≤ 10) allows u ≤ e/10; the Gaussian policy's
+        // mean must stay 3σ below it, and the search should get there.
+        let model = egg("  noise u = 0.02\n");
+        let mut s = RunSettings::from_model(&model);
+        s.explore = false;
+        let r = run(&model, &[], &s).unwrap();
+        let u = r.actions[0].1[0];
+        let limit = std::f64::consts::E / 10.0 - TRUNCATION * 0.02;
+        assert!(u <= limit + 1e-9, "mean {u} leaves the band unsafe (limit {limit})");
+        assert!(u >= limit - 1e-3, "mean {u} far below the limit {limit}");
+    }
+
+    #[test]
+    fn gaussian_policy_executions_never_fall() {
+        let model = egg("  noise u = 0.03\n");
+        for seed in 0..4 {
+            let mut s = RunSettings::from_model(&model);
+            s.seed = seed;
+            let r = run(&model, &[], &s).unwrap();
+            assert_eq!(r.unsafe_executions, 0, "seed {seed}");
+            assert!(r.real_evaluations > 0);
+            // The real limit is e/2 (p = 2); every sampled push stayed below it.
+            assert!(r.observations.iter().all(|o| o.action[0] <= std::f64::consts::E / 2.0), "seed {seed}");
+        }
+    }
 }

@@ -114,6 +114,24 @@ impl PolicyPrograms {
         Ok((a, jac))
     }
 
+    /// The unclipped mean of one action expression in `state`.
+    pub fn action_mean(&self, p: &ActionProgram, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+        let l = self.layout;
+        let mut inp = vec![0.0; l.len()];
+        for (k, v) in state.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.state(k)) {
+                *slot = *v;
+            }
+        }
+        for (k, t) in theta.iter().enumerate() {
+            if let Some(slot) = inp.get_mut(l.theta(k)) {
+                *slot = *t;
+            }
+        }
+        let mut regs = vec![0.0; self.scratch];
+        p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))
+    }
+
     /// The (clipped) action the policy takes in `state`.
     pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
         let l = self.layout;
