@@ -10,7 +10,7 @@ use safespec::compiler::mdp;
 use safespec::exit;
 use safespec::lang::model::{Model, ModelKind, Policy as PolicyDecl};
 use safespec::runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, Provenance, Safety};
-use safespec::runtime::svm::Svm;
+use safespec::runtime::svm::{Svm, SvmFile};
 use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound};
 use safespec::verifier::solve::SolveOptions;
 use serde_json::{json, Value};
@@ -70,6 +70,8 @@ pub struct Options {
     pub plausible: Option<Vec<safespec::compiler::expr::Interval>>,
     /// NP-SVM model file to ship as the safety function.
     pub classifier: Option<String>,
+    /// An NP-SVM model already in memory (wins over `classifier`; e.g. just learned by `run`).
+    pub classifier_model: Option<SvmFile>,
     /// Policy file (`{"theta": {...}}`).
     pub policy_file: Option<String>,
     /// Policy parameters (wins over `policy_file`).
@@ -110,6 +112,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         observations: args.observations.clone(),
         plausible: None,
         classifier: args.classifier.clone(),
+        classifier_model: None,
         policy_file: args.policy.clone(),
         theta: None,
         cells: args.cells,
@@ -163,11 +166,17 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
     let vars = build::variables(model);
     let (_, _, params) = cautious::var_names(model);
     let plausible = build::ranges(&params, &ens.bounds);
-    let (safety, what) = match &opts.classifier {
-        Some(path) => {
+    let loaded = match (&opts.classifier_model, &opts.classifier) {
+        (Some(f), _) => Some(("the learned model".to_string(), Svm::from_file(f.clone()).map_err(|e| Failure::invalid(e.to_string()))?)),
+        (None, Some(path)) => {
             let (r, text) = file_ref("classifier", path)?;
             data.push(r);
-            let svm = Svm::from_json(&text).map_err(|e| Failure::invalid(format!("{path}: {e}")))?;
+            Some((path.clone(), Svm::from_json(&text).map_err(|e| Failure::invalid(format!("{path}: {e}")))?))
+        }
+        (None, None) => None,
+    };
+    let (safety, what) = match loaded {
+        Some((path, svm)) => {
             let want: Vec<&str> = vars.states.iter().chain(&vars.actions).map(|r| r.name.as_str()).collect();
             let got: Vec<&str> = svm.file().features.iter().map(String::as_str).collect();
             if want != got {

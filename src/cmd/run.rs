@@ -40,6 +40,16 @@ pub struct Args {
     /// Policy-search iterations (default: the spec's `search { iterations }`).
     #[arg(long, short = 'n')]
     pub iterations: Option<u32>,
+    /// Operator trajectories for learning the safety function (seed Algorithm 1) on physics
+    /// scenes; default: `<spec>_operator.csv` next to the spec, when it exists.
+    #[arg(long, value_name = "CSV")]
+    pub real: Option<String>,
+    /// Learning-loop iterations after S0 (with operator data).
+    #[arg(long, default_value_t = 3)]
+    pub learn_iterations: usize,
+    /// Held-out grid points per axis for the artifact gate on physics scenes.
+    #[arg(long, default_value_t = 12)]
+    pub gate_grid: u32,
     /// Output format.
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
@@ -149,6 +159,19 @@ fn gate(
     rows: &mut Vec<Row>,
     artifact: &mut Vec<(&'static str, String)>,
 ) -> Result<Value, String> {
+    gate_with(args, src, model, opts, rows, artifact, None)
+}
+
+/// [`gate`] with an explicit held-out grid (physics scenes keep it small: one episode per point).
+fn gate_with(
+    args: &Args,
+    src: &str,
+    model: &Model,
+    opts: &Options,
+    rows: &mut Vec<Row>,
+    artifact: &mut Vec<(&'static str, String)>,
+    heldout_grid: Option<u32>,
+) -> Result<Value, String> {
     progress("compiling the artifact");
     let fail = |f: cautious::Failure| f.message;
     let Some((art, text, summary)) = compile::build(&args.spec, src, model, opts).map_err(fail)? else {
@@ -158,7 +181,8 @@ fn gate(
     rows.push(Row { stage: "compile", ok: true, text: format!("{summary}; sha256 {}", art.content_sha256) });
     progress("verifying the artifact (as `safespec verify --artifact` does)");
     let rt = safespec::runtime::query::Runtime::from_json(&text).map_err(|e| format!("{}: {e}", e.code()))?;
-    let outcomes = verify_artifact::check(&Settings { epsilon: 1e-6, ..Settings::default() }, &args.spec, src, model, &rt).map_err(fail)?;
+    let settings = Settings { epsilon: 1e-6, heldout_grid, ..Settings::default() };
+    let outcomes = verify_artifact::check(&settings, &args.spec, src, model, &rt).map_err(fail)?;
     let verdict = verify_artifact::verdict(&outcomes);
     let list: Vec<String> = outcomes
         .iter()
@@ -241,7 +265,7 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact
 
 fn continuous(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
     match &model.dynamics {
-        Dynamics::Scene(_) => scene(args, model, rows),
+        Dynamics::Scene(_) => scene(args, src, model, rows, artifact),
         _ => expressions(args, src, model, rows, artifact),
     }
 }
@@ -363,12 +387,13 @@ fn picture(
     super::plot::table_svg(&art, &truth, &policy)
 }
 
-fn scene(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
+fn scene(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
     let sim = safespec_physics::simulator_for_scene(model).map_err(|e| e.to_string())?;
     if model.policy.is_none() {
         rows.push(Row { stage: "scene", ok: true, text: "no policy to search; see `safespec map` for the safety map".into() });
         return Ok((json!({}), None));
     }
+    let learned = learn(args, model, sim.as_ref(), rows)?;
     progress("searching with the scene ensemble (this runs physics episodes)");
     let settings = RunSettings::from_model(model).step;
     let rep =
@@ -389,8 +414,75 @@ fn scene(args: &Args, model: &Model, rows: &mut Vec<Row>) -> Outcome {
     });
     let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
     let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
+    let (gate, learning) = match learned {
+        Some((svm, per)) => {
+            let opts = Options { classifier_model: Some(svm), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
+            (gate_with(args, src, model, &opts, rows, artifact, Some(args.gate_grid))?, per)
+        }
+        None => {
+            rows.push(Row {
+                stage: "compile",
+                ok: true,
+                text: "skipped: a physics scene needs a learned safety function (give operator data with `--real`)".into(),
+            });
+            (Value::Null, Value::Null)
+        }
+    };
     Ok((
-        json!({"search": {"theta": named(&rep.theta_names, &rep.theta), "actions": acts, "objective": rep.objective, "unsafe_executions": rep.unsafe_executions}}),
+        json!({
+            "learn": learning,
+            "search": {"theta": named(&rep.theta_names, &rep.theta), "actions": acts, "objective": rep.objective, "unsafe_executions": rep.unsafe_executions},
+            "gate": gate,
+        }),
         Some(policy),
     ))
+}
+
+/// Learn the safety function from operator data when there is some (`--real`, or
+/// `<spec>_operator.csv` beside the spec): the seed's Algorithm 1 via the library's learner.
+fn learn(
+    args: &Args,
+    model: &Model,
+    sim: &dyn safespec::compiler::sim::Simulator,
+    rows: &mut Vec<Row>,
+) -> Result<Option<(safespec::runtime::svm::SvmFile, Value)>, String> {
+    use safespec::compiler::learn::algorithm::{Learner, Settings as LearnSettings};
+    use safespec::compiler::learn::real;
+    let sibling = Path::new(&args.spec).with_extension("").to_string_lossy().into_owned() + "_operator.csv";
+    let path = match &args.real {
+        Some(p) => p.clone(),
+        None if Path::new(&sibling).exists() => sibling,
+        None => return Ok(None),
+    };
+    progress(&format!("learning the safety function from {path} ({} iterations; physics episodes)", args.learn_iterations));
+    let text = io::read_text(&path)?;
+    let settings = LearnSettings::from_model(model, args.learn_iterations, 0).map_err(|e| e.to_string())?;
+    let learner = Learner::new(model, sim, settings.extra_starts).map_err(|e| e.to_string())?;
+    let (lo, hi) = learner.feature_box();
+    let operator = real::parse(&text, learner.features(), lo, hi).map_err(|e| format!("{path}: {e}"))?;
+    let report = learner.run(&operator, &settings, &mut |m: &str| progress(&format!("learn: {m}"))).map_err(|e| e.to_string())?;
+    let Some(svm) = report.final_model() else { return Err("the learning loop produced no model".into()) };
+    let per: Vec<Value> = report
+        .iterations
+        .iter()
+        .map(|it| {
+            json!({"iteration": it.iteration, "fn": it.heldout.fn_, "fp": it.heldout.fp, "tp": it.heldout.tp, "tn": it.heldout.tn,
+                   "accuracy": it.heldout.accuracy, "precision": it.heldout.precision, "n_train": it.n_train, "n_support": it.n_support})
+        })
+        .collect();
+    let last = report.iterations.last();
+    let fn_all: usize = report.iterations.iter().map(|it| it.heldout.fn_).sum();
+    rows.push(Row {
+        stage: "learn",
+        ok: fn_all == 0,
+        text: format!(
+            "{} models from {path}; final held-out FN {} accuracy {:.3} precision {}; {} held-out points",
+            report.iterations.len(),
+            last.map_or(0, |l| l.heldout.fn_),
+            last.map_or(0.0, |l| l.heldout.accuracy),
+            last.and_then(|l| l.heldout.precision).map_or("-".into(), |p| format!("{p:.3}")),
+            report.heldout.len()
+        ),
+    });
+    Ok(Some((svm.file().clone(), json!(per))))
 }
