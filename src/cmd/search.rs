@@ -5,12 +5,17 @@
 use super::cautious::{self, named, named_box, Failure, Format};
 use super::io;
 use safespec::compiler::analytic::AnalyticSim;
+use safespec::compiler::mdp::{self, BuildOptions, Mdp, VarKind};
 use safespec::compiler::observe::NoiseModel;
 use safespec::compiler::search::analytic::{run, RunSettings};
+use safespec::compiler::search::tabular::{self, TabularSettings};
 use safespec::compiler::search::{sampled, StateActions};
 use safespec::exit;
-use safespec::lang::model::{Dynamics, Model};
+use safespec::lang::model::{Dynamics, Model, ModelKind};
 use safespec::runtime::svm::Svm;
+use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound};
+use safespec::verifier::policy::check_induced;
+use safespec::verifier::solve::SolveOptions;
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -65,6 +70,14 @@ pub fn run_cmd(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
+    // Discrete specs take the tabular path (load_spec below insists on continuous dynamics).
+    if let Ok(src) = std::fs::read_to_string(&args.spec) {
+        if let Some(m) = safespec::lang::check_source(&src).model {
+            if m.kind == ModelKind::Discrete {
+                return go_tabular(args);
+            }
+        }
+    }
     let model = cautious::load_spec(&args.spec)?;
     if let Dynamics::Scene(_) = model.dynamics {
         return go_scene(args, &model);
@@ -249,6 +262,127 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         }
     }
     Ok(if report.unsafe_executions > 0 { exit::VIOLATED } else { exit::OK })
+}
+
+/// Discrete specs: safe policy-improvement steps on a deterministic table (see
+/// `safespec_compiler::search::tabular`), starting inside the recommended shield, each step
+/// checked exactly by the verifier (`Pmax(F unsafe) <= bound` on the model the table induces).
+fn go_tabular(args: &Args) -> Result<u8, Failure> {
+    let (_src, model) = super::verify::load_model(&args.spec).map_err(|code| Failure { message: String::new(), code })?;
+    if args.observations.is_some() || args.classifier.is_some() || args.noise_sigma.is_some() {
+        return Err(Failure::invalid("--observations, --classifier and --noise-sigma apply to continuous specs only"));
+    }
+    let m = mdp::build(&model, &BuildOptions::default()).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let props = mdp::lower_properties(&model, &m).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let (unsafe_set, goal) = unsafe_and_goal(&m);
+    let Some(goal) = goal else {
+        return Err(Failure::invalid(format!("{}: a tabular search maximises P(!unsafe U goal): declare a `goal` predicate", args.spec)));
+    };
+    let bound = unsafe_bound(&props, &unsafe_set).unwrap_or(model.delta);
+    let opts = SolveOptions::default();
+    let classes = classify(&m, &unsafe_set, Some(&goal), model.delta, bound, &opts);
+    let Some(shield) = recommended(&classes) else {
+        return Err(Failure::invalid(format!("{}: no shield meets Pmax(F unsafe) <= {bound}: no safe start table", args.spec)));
+    };
+    // Start: in each state the shield's first allowed choice (any table inside the shield
+    // meets the bound), else the state's first choice.
+    let start: Vec<usize> = (0..m.num_states())
+        .map(|s| m.choices(s).find(|c| shield.allowed.get(*c).copied().unwrap_or(false)).unwrap_or(m.choices(s).start))
+        .collect();
+    let induce = |t: &[usize]| -> Mdp {
+        let mut keep = vec![false; m.num_choices()];
+        for c in t {
+            if let Some(k) = keep.get_mut(*c) {
+                *k = true;
+            }
+        }
+        m.restrict(&keep).0
+    };
+    let mut checks = 0usize;
+    let mut check = |t: &[usize]| -> Result<bool, safespec::compiler::search::SearchError> {
+        checks += 1;
+        Ok(check_induced(&induce(t), 0, &unsafe_set, bound, &opts).holds == Some(true))
+    };
+    let iterations = args.iterations.unwrap_or(model.search.iterations);
+    let rep = tabular::search(&m, &unsafe_set, &goal, start, &mut check, TabularSettings { iterations })
+        .map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let fin = check_induced(&induce(&rep.table), 0, &unsafe_set, bound, &opts);
+    let table: Vec<Value> = (0..m.num_states())
+        .filter(|s| !unsafe_set.get(*s).copied().unwrap_or(false) && !goal.get(*s).copied().unwrap_or(false))
+        .filter_map(|s| rep.table.get(s).map(|c| json!({"state": state_json(&m, s), "action": m.action_name(*c)})))
+        .collect();
+    let iters: Vec<Value> = rep
+        .iterations
+        .iter()
+        .map(|it| {
+            json!({
+                "objective": it.objective,
+                "step_norm": it.switched,
+                "candidates": it.candidates,
+                "shrunk": it.halvings > 0,
+                "halvings": it.halvings,
+                "active": 0,
+                "accepted": it.accepted,
+                "status": it.status,
+            })
+        })
+        .collect();
+    let doc = json!({
+        "spec": args.spec,
+        "policy": "tabular",
+        "objective": "P(!unsafe U goal) from the initial states",
+        "bound": bound,
+        "shield": shield.name,
+        "iterations": iters,
+        "final": {"objective": rep.objective, "pmax_unsafe": fin.pmax_unsafe, "holds": fin.holds, "table": table},
+        "verifier_checks": checks,
+        "real_evaluations": 0,
+        "unsafe_executions": 0,
+    });
+    if let Some(out) = &args.out {
+        io::write_atomic(Path::new(out), cautious::to_json(&json!(table)).as_bytes()).map_err(Failure::invalid)?;
+    }
+    match args.format {
+        Format::Json => io::stdout(&cautious::to_json(&doc)),
+        Format::Human => {
+            let mut s = String::new();
+            for (k, it) in rep.iterations.iter().enumerate() {
+                s.push_str(&format!(
+                    "iter {:>2}  P(reach goal safely) = {:<10.6}  switched {:>3} of {:>3}  halvings = {:<2}  {}\n",
+                    k + 1,
+                    it.objective,
+                    it.switched,
+                    it.candidates,
+                    it.halvings,
+                    it.status
+                ));
+            }
+            s.push_str(&format!(
+                "final P(!unsafe U goal) = {:.6}; Pmax(F unsafe) = {:.6} (bound {bound}, {}), {} verifier checks\n",
+                rep.objective,
+                fin.pmax_unsafe.value,
+                if fin.holds == Some(true) { "holds" } else { "NOT proven" },
+                checks
+            ));
+            io::stdout(&s);
+        }
+    }
+    Ok(if fin.holds == Some(true) { exit::OK } else { exit::VIOLATED })
+}
+
+/// A state of `m` as `{"x": 1, "b": true, "e": "name"}` (the verifier's policy-file form).
+fn state_json(m: &Mdp, s: usize) -> Value {
+    let vals = m.values(s);
+    let mut o = serde_json::Map::new();
+    for ((i, slot), v) in m.layout.vars.iter().enumerate().zip(vals) {
+        let j = match slot.kind {
+            VarKind::Int => json!(v),
+            VarKind::Bool => json!(v != 0),
+            VarKind::Enum(_) => json!(m.layout.show_value(i, v)),
+        };
+        o.insert(slot.name.clone(), j);
+    }
+    Value::Object(o)
 }
 
 /// The noise model pruning assumed, for reports.

@@ -5,13 +5,17 @@
 //!
 //! [`SearchProblem`] is what a concrete problem supplies (objective and gradient, linearised
 //! margins, the true check); [`step`] is one iteration. [`analytic`] implements the problem for
-//! specs with expression dynamics and drives the loop with real executions and pruning.
+//! specs with expression dynamics and drives the loop with real executions and pruning;
+//! [`sampled`] does it for any simulator (physics scenes) over the ensemble's instances;
+//! [`classifier`] takes the margins from a learned NP-SVM; [`tabular`] improves deterministic
+//! tables of discrete specs by safe policy-improvement steps.
 
 pub mod analytic;
 pub mod classifier;
 pub mod policy;
 pub mod qp;
 pub mod sampled;
+pub mod tabular;
 
 use qp::{Linearised, QpError, StepProblem};
 use thiserror::Error;
