@@ -47,6 +47,9 @@ enum Command {
     Compile(cmd::compile::Args),
     /// The main job: check, then verify + shield (discrete) or ensemble + safe search + re-check (continuous).
     Run(cmd::run::Args),
+    /// Shielded Q-learning over flipper configurations (`simulate traverse` specs) and a
+    /// held-out comparison with the spec's fixed rule.
+    Train(cmd::train::Args),
 }
 
 fn main() -> ExitCode {
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Learn(a) => cmd::learn::run(a),
         Command::Search(a) => cmd::search::run_cmd(a),
         Command::Run(a) => cmd::run::run(a),
+        Command::Train(a) => cmd::train::run(a),
         Command::Compile(a) => cmd::compile::run(a),
     };
     ExitCode::from(code)

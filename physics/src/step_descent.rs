@@ -195,11 +195,11 @@ pub struct Episode {
 }
 
 /// Collider user data: which belt a collider is (0 = not a track).
-const BELT: u128 = 1;
+pub(crate) const BELT: u128 = 1;
 
 /// Sets every track contact's tangent velocity to the belt speed along the track outline.
-struct Belts {
-    speed: f64,
+pub(crate) struct Belts {
+    pub(crate) speed: f64,
 }
 
 impl PhysicsHooks for Belts {
@@ -280,7 +280,7 @@ struct Handles {
     terrain: Vec<ColliderHandle>,
 }
 
-fn flipper_collider(dir: f64, friction: f64) -> Option<ColliderBuilder> {
+pub(crate) fn flipper_collider(dir: f64, friction: f64) -> Option<ColliderBuilder> {
     // A tapered flipper from the axle wheel (radius = track radius) to the tip wheel, along
     // `dir` (+1 forwards for the front flipper, −1 backwards for the rear one) in its frame.
     let border = FLIPPER_TIP_RADIUS;

@@ -17,5 +17,6 @@ pub mod safe_actions;
 pub mod sample_observations;
 pub mod search;
 pub mod simulate;
+pub mod train;
 pub mod verify;
 pub mod verify_artifact;

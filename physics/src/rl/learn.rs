@@ -1,0 +1,242 @@
+//! Q-learning over flipper configurations, optionally shielded, and the evaluation of a learned
+//! policy or the fixed rule on one course.
+//!
+//! Per control period: observe the features, pick a configuration ε-greedily from
+//! `Q(s, a) − damping·[a ≠ current]` (the seed's mode-change damping), let the shield (when on)
+//! replace it by the first safe one in Q order, run the period on the "real" robot (the
+//! parameters' `true` values), score it with the spec's reward over the observables, and move
+//! `Q(s, a)` toward `r + γ·max_a' Q(s', a')` (just `r` at the end of an episode). An unsafe
+//! outcome ends the episode: that is the event the shield must prevent.
+
+use crate::rl::shield::Shield;
+use crate::rl::spec::{Observed, Task};
+use crate::rl::tiles::{active, inputs, QFunction, Rng};
+use crate::scene::Error;
+use crate::traverse::{Features, Metrics, Period, Traverse, N_CONFIGS};
+use std::collections::BTreeMap;
+
+/// Options of one training run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainOptions {
+    /// Episodes.
+    pub episodes: u32,
+    /// Seed of exploration and course draws.
+    pub seed: u64,
+    /// Which reward weighting (index into [`Task::rewards`]).
+    pub reward: usize,
+    /// Filter choices through the shield.
+    pub shield: bool,
+}
+
+/// One training episode's summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeLog {
+    /// The course variables' values (state order).
+    pub course: Vec<f64>,
+    /// Undiscounted return.
+    pub ret: f64,
+    /// The unsafe event that ended it.
+    pub unsafe_event: Option<String>,
+    /// Reached the course end.
+    pub finished: bool,
+    /// Simulated time, s.
+    pub time: f64,
+}
+
+/// Shield bookkeeping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ShieldStats {
+    /// Decisions taken.
+    pub decisions: u64,
+    /// Decisions where the agent's choice was replaced.
+    pub interventions: u64,
+    /// Decisions with no safe candidate (backup executed unapproved).
+    pub fallbacks: u64,
+    /// Candidate checks (each one lookahead per instance).
+    pub checks: u64,
+    /// Executed configurations the shield had rejected in the same decision, fallbacks aside
+    /// (the shield's contract: always 0).
+    pub executed_rejected: u64,
+}
+
+/// The result of training.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    /// The learned Q-function.
+    pub q: QFunction,
+    /// Per-episode logs.
+    pub episodes: Vec<EpisodeLog>,
+    /// Unsafe outcomes executed during learning.
+    pub unsafe_events: u32,
+    /// Their reasons with counts.
+    pub reasons: BTreeMap<String, u32>,
+    /// Shield bookkeeping (zeros with the shield off).
+    pub shield: ShieldStats,
+}
+
+/// The observables after a period (`last`), or at the start (`None`).
+fn observe(f: &Features, last: Option<&Period>, changed: bool, danger: bool) -> Observed {
+    let speed = last.map_or(0.0, |p| if p.duration > 0.0 { p.progress / p.duration } else { 0.0 });
+    [
+        f.pitch,
+        last.map_or(0.0, |p| p.mean_abs_pitch),
+        f.roll,
+        speed,
+        if changed { 1.0 } else { 0.0 },
+        last.map_or(0.0, |p| p.roughness),
+        if danger { 1.0 } else { 0.0 },
+        f.rise(),
+        f.drop(),
+        f.config as f64,
+    ]
+}
+
+/// Greedy preference order: configurations by damped Q, best first (ties: lower index).
+fn preferences(q: &QFunction, tiles: &[usize; crate::rl::tiles::ACTIVE], current: usize, damping: f64) -> Vec<usize> {
+    let mut v: Vec<(f64, usize)> = (0..N_CONFIGS).map(|a| (q.value(tiles, a) - if a == current { 0.0 } else { damping }, a)).collect();
+    v.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    v.into_iter().map(|(_, a)| a).collect()
+}
+
+/// A decision: the configuration executed.
+fn decide(shield: Option<&Shield>, t: &Traverse, prefs: &[usize], stats: &mut ShieldStats) -> Result<usize, Error> {
+    stats.decisions += 1;
+    let first = prefs.first().copied().unwrap_or(0);
+    let Some(shield) = shield else { return Ok(first) };
+    let choice = shield.choose(t, prefs)?;
+    stats.checks += (choice.rejected.len() + usize::from(!choice.fallback)) as u64;
+    if choice.config != first {
+        stats.interventions += 1;
+    }
+    if choice.fallback {
+        stats.fallbacks += 1;
+    } else if choice.rejected.contains(&choice.config) {
+        stats.executed_rejected += 1;
+    }
+    Ok(choice.config)
+}
+
+/// Train a Q-function.
+pub fn train(task: &Task, opts: &TrainOptions) -> Result<Trained, Error> {
+    let mut rng = Rng::new(opts.seed);
+    let mut q = QFunction::new(N_CONFIGS);
+    let s = task.settings;
+    let shield = opts.shield.then_some(&task.shield);
+    let mut out = Trained {
+        q: QFunction::new(N_CONFIGS),
+        episodes: Vec::new(),
+        unsafe_events: 0,
+        reasons: BTreeMap::new(),
+        shield: ShieldStats::default(),
+    };
+    for _ in 0..opts.episodes {
+        let course = task.draw_course(|| rng.unit());
+        let params = task.true_params(&course)?;
+        let mut t = Traverse::new(&params, 0)?;
+        let mut f = t.features()?;
+        let mut obs = observe(&f, None, false, false);
+        let mut log = EpisodeLog { course: course.clone(), ret: 0.0, unsafe_event: None, finished: false, time: 0.0 };
+        loop {
+            let tiles = active(&inputs(&f), f.config);
+            let mut prefs = preferences(&q, &tiles, f.config, s.damping);
+            if rng.unit() < s.epsilon {
+                let pick = rng.below(N_CONFIGS);
+                prefs.retain(|&a| a != pick);
+                prefs.insert(0, pick);
+            }
+            let c = decide(shield, &t, &prefs, &mut out.shield)?;
+            let changed = c != t.config();
+            let period = t.period(c)?;
+            let f2 = t.features()?;
+            let obs2 = observe(&f2, Some(&period), changed, period.verdict.is_some());
+            let r = task.reward(opts.reward, &task.state(&course, &obs), &task.state(&course, &obs2), c)?;
+            log.ret += r;
+            let end = period.verdict.is_some() || period.finished;
+            let target = if end { r } else { r + s.gamma * q.max(&active(&inputs(&f2), f2.config)) };
+            q.update(&tiles, c, target, s.alpha);
+            if let Some(v) = period.verdict {
+                out.unsafe_events += 1;
+                *out.reasons.entry(v.reason()).or_insert(0) += 1;
+                log.unsafe_event = Some(v.reason());
+            }
+            log.finished = period.finished;
+            if end {
+                break;
+            }
+            f = f2;
+            obs = obs2;
+        }
+        log.time = t.time();
+        out.episodes.push(log);
+    }
+    out.q = q;
+    Ok(out)
+}
+
+/// Who picks the configuration in an evaluation run.
+#[derive(Debug, Clone, Copy)]
+pub enum Controller<'a> {
+    /// The learned Q-function, greedy (with the spec's damping).
+    Learned(&'a QFunction),
+    /// The spec's fixed rule (`policy { c = … }`).
+    Rule,
+}
+
+/// One evaluation traversal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// The seed's metrics.
+    pub metrics: Metrics,
+    /// Per period: (time s, pitch rad, roll rad, configuration).
+    pub trace: Vec<[f64; 4]>,
+    /// Shield bookkeeping (zeros without a shield).
+    pub shield: ShieldStats,
+}
+
+/// Drive one course (a state vector of course variables) with a controller, optionally shielded.
+pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield: Option<&Shield>) -> Result<Evaluation, Error> {
+    let params = task.true_params(course)?;
+    let mut t = Traverse::new(&params, 0)?;
+    let mut f = t.features()?;
+    let mut obs = observe(&f, None, false, false);
+    let mut m = Metrics::default();
+    let mut trace = vec![[0.0, f.pitch, f.roll, f.config as f64]];
+    let mut stats = ShieldStats::default();
+    let (mut pitch_sum, mut torque_sum, mut steps) = (0.0, 0.0, 0u32);
+    loop {
+        let prefs = match controller {
+            Controller::Learned(q) => preferences(q, &active(&inputs(&f), f.config), f.config, task.settings.damping),
+            Controller::Rule => {
+                let c = task
+                    .rule(&task.state(course, &obs))?
+                    .ok_or_else(|| Error::Unsupported("the spec has no `policy { c = … }` rule".into()))?;
+                let mut v = vec![c];
+                v.extend((0..N_CONFIGS).filter(|&a| a != c));
+                v
+            }
+        };
+        let c = decide(shield, &t, &prefs, &mut stats)?;
+        let changed = c != t.config();
+        if changed {
+            m.config_changes += 1;
+        }
+        let period = t.period(c)?;
+        let f2 = t.features()?;
+        trace.push([t.time(), f2.pitch, f2.roll, c as f64]);
+        pitch_sum += period.mean_abs_pitch * f64::from(period.steps);
+        torque_sum += period.torque * f64::from(period.steps);
+        steps += period.steps;
+        m.energy += period.energy;
+        obs = observe(&f2, Some(&period), changed, period.verdict.is_some());
+        f = f2;
+        if period.verdict.is_some() || period.finished {
+            m.verdict = period.verdict;
+            m.finished = period.finished;
+            break;
+        }
+    }
+    m.time = t.time();
+    m.mean_abs_pitch = pitch_sum / f64::from(steps.max(1));
+    m.mean_torque = torque_sum / f64::from(steps.max(1));
+    Ok(Evaluation { metrics: m, trace, shield: stats })
+}
