@@ -203,13 +203,21 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
     if args.observations.is_some() {
         return Err(Failure::invalid("--observations: pruning is not available for physics scenes yet"));
     }
-    if args.classifier.is_some() || args.noise_sigma.is_some() {
-        return Err(Failure::invalid("--classifier and --noise-sigma are not available for physics scenes yet"));
+    if args.noise_sigma.is_some() {
+        return Err(Failure::invalid("--noise-sigma: pruning is not available for physics scenes yet"));
     }
+    let classifier = match &args.classifier {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| Failure::invalid(format!("{path}: {e}")))?;
+            Some(Svm::from_json(&text).map_err(|e| Failure::invalid(format!("{path}: {e}")))?)
+        }
+        None => None,
+    };
     let sim = safespec_physics::simulator_for_scene(model).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
     let settings = RunSettings::from_model(model).step;
     let iterations = args.iterations.unwrap_or(model.search.iterations);
-    let report = sampled::run(sim.as_ref(), model, iterations, &settings).map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
+    let report = sampled::run_with(sim.as_ref(), model, iterations, &settings, classifier.as_ref())
+        .map_err(|e| Failure::invalid(format!("{}: {e}", args.spec)))?;
     let (states, actions, _) = cautious::var_names(model);
     let sense = model.objective.as_ref().map(|o| o.sense);
     let iters: Vec<Value> = report
@@ -237,6 +245,7 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
         "final": fin,
         "real_evaluations": report.real_evaluations,
         "unsafe_executions": report.unsafe_executions,
+        "margins": if classifier.is_some() { "classifier" } else { "ensemble" },
         "check": format!("ensemble verdict `{}` over {} instances (not sound between instances)", cautious::verdict_name(model.ensemble.verdict), report.instances),
     });
     write_policy(args, &report.theta_names, &report.theta)?;

@@ -399,6 +399,26 @@ impl PolicyStates for AnalyticProblem<'_> {
     fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
         self.action_at(state, theta)
     }
+
+    fn policy_band(&self, state: &[f64], theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError> {
+        let mean = self.action_at(state, theta)?;
+        if !self.is_stochastic() {
+            return Ok(vec![mean]);
+        }
+        let mut out = vec![mean.clone()];
+        for side in [-TRUNCATION, TRUNCATION] {
+            let mut a = mean.clone();
+            for p in &self.c.policy.actions {
+                let sigma = self.explore.get(p.action).copied().unwrap_or(0.0);
+                let v = (self.c.policy.action_mean(p, state, theta)? + side * sigma).clamp(p.lo, p.hi);
+                if let Some(slot) = a.get_mut(p.action) {
+                    *slot = v;
+                }
+            }
+            out.push(a);
+        }
+        Ok(out)
+    }
 }
 
 fn policy_horizon(model: &Model) -> usize {

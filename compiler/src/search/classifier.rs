@@ -6,6 +6,9 @@
 //! Its margin at a visited state `x` is `g(x, θ) = threshold − decision([x; π_θ(x)])`, positive
 //! where safe. The QP linearises `g` in θ by central finite differences through the policy
 //! (step `1e-6 · max(1, |θ_k|)`; the states are held fixed at those the current policy visits).
+//! For a Gaussian policy the classifier is asked at the mean and at both ends of the truncated
+//! band (a classifier need not be monotone in the action, so this is a check at three actions,
+//! not a proof over the band; the wrapped sound check still covers the whole band).
 //! The true re-check of a candidate evaluates the classifier's exact, non-linearised decision at
 //! the states the *candidate* visits (fresh states for horizons above 1), and — when the wrapped
 //! problem has one — also its own check (the sound interval proof, or the ensemble verdict), so
@@ -27,6 +30,11 @@ pub trait PolicyStates {
     fn visited_states(&self, theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError>;
     /// The (clipped) action the policy takes in `state`.
     fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError>;
+    /// The actions at which the classifier is asked in `state`: the policy's action, and for a
+    /// Gaussian policy also both ends of its truncated band.
+    fn policy_band(&self, state: &[f64], theta: &[f64]) -> Result<Vec<Vec<f64>>, SearchError> {
+        Ok(vec![self.policy_action(state, theta)?])
+    }
 }
 
 /// A problem whose margins come from `svm`.
@@ -57,13 +65,23 @@ impl<'a> ClassifierProblem<'a> {
         Ok(ClassifierProblem { inner, states, svm, ensemble_check })
     }
 
-    /// `threshold − decision` at `state` under θ (NaN decisions give −∞: unsafe).
-    pub fn margin(&self, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
-        let a = self.states.policy_action(state, theta)?;
-        let mut z = state.to_vec();
-        z.extend(a);
-        let d = self.svm.decision(&z);
-        Ok(if d.is_finite() { self.svm.threshold() - d } else { f64::NEG_INFINITY })
+    /// `threshold − decision` at `state` under θ, one per action of the policy's band (NaN
+    /// decisions give −∞: unsafe).
+    pub fn margins(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+        let band = self.states.policy_band(state, theta)?;
+        Ok(band
+            .into_iter()
+            .map(|a| {
+                let mut z = state.to_vec();
+                z.extend(a);
+                let d = self.svm.decision(&z);
+                if d.is_finite() {
+                    self.svm.threshold() - d
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })
+            .collect())
     }
 }
 
@@ -83,11 +101,11 @@ impl SearchProblem for ClassifierProblem<'_> {
     fn constraints(&self, theta: &[f64]) -> Result<Vec<Linearised>, SearchError> {
         let mut out = Vec::new();
         for x in self.states.visited_states(theta)? {
-            let value = self.margin(&x, theta)?;
-            if !value.is_finite() {
+            let values = self.margins(&x, theta)?;
+            if values.iter().any(|v| !v.is_finite()) {
                 return Err(SearchError::Eval(format!("the classifier cannot evaluate the state {x:?}")));
             }
-            let mut gradient = Vec::with_capacity(theta.len());
+            let mut gradients = vec![Vec::with_capacity(theta.len()); values.len()];
             for k in 0..theta.len() {
                 let h = fd_step(theta.get(k).copied().unwrap_or(0.0));
                 let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
@@ -95,21 +113,25 @@ impl SearchProblem for ClassifierProblem<'_> {
                     *u += h;
                     *d -= h;
                 }
-                let g = (self.margin(&x, &up)? - self.margin(&x, &down)?) / (2.0 * h);
-                gradient.push(if g.is_finite() { g } else { 0.0 });
+                let (mu, md) = (self.margins(&x, &up)?, self.margins(&x, &down)?);
+                for ((g, a), b) in gradients.iter_mut().zip(&mu).zip(&md) {
+                    let v = (a - b) / (2.0 * h);
+                    g.push(if v.is_finite() { v } else { 0.0 });
+                }
             }
-            out.push(Linearised { value, gradient });
+            out.extend(values.into_iter().zip(gradients).map(|(value, gradient)| Linearised { value, gradient }));
         }
         Ok(out)
     }
 
     fn is_safe(&self, theta: &[f64]) -> Result<bool, SearchError> {
         for x in self.states.visited_states(theta)? {
-            let a = self.states.policy_action(&x, theta)?;
-            let mut z = x;
-            z.extend(a);
-            if !self.svm.is_safe(&z) {
-                return Ok(false);
+            for a in self.states.policy_band(&x, theta)? {
+                let mut z = x.clone();
+                z.extend(a);
+                if !self.svm.is_safe(&z) {
+                    return Ok(false);
+                }
             }
         }
         if self.ensemble_check {

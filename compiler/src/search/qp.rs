@@ -182,6 +182,27 @@ mod tests {
     }
 
     #[test]
+    fn degenerate_problems_are_reported_not_panicked() {
+        // A zero-gradient constraint that holds: no effect on the step.
+        let s = solve(&problem(vec![1.0, 0.0], vec![(0.5, vec![0.0, 0.0])], 1.0)).unwrap();
+        assert!((s.delta[0] - 1.0).abs() < 1e-5, "{:?}", s.delta);
+        // Duplicated constraints: same optimum as one.
+        let s = solve(&problem(vec![1.0], vec![(0.25, vec![-1.0]), (0.25, vec![-1.0])], 1.0)).unwrap();
+        assert!((s.delta[0] - 0.25).abs() < 1e-5, "{:?}", s.delta);
+        // Conflicting constraints leave only Δθ = 0… and a zero objective gradient.
+        let s = solve(&problem(vec![0.0, 0.0], vec![(0.0, vec![1.0, 0.0]), (0.0, vec![-1.0, 0.0])], 1.0)).unwrap();
+        assert!(s.delta.iter().all(|d| d.abs() < 1e-5), "{:?}", s.delta);
+        // Invalid data.
+        assert!(matches!(solve(&problem(vec![1.0], vec![], 0.0)), Err(QpError::Invalid(_))));
+        assert!(matches!(solve(&problem(vec![1.0], vec![], f64::INFINITY)), Err(QpError::Invalid(_))));
+        assert!(matches!(solve(&problem(vec![], vec![], 1.0)), Err(QpError::Invalid(_))));
+        assert!(matches!(solve(&problem(vec![1.0], vec![(0.0, vec![1.0, 2.0])], 1.0)), Err(QpError::Invalid(_))));
+        assert!(matches!(solve(&problem(vec![1.0], vec![(f64::NAN, vec![1.0])], 1.0)), Err(QpError::Invalid(_))));
+        // A constraint far out of reach of the trust region.
+        assert_eq!(solve(&problem(vec![1.0], vec![(-5.0, vec![1.0])], 1.0)), Err(QpError::Infeasible));
+    }
+
+    #[test]
     fn nan_is_rejected() {
         assert!(matches!(solve(&problem(vec![f64::NAN], vec![], 1.0)), Err(QpError::Invalid(_))));
     }

@@ -261,6 +261,19 @@ pub struct SampledReport {
 /// Search with the ensemble of `model` simulated by `sim`; each accepted policy is executed
 /// once per start state on the real system when the parameters have true values.
 pub fn run(sim: &dyn Simulator, model: &Model, iterations: u32, settings: &StepSettings) -> Result<SampledReport, SearchError> {
+    run_with(sim, model, iterations, settings, None)
+}
+
+/// [`run`], with the QP margins taken from a learned classifier when `classifier` is given
+/// ([`super::classifier`]; every step is then re-checked by the classifier *and* the ensemble
+/// verdict).
+pub fn run_with(
+    sim: &dyn Simulator,
+    model: &Model,
+    iterations: u32,
+    settings: &StepSettings,
+    classifier: Option<&safespec_runtime::svm::Svm>,
+) -> Result<SampledReport, SearchError> {
     let settings = &StepSettings { max_halvings: settings.max_halvings.min(MAX_HALVINGS), ..*settings };
     let instances = sampling::instances(&model.ensemble.sampling, &model_bounds(model), model.ensemble.seed)
         .map_err(|e| SearchError::Unsupported(format!("ensemble sampling: {e}")))?;
@@ -273,8 +286,18 @@ pub fn run(sim: &dyn Simulator, model: &Model, iterations: u32, settings: &StepS
     let truth: Option<Vec<f64>> = model.params.iter().map(|p| p.true_value).collect();
     let (mut real, mut unsafe_n) = (0, 0);
     let mut iters = Vec::new();
+    let features = super::classifier::feature_names(model);
+    let wrapped = classifier.map(|svm| super::classifier::ClassifierProblem::new(&problem, &problem, svm, &features, true)).transpose()?;
+    if let Some(w) = &wrapped {
+        if !w.is_safe(&theta)? {
+            return Err(SearchError::UnsafeStart(format!("θ = {theta:?}: the classifier does not call the initial policy safe")));
+        }
+    }
     for _ in 0..iterations {
-        let (next, it) = step(&problem, &theta, settings)?;
+        let (next, it) = match &wrapped {
+            Some(w) => step(w, &theta, settings)?,
+            None => step(&problem, &theta, settings)?,
+        };
         theta = next;
         if let (true, Some(t)) = (it.accepted, truth.as_ref()) {
             for s in problem.starts() {
