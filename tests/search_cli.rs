@@ -54,6 +54,10 @@ fn egg_curling_reaches_the_best_safe_push_without_unsafe_executions() {
 fn search_is_deterministic() {
     let obs = observations(42);
     assert_eq!(search(&obs, 7), search(&obs, 7));
+    let g = || safespec(&["search", "specs/egg_curling.safe", "--noise-sigma", "0.02", "--seed", "3", "--format", "json"]).1;
+    assert_eq!(g(), g());
+    let t = || safespec(&["search", "specs/cliff_grid.safe", "--format", "json"]).1;
+    assert_eq!(t(), t());
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! `safespec search SPEC`: safe policy search, one Clarabel QP per step, every step re-checked
 //! soundly before it is taken; accepted policies are executed on the "real" system (the
-//! parameters' `true` values) and what they reveal prunes the plausible set.
+//! parameters' `true` values) and what they reveal prunes the plausible set (bounded noise, or
+//! Gaussian noise at a stated confidence with `--noise-sigma`). Margins come from the ensemble
+//! or from a learned classifier (`--classifier`). Discrete specs get a tabular policy improved
+//! by safe policy-improvement steps, each checked exactly by the verifier.
 
 use super::cautious::{self, named, named_box, Failure, Format};
 use super::io;
@@ -22,7 +25,9 @@ use std::path::Path;
 /// Arguments of `search`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The spec (continuous, expression dynamics, with a `policy { … }`).
+    /// The spec: continuous (expression dynamics or a physics scene) with a `policy { … }` —
+    /// Gaussian when it declares `noise u = σ` — or discrete with a `goal` (tabular policy,
+    /// maximising P(!unsafe U goal) subject to the spec's Pmax(F unsafe) bound, else δ).
     pub spec: String,
     /// Iterations (default: the spec's `search { iterations = … }`, else 10).
     #[arg(long, short = 'n')]
@@ -56,7 +61,8 @@ pub struct Args {
     /// with the classifier's exact decision *and* the sound ensemble proof.
     #[arg(long)]
     pub classifier: Option<String>,
-    /// Write the final policy parameters as JSON here (atomically).
+    /// Write the final policy as JSON here (atomically): θ, or for discrete specs the table in
+    /// the form `safespec verify --policy` reads.
     #[arg(long)]
     pub out: Option<String>,
     /// Output format.
@@ -154,6 +160,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "polish_steps": report.polish_steps,
         "noise": noise_json(&report.noise),
         "margins": if args.classifier.is_some() { "classifier" } else { "ensemble" },
+        "policy": if gaussian_policy(&model) { "gaussian (final.actions are the means)" } else { "deterministic" },
         "real_observations": report
             .observations
             .iter()
@@ -377,6 +384,11 @@ fn go_tabular(args: &Args) -> Result<u8, Failure> {
         }
     }
     Ok(if fin.holds == Some(true) { exit::OK } else { exit::VIOLATED })
+}
+
+/// Whether the spec's policy declares exploration noise.
+fn gaussian_policy(model: &Model) -> bool {
+    matches!(&model.policy, Some(safespec::lang::model::Policy::Expr { noise, .. }) if noise.iter().any(|(_, s)| *s > 0.0))
 }
 
 /// A state of `m` as `{"x": 1, "b": true, "e": "name"}` (the verifier's policy-file form).
