@@ -126,9 +126,12 @@ impl Settings {
             })
             .unwrap_or(40);
         let mut train = TrainConfig::from_settings(&model.classifier, seed);
-        // The loop's calibration splits are small (tens of unsafe points), where the k = 20 tail
-        // gap spans nearly all unsafe scores and calls everything unsafe; k = 5 plus
-        // falsification keeps held-out FN = 0 (measured on step_descent and egg_curling).
+        // The loop's unsafe points are few and spread (perturbations, far counterexamples): a
+        // calibration split's tail gap then spans nearly all unsafe scores and calls everything
+        // unsafe (measured on step_descent: accuracy 0.53). So the loop fits on all points, puts
+        // the threshold just below every unsafe training score, and relies on falsification
+        // (counterexamples become unsafe training points) for held-out FN = 0.
+        train.calibration = 0.0;
         train.margin.k = LOOP_MARGIN_K;
         let offset = lo.iter().zip(&hi).map(|(l, h)| 0.5 * (l + h)).collect();
         let scale = lo.iter().zip(&hi).map(|(l, h)| if h > l { 0.5 * (h - l) } else { 1.0 }).collect();
@@ -149,9 +152,9 @@ impl Settings {
             radius,
             exclusion_radius: model.classifier.exclusion_radius,
             initial_sim: true,
-            falsify_budget: 24,
-            falsify_pool: 2000,
-            falsify_rounds: 8,
+            falsify_budget: 48,
+            falsify_pool: 4000,
+            falsify_rounds: 20,
             train,
         })
     }
@@ -611,16 +614,46 @@ impl<'a> Learner<'a> {
         Ok(out)
     }
 
-    /// Falsification: among `pool` random points of the box and near the real points, those
-    /// `s_i` calls safe with the smallest margin below its threshold; the ones the ensemble
-    /// calls unsafe are counterexamples. Returns them and the number of ensemble calls.
-    fn falsify(&self, s_i: &Svm, real: &[Vec<f64>], settings: &Settings, seed: u64) -> Result<(Vec<Vec<f64>>, usize), LoopError> {
+    /// Falsification: among `pool` random points near the data and near the real points, those
+    /// `s_i` calls safe are candidates; half the budget goes to the ones with the smallest
+    /// margin below the threshold (the boundary), half to the ones farthest from every safe
+    /// training point (where the classifier generalises without evidence). The ones the
+    /// ensemble calls unsafe are counterexamples. Returns them and the number of ensemble calls.
+    fn falsify(
+        &self,
+        s_i: &Svm,
+        real: &[Vec<f64>],
+        data: &Labelled,
+        settings: &Settings,
+        seed: u64,
+    ) -> Result<(Vec<Vec<f64>>, usize), LoopError> {
         if settings.falsify_budget == 0 {
             return Ok((Vec::new(), 0));
         }
         let mut rng = SplitMix64::new(seed, 0xFA15);
-        let mut pool: Vec<Vec<f64>> =
-            (0..settings.falsify_pool).map(|_| self.lo.iter().zip(&self.hi).map(|(l, h)| l + (h - l) * rng.next_f64()).collect()).collect();
+        // Near the data: the training set's bounding box grown by three perturbation radii.
+        let (mut plo, mut phi) = (vec![f64::INFINITY; self.lo.len()], vec![f64::NEG_INFINITY; self.lo.len()]);
+        for x in &data.x {
+            for ((l, h), v) in plo.iter_mut().zip(phi.iter_mut()).zip(x) {
+                *l = l.min(*v);
+                *h = h.max(*v);
+            }
+        }
+        let grow = |v: f64, k: usize, sign: f64| {
+            let r = settings.radius.get(k).copied().unwrap_or(0.0);
+            (v + sign * 3.0 * r).clamp(self.lo.get(k).copied().unwrap_or(v), self.hi.get(k).copied().unwrap_or(v))
+        };
+        let plo: Vec<f64> = plo.iter().enumerate().map(|(k, v)| grow(*v, k, -1.0)).collect();
+        let phi: Vec<f64> = phi.iter().enumerate().map(|(k, v)| grow(*v, k, 1.0)).collect();
+        // Half the pool there, half over the whole box: far from the data an RBF classifier's
+        // verdict is its bias, which may be "safe" — the far field must be searched too.
+        let (lo, hi) = (&self.lo, &self.hi);
+        let mut pool: Vec<Vec<f64>> = (0..settings.falsify_pool)
+            .map(|k| {
+                let (l, h) = if k % 2 == 0 { (&plo, &phi) } else { (lo, hi) };
+                l.iter().zip(h).map(|(l, h)| l + (h - l) * rng.next_f64()).collect()
+            })
+            .collect();
         for p in real {
             let x = p
                 .iter()
@@ -633,7 +666,20 @@ impl<'a> Learner<'a> {
         let t = s_i.threshold();
         let mut safe: Vec<(f64, Vec<f64>)> = pool.into_iter().map(|x| (t - s_i.decision(&x), x)).filter(|(m, _)| *m > 0.0).collect();
         safe.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let judged: Vec<Vec<f64>> = safe.into_iter().take(settings.falsify_budget).map(|(_, x)| x).collect();
+        let near = settings.falsify_budget.div_ceil(2);
+        let rest = safe.split_off(near.min(safe.len()));
+        let inv: Vec<f64> = self.lo.iter().zip(&self.hi).map(|(l, h)| if h > l { 1.0 / (h - l) } else { 1.0 }).collect();
+        let evidence: Vec<&Vec<f64>> = data.x.iter().zip(&data.unsafe_).filter(|(_, u)| !**u).map(|(x, _)| x).collect();
+        let gap = |x: &[f64]| {
+            evidence
+                .iter()
+                .map(|q| q.iter().zip(x).zip(&inv).map(|((a, b), w)| ((a - b) * w).powi(2)).sum::<f64>())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut far: Vec<(f64, Vec<f64>)> = rest.into_iter().map(|(_, x)| (gap(&x), x)).collect();
+        far.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let judged: Vec<Vec<f64>> =
+            safe.into_iter().map(|(_, x)| x).chain(far.into_iter().take(settings.falsify_budget - near).map(|(_, x)| x)).collect();
         let calls = judged.len();
         let mut found = Vec::new();
         for x in judged {
@@ -644,15 +690,29 @@ impl<'a> Learner<'a> {
         Ok((found, calls))
     }
 
+    /// Train on `X_real`, the perturbations `sim` and the counterexamples `cex` (unsafe). With
+    /// data scaling (`settings.train.scaling == None`) the scaling comes from the real points and
+    /// perturbations only, so far counterexamples do not squeeze the region of interest.
     fn fit(
         &self,
         real: &[Vec<f64>],
         sim: &[(Vec<f64>, bool)],
+        cex: &[Vec<f64>],
         settings: &Settings,
     ) -> Result<(super::Trained, dataset::TrainingSet), LoopError> {
         let ones = vec![1.0; self.features.len()];
-        let t = dataset::build(self.features.clone(), real, sim, &ones, settings.exclusion_radius)?;
-        let trained = train(&t.data, &settings.train)?;
+        let all: Vec<(Vec<f64>, bool)> = sim.iter().cloned().chain(cex.iter().map(|x| (x.clone(), true))).collect();
+        let t = dataset::build(self.features.clone(), real, &all, &ones, settings.exclusion_radius)?;
+        let mut cfg = settings.train.clone();
+        if cfg.scaling.is_none() {
+            let local = Labelled {
+                features: self.features.clone(),
+                x: real.iter().chain(sim.iter().map(|(x, _)| x)).cloned().collect(),
+                ..Labelled::default()
+            };
+            cfg.scaling = Some(super::data_scaling(&local, self.features.len()));
+        }
+        let trained = train(&t.data, &cfg)?;
         Ok((trained, t))
     }
 
@@ -678,6 +738,7 @@ impl<'a> Learner<'a> {
             }
         }
         let mut sim: Vec<(Vec<f64>, bool)> = Vec::new();
+        let mut cex: Vec<Vec<f64>> = Vec::new();
         let mut simulations = 0;
         if settings.initial_sim {
             progress(&format!("S0: simulating {} perturbations of {} operator points", real.len() * settings.perturb_count, real.len()));
@@ -722,18 +783,18 @@ impl<'a> Learner<'a> {
                     None => progress(&format!("S{i}: no candidate policy is safe under S{}: no drive", i - 1)),
                 }
             }
-            let (mut trained, mut set) = self.fit(&real, &sim, settings)?;
+            let (mut trained, mut set) = self.fit(&real, &sim, &cex, settings)?;
             let mut falsified = 0;
             for round in 0..settings.falsify_rounds {
                 let seed = settings.seed.wrapping_mul(31).wrapping_add((i * 7 + round) as u64);
-                let (found, calls) = self.falsify(&trained.model, &real, settings, seed)?;
+                let (found, calls) = self.falsify(&trained.model, &real, &set.data, settings, seed)?;
                 simulations += calls;
                 if found.is_empty() {
                     break;
                 }
                 falsified += found.len();
-                sim.extend(found.into_iter().map(|x| (x, true)));
-                (trained, set) = self.fit(&real, &sim, settings)?;
+                cex.extend(found);
+                (trained, set) = self.fit(&real, &sim, &cex, settings)?;
             }
             falsified_total += falsified;
             let heldout_eval = evaluate(&trained.model, &heldout)?;

@@ -302,7 +302,7 @@ pub fn train(data: &Labelled, cfg: &TrainConfig) -> Result<Trained, LearnError> 
 }
 
 /// Mid-range offset and half-range scale per feature (scale 1 for a constant feature).
-fn data_scaling(data: &Labelled, d: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn data_scaling(data: &Labelled, d: usize) -> (Vec<f64>, Vec<f64>) {
     let mut lo = vec![f64::INFINITY; d];
     let mut hi = vec![f64::NEG_INFINITY; d];
     for x in &data.x {
