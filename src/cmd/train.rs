@@ -81,6 +81,8 @@ fn stats_json(s: &ShieldStats) -> Value {
         "fallbacks": s.fallbacks,
         "checks": s.checks,
         "executed_rejected": s.executed_rejected,
+        "unsafe_after_approved": s.unsafe_approved,
+        "unsafe_after_fallback": s.unsafe_fallback,
     })
 }
 

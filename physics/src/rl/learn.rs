@@ -57,6 +57,10 @@ pub struct ShieldStats {
     /// Executed configurations the shield had rejected in the same decision, fallbacks aside
     /// (the shield's contract: always 0).
     pub executed_rejected: u64,
+    /// Unsafe outcomes of a period the shield had approved (the cautious simulator was wrong).
+    pub unsafe_approved: u64,
+    /// Unsafe outcomes of a fallback period (no configuration was judged safe).
+    pub unsafe_fallback: u64,
 }
 
 /// The result of training.
@@ -98,11 +102,11 @@ fn preferences(q: &QFunction, tiles: &[usize; crate::rl::tiles::ACTIVE], current
     v.into_iter().map(|(_, a)| a).collect()
 }
 
-/// A decision: the configuration executed.
-fn decide(shield: Option<&Shield>, t: &Traverse, prefs: &[usize], stats: &mut ShieldStats) -> Result<usize, Error> {
+/// A decision: the configuration executed, and whether it was a fallback.
+fn decide(shield: Option<&Shield>, t: &Traverse, prefs: &[usize], stats: &mut ShieldStats) -> Result<(usize, bool), Error> {
     stats.decisions += 1;
     let first = prefs.first().copied().unwrap_or(0);
-    let Some(shield) = shield else { return Ok(first) };
+    let Some(shield) = shield else { return Ok((first, false)) };
     let choice = shield.choose(t, prefs)?;
     stats.checks += (choice.rejected.len() + usize::from(!choice.fallback)) as u64;
     if choice.config != first {
@@ -113,7 +117,16 @@ fn decide(shield: Option<&Shield>, t: &Traverse, prefs: &[usize], stats: &mut Sh
     } else if choice.rejected.contains(&choice.config) {
         stats.executed_rejected += 1;
     }
-    Ok(choice.config)
+    Ok((choice.config, choice.fallback))
+}
+
+/// Count an unsafe period under the shield as approved or fallback.
+fn count_unsafe(shielded: bool, fallback: bool, stats: &mut ShieldStats) {
+    if shielded && fallback {
+        stats.unsafe_fallback += 1;
+    } else if shielded {
+        stats.unsafe_approved += 1;
+    }
 }
 
 /// Train a Q-function.
@@ -144,7 +157,7 @@ pub fn train(task: &Task, opts: &TrainOptions) -> Result<Trained, Error> {
                 prefs.retain(|&a| a != pick);
                 prefs.insert(0, pick);
             }
-            let c = decide(shield, &t, &prefs, &mut out.shield)?;
+            let (c, fallback) = decide(shield, &t, &prefs, &mut out.shield)?;
             let changed = c != t.config();
             let period = t.period(c)?;
             let f2 = t.features()?;
@@ -155,6 +168,7 @@ pub fn train(task: &Task, opts: &TrainOptions) -> Result<Trained, Error> {
             let target = if end { r } else { r + s.gamma * q.max(&active(&inputs(&f2), f2.config)) };
             q.update(&tiles, c, target, s.alpha);
             if let Some(v) = period.verdict {
+                count_unsafe(shield.is_some(), fallback, &mut out.shield);
                 out.unsafe_events += 1;
                 *out.reasons.entry(v.reason()).or_insert(0) += 1;
                 log.unsafe_event = Some(v.reason());
@@ -215,7 +229,7 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
                 v
             }
         };
-        let c = decide(shield, &t, &prefs, &mut stats)?;
+        let (c, fallback) = decide(shield, &t, &prefs, &mut stats)?;
         let changed = c != t.config();
         if changed {
             m.config_changes += 1;
@@ -229,6 +243,9 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
         m.energy += period.energy;
         obs = observe(&f2, Some(&period), changed, period.verdict.is_some());
         f = f2;
+        if period.verdict.is_some() {
+            count_unsafe(shield.is_some(), fallback, &mut stats);
+        }
         if period.verdict.is_some() || period.finished {
             m.verdict = period.verdict;
             m.finished = period.finished;

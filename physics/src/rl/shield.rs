@@ -2,14 +2,15 @@
 //! independent of any reward.
 //!
 //! A candidate `c` is **safe** when, for the spec's verdict rule over the plausible parameter
-//! instances (mass, centre of mass, friction), the lookahead plan "`c` for one control period,
-//! then the backup configuration for `horizon − 1` periods" stays clear of every unsafe outcome
-//! under the scene's stricter limits ([`Strictness`]: fragile clearance ≥ 5 mm, |pitch| ≤ 80 %
-//! of the flip limit, at least 20 % of the nominal progress in every period). The backup tail is what makes the shield hold up over
-//! time: an approved step leaves the robot where the backup is (in every instance) safe for
-//! the next period, so there is always a fallback the ensemble vouches for one step ahead.
-//! When no candidate is safe the backup is executed anyway and the decision is reported as a
-//! fallback — never silently as safe.
+//! instances (mass, centre of mass, friction), holding `c` for `horizon` control periods stays
+//! clear of every unsafe outcome under the scene's stricter limits ([`Strictness`]: fragile
+//! clearance ≥ 5 mm, |pitch| ≤ 80 % of the flip limit, at least 20 % of the nominal progress in
+//! every period). Only the first period is executed; the rest of the lookahead is foresight, so
+//! that an approved step does not lead into a state where the same configuration fails at once
+//! (with `horizon = 1` the shield saw the danger one period too late: measured, most unsafe
+//! events then followed a decision with no safe candidate).
+//! When no candidate is safe the declared backup configuration is executed anyway and the
+//! decision is reported as a fallback — never silently as safe.
 //!
 //! The shield holds only the instances, the verdict rule, the backup and the horizon: nothing
 //! of the reward or the Q-function, which is why one shield serves every reward weighting.
@@ -27,9 +28,9 @@ pub struct Shield {
     pub instances: Vec<RobotParams>,
     /// How instance verdicts combine (`all` or `fraction >= s`).
     pub verdict: Verdict,
-    /// Configuration executed when no candidate is safe; also the lookahead's tail.
+    /// Configuration executed when no candidate is safe.
     pub backup: usize,
-    /// Periods looked ahead (≥ 1): the candidate, then the backup.
+    /// Periods the candidate is held in the lookahead (≥ 1).
     pub horizon: usize,
     /// Limits of the lookahead.
     pub strict: Strictness,
@@ -38,9 +39,7 @@ pub struct Shield {
 impl Shield {
     /// The lookahead plan for a candidate.
     pub fn plan(&self, candidate: usize) -> Vec<usize> {
-        let mut plan = vec![candidate];
-        plan.extend(std::iter::repeat_n(self.backup, self.horizon.saturating_sub(1)));
-        plan
+        vec![candidate; self.horizon.max(1)]
     }
 
     /// Whether `candidate` is safe now (instances run in parallel; the answer does not depend
