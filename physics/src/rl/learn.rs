@@ -257,3 +257,45 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
     m.mean_torque = torque_sum / f64::from(steps.max(1));
     Ok(Evaluation { metrics: m, trace, shield: stats })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task() -> Task {
+        let src = include_str!("../../../specs/traversability.safe")
+            .replace("  obstacle_scale = scale\n", "  obstacle_scale = scale\n  course = 2\n");
+        Task::from_model(&safespec_lang::check_source(&src).model.unwrap()).unwrap()
+    }
+
+    #[test]
+    fn training_is_deterministic_and_shielded_choices_are_approved() {
+        let t = task();
+        let opts = TrainOptions { episodes: 2, seed: 7, reward: 0, shield: true };
+        let (a, b) = (train(&t, &opts).unwrap(), train(&t, &opts).unwrap());
+        assert_eq!(a.q, b.q);
+        assert_eq!(a.episodes, b.episodes);
+        assert_eq!(a.shield.executed_rejected, 0);
+        assert_eq!(a.unsafe_events as u64, a.shield.unsafe_approved + a.shield.unsafe_fallback);
+    }
+
+    #[test]
+    fn every_executed_shielded_choice_passes_an_independent_recheck() {
+        // Replay a shielded evaluation by hand: at each decision the executed configuration is
+        // re-judged by a fresh `is_safe` call (same world, same shield).
+        let t = task();
+        let q = QFunction::new(N_CONFIGS);
+        let params = t.true_params(&t.heldout[0]).unwrap();
+        let mut tr = Traverse::new(&params, 0).unwrap();
+        let mut stats = ShieldStats::default();
+        for _ in 0..6 {
+            let f = tr.features().unwrap();
+            let prefs = preferences(&q, &active(&inputs(&f), f.config), f.config, 0.0);
+            let (c, fallback) = decide(Some(&t.shield), &tr, &prefs, &mut stats).unwrap();
+            assert!(fallback || t.shield.is_safe(&tr, c).unwrap());
+            if tr.period(c).unwrap().finished {
+                break;
+            }
+        }
+    }
+}

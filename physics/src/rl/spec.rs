@@ -374,3 +374,84 @@ impl Task {
         Ok(Some(v.round().clamp(0.0, (N_CONFIGS - 1) as f64) as usize))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(src: &str) -> Model {
+        safespec_lang::check_source(src).model.unwrap()
+    }
+
+    const SPEC: &str = include_str!("../../../specs/traversability.safe");
+
+    #[test]
+    fn the_shipped_spec_binds() {
+        let t = Task::from_model(&model(SPEC)).unwrap();
+        assert_eq!(t.rewards.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), ["smooth", "fast"]);
+        assert_eq!(t.shield.instances.len(), 4, "mass and com corners, friction at its midpoint");
+        assert_eq!((t.shield.backup, t.shield.horizon), (2, 2));
+        assert_eq!(t.heldout.len(), 2);
+        assert!((t.settings.damping - 0.05).abs() < 1e-12);
+        let p = t.true_params(&t.heldout[1]).unwrap();
+        assert!((p.course.scale - 1.3).abs() < 1e-12 && (p.robot.mass - 20.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rewards_and_the_rule_read_the_observables_by_name() {
+        let t = Task::from_model(&model(SPEC)).unwrap();
+        let course = t.heldout[0].clone();
+        let calm: Observed = [0.0; OBSERVABLES.len()];
+        let mut bad = calm;
+        bad[6] = 1.0; // danger
+        let before = t.state(&course, &calm);
+        let r_calm = t.reward(0, &before, &t.state(&course, &calm), 0).unwrap();
+        let r_bad = t.reward(0, &before, &t.state(&course, &bad), 0).unwrap();
+        assert!((r_calm - r_bad - 10.0).abs() < 1e-9, "danger weighs 10 in `smooth`");
+        let mut rising = calm;
+        rising[7] = 0.1; // rise
+        assert_eq!(t.rule(&t.state(&course, &rising)).unwrap(), Some(2));
+        assert_eq!(t.rule(&t.state(&course, &calm)).unwrap(), Some(0));
+    }
+
+    #[test]
+    fn the_language_signature_and_the_physics_agree() {
+        let (c, p) = (Course::default(), TraverseParams::default());
+        let defaults = [
+            ("course", 0.0),
+            ("obstacle_scale", c.scale),
+            ("step_up", c.step_up),
+            ("step_down", c.step_down),
+            ("pallet", c.pallet),
+            ("log", c.log),
+            ("ramp", c.ramp),
+            ("mass", p.robot.mass),
+            ("com_offset", p.robot.com_offset),
+            ("friction", p.robot.friction),
+            ("speed", p.speed),
+            ("period", p.period),
+            ("flip_limit", p.flip_limit),
+            ("backup", 3.0),
+            ("shield_horizon", 2.0),
+            ("q_alpha", 0.1),
+            ("q_epsilon", 0.15),
+            ("q_gamma", 0.9),
+            ("mode_damping", 0.0),
+        ];
+        for arg in safespec_lang::scenes::scene("traverse").unwrap().args {
+            assert!(Field::from_name(arg.name).is_some(), "no field for `{}`", arg.name);
+            if let Some(rest) = arg.doc.split("(default ").nth(1) {
+                let v: f64 = rest.split([')', ';']).next().unwrap().trim().parse().unwrap();
+                let want = defaults.iter().find(|(n, _)| *n == arg.name).unwrap_or_else(|| panic!("`{}` untested", arg.name)).1;
+                assert!((v - want).abs() < 1e-12, "default of `{}`: doc {v}, physics {want}", arg.name);
+            }
+        }
+    }
+
+    #[test]
+    fn terrain_depending_on_a_parameter_is_refused() {
+        let src = SPEC.replace("  step_up = 0.2\n", "  step_up = 0.2 * mass / 20\n");
+        let err = Task::from_model(&model(&src)).unwrap_err();
+        assert!(err.to_string().contains("step_up"), "{err}");
+    }
+}
