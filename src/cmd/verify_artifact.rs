@@ -214,7 +214,7 @@ fn discrete(args: &Settings, file: &str, src: &str, model: &Model, art: &Artifac
     o.holds = rep.holds;
     o.figures.insert("shield".into(), json!(shield.name));
     o.figures.insert("bound".into(), json!(shield.bound));
-    o.figures.insert("pmax_unsafe".into(), serde_json::to_value(&rep.pmax_unsafe).unwrap_or(Value::Null));
+    o.figures.insert("pmax_unsafe".into(), serde_json::to_value(rep.pmax_unsafe).unwrap_or(Value::Null));
     o.counterexample = rep.counterexample.as_ref().map(|c| {
         json!({"path": serde_json::to_value(c).unwrap_or(Value::Null), "probability": rep.counterexample_probability, "replayed_probability": rep.replayed_probability})
     });
@@ -285,7 +285,7 @@ fn heldout(
         None => {
             let n = args.heldout_grid.or(grid).unwrap_or(DEFAULT_GRID).max(2);
             let ranges: Vec<(f64, f64)> = vars.states.iter().chain(&vars.actions).map(|r| (r.lo, r.hi)).collect();
-            o.note = format!("grid over states × actions, labelled by the true-parameter simulator");
+            o.note = "grid over states × actions, labelled by the true-parameter simulator".into();
             (grid_points(&ranges, n), None)
         }
     };
