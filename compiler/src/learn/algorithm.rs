@@ -23,6 +23,27 @@
 //!
 //! The seed's line 8 (an intermediate model `S'_i` trained right after adding the real points,
 //! before the simulations) is skipped: only the model after line 10 is used and reported.
+//!
+//! # Threshold and falsification
+//! The loop's unsafe points are few and spread out, so a calibration split (the
+//! [`super::threshold`] rule for `classifier train`) either has too few unsafe points or a tail
+//! gap that spans them all: measured on step_descent with the spec's 20 % split, k = 20 called
+//! everything unsafe (accuracy 0.41), k = 5 gave 0.87 / precision 0.76, and once the falsifier
+//! also searched the far field the split version fell to 0.53. So the loop fits on every point
+//! and thresholds just below every unsafe training score; held-out FN = 0 comes from
+//! falsification: up to 20 rounds of 48 ensemble calls (half the candidates at the boundary,
+//! half far from every safe training point, from a pool that is half near the data and half
+//! over the whole box — an RBF model's far-field verdict is its bias, which can be "safe").
+//!
+//! # Measured (release build, 2 cores, seed 0)
+//! `safespec learn specs/step_descent.safe --real specs/step_descent_operator.csv --iterations 3`
+//! (35 operator points, 24 instances, `fraction >= 0.7`, 40 × 40 held-out grid, 128 s):
+//! held-out FN 0 / 0 / 0 / 0, accuracy 0.931 / 0.926 / 0.929 / 0.931, precision 0.854 / 0.846 /
+//! 0.850 / 0.855 for S0 … S3 (the seed: accuracy 0.70 / 0.82 / 0.81, precision 0.42 / 0.66 / 0.69).
+//! With `--radius a=0.25` S0 had 1 held-out FN (the falsifier missed it), so FN = 0 rests on the
+//! falsifier's budget, not on a proof. Egg curling needs `--scaling data --radius u=0.2`: with
+//! the spec's scaling its safe pushes (u ≤ e^x / 10 for the cautious ensemble) are a sliver of
+//! u ∈ [0.1, 100] that the RBF cannot resolve, and every model calls everything unsafe.
 
 use super::dataset::{self, Sizes};
 use super::real::RealData;
@@ -90,7 +111,8 @@ pub struct Settings {
     pub train: TrainConfig,
 }
 
-/// Margin order statistic of the loop's threshold rule (see [`Settings::from_model`]).
+/// Margin order statistic of the loop's threshold rule, used only when a calibration split is
+/// asked for (`learn --calibration F`): small unsafe samples make k = 20 span them all.
 pub const LOOP_MARGIN_K: usize = 5;
 
 /// Default perturbation half-width as a fraction of a variable's range, where the spec gives none.
