@@ -196,6 +196,12 @@ impl Simulator for StepDescentSim {
 
 /// The simulator for a model whose dynamics are a physics scene (`simulate SCENE { … }`).
 pub fn simulator_for_scene(model: &Model) -> Result<Box<dyn Simulator>, Error> {
+    if matches!(&model.dynamics, Dynamics::Scene(s) if s.name == "traverse") {
+        return Err(Error::Unsupported(
+            "scene `traverse` is sequential (one flipper configuration per control period, see `safespec train`), not a one-step simulator"
+                .into(),
+        ));
+    }
     Ok(Box::new(StepDescentSim::from_model(model)?))
 }
 
