@@ -40,7 +40,12 @@
 //! (35 operator points, 24 instances, `fraction >= 0.7`, 40 × 40 held-out grid, 128 s):
 //! held-out FN 0 / 0 / 0 / 0, accuracy 0.931 / 0.926 / 0.929 / 0.931, precision 0.854 / 0.846 /
 //! 0.850 / 0.855 for S0 … S3 (the seed: accuracy 0.70 / 0.82 / 0.81, precision 0.42 / 0.66 / 0.69).
-//! With `--radius a=0.25` S0 had 1 held-out FN (the falsifier missed it), so FN = 0 rests on the
+//! Of S3's 110 false positives, 64 are cells the cautious ensemble itself calls unsafe (the
+//! caution of ±10 % mass/centre of mass and `fraction >= 0.7`): against true-parameter labels no
+//! classifier of this ensemble can beat accuracy 0.96 / precision 0.91 without pruning the
+//! ensemble by the real observations (seed 6.1, not done in this loop); the other 46 are a
+//! one-cell band along the boundary. A sharper kernel (`--gamma 4`: 0.946 / 0.884 at S0) cost
+//! a held-out FN in S0, and with `--radius a=0.25` S0 had 1 held-out FN too: FN = 0 rests on the
 //! falsifier's budget, not on a proof. Egg curling needs `--scaling data --radius u=0.2`: with
 //! the spec's scaling its safe pushes (u ≤ e^x / 10 for the cautious ensemble) are a sliver of
 //! u ∈ [0.1, 100] that the RBF cannot resolve, and every model calls everything unsafe.
