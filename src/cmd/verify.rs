@@ -83,8 +83,10 @@ pub struct Args {
     /// Print build and check times to standard error.
     #[arg(long)]
     pub stats: bool,
-    /// Check a policy against the spec's `Pmax(F unsafe) <= b` (else δ): a JSON table
-    /// `[{"state": {...}, "action": "a" | {"a": p, ...}}]`, or `shield` for the worst case over
+    /// Check a policy against the spec's `Pmax(F unsafe) <= b` (else δ) and its `policy safe`
+    /// properties (`Pmax(F unsafe) <= δ` under the policy): a JSON table
+    /// `[{"state": {...}, "action": "a" | {"a": p, ...}}]`, a CSV table (header: the state
+    /// variables, `action`, optionally `probability`), or `shield` for the worst case over
     /// every policy the recommended shield allows. On violation a counterexample (the most
     /// probable path to an unsafe state) is printed and replayed.
     #[arg(long, value_name = "FILE|shield")]
@@ -128,7 +130,6 @@ struct SpecReport<'a> {
     choices: usize,
     transitions: usize,
     deadlocks: usize,
-    build_millis: f64,
     properties: &'a [PropertyResult],
     holds: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -174,11 +175,15 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
         Err(e) => return fail(&format!("{file}: {e}")),
     };
     let build_millis = t0.elapsed().as_secs_f64() * 1e3;
-    let results = check::check_properties(&m, &props, opts);
+    let mut results = check::check_properties(&m, &props, opts);
     let policy = match &args.policy {
         None => None,
         Some(which) => match check_policy(file, which, model, &m, &props, opts) {
-            Ok(r) => Some(r),
+            Ok((r, induced)) => {
+                let (unsafe_set, _) = classes::unsafe_and_goal(&m);
+                check::check_policy_safe(&mut results, &props, &induced, &unsafe_set, model.delta, opts);
+                Some(r)
+            }
             Err(c) => return c,
         },
     };
@@ -198,7 +203,6 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
         choices: m.num_choices(),
         transitions: m.num_transitions(),
         deadlocks: m.deadlocks,
-        build_millis,
         properties: &results,
         holds,
         policy,
@@ -207,8 +211,12 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
         VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
         VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&text_report(&report)),
     }
+    // Timing goes to stderr with --stats, never into the report: same input, same bytes.
     if args.stats {
         io::stderr(&format!("build: {build_millis:.1} ms\n"));
+        for r in &results {
+            io::stderr(&format!("property {}: {:.1} ms\n", r.name, r.millis));
+        }
     }
     if violated || undecided {
         exit::VIOLATED
@@ -217,7 +225,7 @@ fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveO
     }
 }
 
-/// Check `--policy`: a JSON table or `shield`.
+/// Check `--policy`: a JSON or CSV table, or `shield`. Returns the report and the induced model.
 fn check_policy(
     file: &str,
     which: &str,
@@ -225,7 +233,7 @@ fn check_policy(
     m: &Mdp,
     props: &[mdp::PropertyIr],
     opts: &SolveOptions,
-) -> Result<PolicyReport, u8> {
+) -> Result<(PolicyReport, Mdp), u8> {
     let (unsafe_set, goal) = classes::unsafe_and_goal(m);
     let bound = classes::unsafe_bound(props, &unsafe_set).unwrap_or(model.delta);
     if which == "shield" {
@@ -234,11 +242,12 @@ fn check_policy(
             return Err(fail(&format!("{file}: no shield meets the bound {bound}; there is no shield policy to check")));
         };
         let (sub, stranded) = m.restrict(&best.allowed);
-        return Ok(policy::check_induced(&sub, stranded, &unsafe_set, bound, opts));
+        return Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub));
     }
     let text = io::read_text(which).map_err(|e| fail(&e))?;
-    let (table, _) = policy::parse_json(&text, m).map_err(|e| fail(&format!("{which}: {e}")))?;
-    policy::check(m, &table, &unsafe_set, bound, opts).map_err(|e| fail(&format!("{which}: {e}")))
+    let (table, _) = policy::parse(&text, m).map_err(|e| fail(&format!("{which}: {e}")))?;
+    let (induced, open) = policy::induce(m, &table).map_err(|e| fail(&format!("{which}: {e}")))?;
+    Ok((policy::check_induced(&induced, open, &unsafe_set, bound, opts), induced))
 }
 
 fn text_report(r: &SpecReport<'_>) -> String {

@@ -25,7 +25,9 @@ pub struct PropertyResult {
     pub formula: String,
     /// Why it could not be checked, if so.
     pub note: Option<String>,
-    /// Milliseconds spent.
+    /// Milliseconds spent (not serialised, so reports are byte-identical for the same input;
+    /// `verify --stats` prints it to standard error).
+    #[serde(skip)]
     pub millis: f64,
 }
 
@@ -124,4 +126,35 @@ pub fn check_properties(mdp: &Mdp, props: &[PropertyIr], opts: &SolveOptions) ->
             r
         })
         .collect()
+}
+
+/// Decide the spec's `policy safe [horizon k]` properties on the model a policy induces (see
+/// [`crate::policy::induce`]): the policy is safe when the worst case over what it leaves open
+/// of `Pmax(F unsafe)` — `F<=k` with a horizon — is at most the negligible threshold `delta`
+/// from every initial state. Other results are left as they are.
+pub fn check_policy_safe(
+    results: &mut [PropertyResult],
+    props: &[PropertyIr],
+    induced: &Mdp,
+    unsafe_set: &[bool],
+    delta: f64,
+    opts: &SolveOptions,
+) {
+    let preds = Preds::new(induced);
+    for (r, p) in results.iter_mut().zip(props) {
+        let PropertyKindIr::PolicySafe { horizon } = p.kind else { continue };
+        let objective = Objective::Reach { stay: None, target: unsafe_set.to_vec(), steps: horizon };
+        let sol = solve_objective(induced, &preds, OptDir::Max, &objective, opts);
+        let iv = sol.over_initial(induced, true);
+        r.holds = decide(&iv, Relation::Le, delta);
+        r.value = Some(iv.value);
+        r.lower = Some(iv.lower);
+        r.upper = iv.upper.is_finite().then_some(iv.upper);
+        r.status = Some(iv.status);
+        r.formula = match horizon {
+            Some(k) => format!("policy safe: Pmax(F <= {k} unsafe) <= {delta} under the policy"),
+            None => format!("policy safe: Pmax(F unsafe) <= {delta} under the policy"),
+        };
+        r.note = r.holds.is_none().then(|| "the sound bounds straddle δ; result unknown".to_string());
+    }
 }

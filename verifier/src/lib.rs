@@ -2,7 +2,7 @@
 //!
 //! Exact verification of explicit discrete MDPs ([`safespec_compiler::mdp::Mdp`]): graph
 //! pre-computations ([`graph`]), strongly connected and end components ([`scc`]), sound
-//! numerical solution with interval iteration and exact fallbacks ([`solve`]), the seed's
+//! numerical solution with interval iteration and exact fallbacks ([`solve`], [`linear`]), the seed's
 //! safety classes and shields with a global guarantee ([`classes`]), policy checks with
 //! counterexamples ([`policy`]) and property reports ([`check`]).
 
@@ -11,6 +11,7 @@
 pub mod check;
 pub mod classes;
 pub mod graph;
+pub mod linear;
 pub mod policy;
 pub mod scc;
 pub mod solve;

@@ -39,6 +39,14 @@ pub enum PolicyError {
         /// What is wrong.
         message: String,
     },
+    /// A CSV policy row that cannot be read.
+    #[error("line {line}: {message}")]
+    Csv {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// The policy picks an action the state does not enable.
     #[error("policy picks `{action}` in state {state}, where it is not enabled (enabled: {enabled})")]
     NotEnabled {
@@ -109,6 +117,119 @@ pub fn parse_json(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyE
         }
     }
     Ok((table, unreachable))
+}
+
+/// Parse a CSV policy: a header naming every state variable and an `action` column, optionally
+/// a `probability` column; one row per state (or, with `probability`, one row per action of a
+/// state's distribution, weights summing to 1). Values as in specs: integers, `true`/`false`,
+/// enum variant names. States not reachable in `mdp` are ignored and counted.
+pub fn parse_csv(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyError> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let Some((hline, header)) = lines.next() else {
+        return Err(PolicyError::Csv { line: 1, message: "empty policy file (expected a header row)".into() });
+    };
+    let herr = |message: String| PolicyError::Csv { line: hline + 1, message };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |name: &str| cols.iter().position(|c| *c == name);
+    let action_col = find("action").ok_or_else(|| herr("the header has no `action` column".into()))?;
+    let prob_col = find("probability");
+    let mut var_cols = Vec::with_capacity(mdp.layout.vars.len());
+    for slot in &mdp.layout.vars {
+        var_cols.push(find(&slot.name).ok_or_else(|| herr(format!("the header has no column for state variable `{}`", slot.name)))?);
+    }
+    if let Some(extra) = cols.iter().enumerate().find(|(i, _)| *i != action_col && Some(*i) != prob_col && !var_cols.contains(i)) {
+        return Err(herr(format!("unknown column `{}`", extra.1)));
+    }
+    let index: HashMap<u64, usize> = mdp.codes.iter().enumerate().map(|(i, c)| (*c, i)).collect();
+    // Per state: its distribution so far and the line it started on.
+    let mut dists: Vec<(u64, usize, Vec<(String, f64)>)> = Vec::new();
+    let mut seen: HashMap<u64, usize> = HashMap::new();
+    for (ln, row) in lines {
+        let line = ln + 1;
+        let err = |message: String| PolicyError::Csv { line, message };
+        let fields: Vec<&str> = row.split(',').map(str::trim).collect();
+        if fields.len() != cols.len() {
+            return Err(err(format!("{} fields, the header has {}", fields.len(), cols.len())));
+        }
+        let field = |i: usize| fields.get(i).copied().unwrap_or("");
+        let mut values = Vec::with_capacity(var_cols.len());
+        for (slot, &col) in mdp.layout.vars.iter().zip(&var_cols) {
+            let f = field(col);
+            let stored = match &slot.kind {
+                VarKind::Int => f.parse::<i64>().map_err(|_| err(format!("`{}` must be an integer, got `{f}`", slot.name)))?,
+                VarKind::Bool => match f {
+                    "true" => 1,
+                    "false" => 0,
+                    _ => return Err(err(format!("`{}` must be true or false, got `{f}`", slot.name))),
+                },
+                VarKind::Enum(names) => names
+                    .iter()
+                    .position(|n| n == f)
+                    .and_then(|p| i64::try_from(p).ok())
+                    .ok_or_else(|| err(format!("`{f}` is not a value of `{}`", slot.name)))?,
+            };
+            values.push(stored);
+        }
+        let code = mdp.layout.encode(&values).ok_or_else(|| err("a value lies outside its range".into()))?;
+        let action = field(action_col);
+        if action.is_empty() {
+            return Err(err("empty action".into()));
+        }
+        let weight = match prob_col {
+            None => 1.0,
+            Some(c) => {
+                let f = field(c);
+                f.parse::<f64>()
+                    .ok()
+                    .filter(|p| p.is_finite() && *p >= 0.0 && *p <= 1.0)
+                    .ok_or_else(|| err(format!("probability must be a number in [0, 1], got `{f}`")))?
+            }
+        };
+        match seen.get(&code) {
+            Some(&k) if prob_col.is_some() => {
+                if let Some(d) = dists.get_mut(k) {
+                    d.2.push((action.to_string(), weight));
+                }
+            }
+            Some(&k) => {
+                let first = dists.get(k).map_or(0, |d| d.1);
+                return Err(err(format!("state given twice (first on line {first})")));
+            }
+            None => {
+                seen.insert(code, dists.len());
+                dists.push((code, line, vec![(action.to_string(), weight)]));
+            }
+        }
+    }
+    let mut table = PolicyTable::default();
+    let mut unreachable = 0;
+    for (code, line, d) in dists {
+        let choice = if prob_col.is_none() {
+            Choice::Action(d.into_iter().next().map(|x| x.0).unwrap_or_default())
+        } else {
+            let sum: f64 = d.iter().map(|x| x.1).sum();
+            if (sum - 1.0).abs() > 1e-9 {
+                return Err(PolicyError::Csv { line, message: format!("probabilities of this state sum to {sum}, not 1") });
+            }
+            Choice::Dist(d)
+        };
+        match index.get(&code) {
+            Some(&s) => {
+                table.entries.insert(s, choice);
+            }
+            None => unreachable += 1,
+        }
+    }
+    Ok((table, unreachable))
+}
+
+/// Parse a policy file: JSON when it starts with `[`, CSV otherwise.
+pub fn parse(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyError> {
+    if text.trim_start().starts_with('[') {
+        parse_json(text, mdp)
+    } else {
+        parse_csv(text, mdp)
+    }
 }
 
 fn enabled(mdp: &Mdp, s: usize) -> String {
@@ -365,6 +486,34 @@ transitions {
 }
 unsafe crash: x == 3
 ";
+
+    #[test]
+    fn csv_and_json_tables_agree() {
+        let m = build(GRID);
+        let json = r#"[{"state": {"x": 0}, "action": "risky_step"}, {"state": {"x": 1}, "action": {"safe_step": 0.5, "risky_step": 0.5}}, {"state": {"x": 2}, "action": "safe_step"}]"#;
+        let csv = "x,action,probability\n0,risky_step,1\n1,safe_step,0.5\n1,risky_step,0.5\n# comment\n2,safe_step,1\n";
+        let (a, _) = parse(json, &m).unwrap();
+        let (b, _) = parse(csv, &m).unwrap();
+        assert_eq!(a.entries.len(), b.entries.len());
+        let plain = "x,action\n0,safe_step\n1,safe_step\n";
+        let (c, _) = parse(plain, &m).unwrap();
+        assert_eq!(c.entries.get(&0), Some(&Choice::Action("safe_step".into())));
+    }
+
+    #[test]
+    fn bad_csv_rows_are_located() {
+        let m = build(GRID);
+        let e = parse_csv("x,action\n0,safe_step\nzero,safe_step\n", &m).unwrap_err();
+        assert_eq!(e.to_string(), "line 3: `x` must be an integer, got `zero`");
+        let e = parse_csv("x,action\n0,safe_step\n0,risky_step\n", &m).unwrap_err();
+        assert_eq!(e.to_string(), "line 3: state given twice (first on line 2)");
+        let e = parse_csv("x\n0\n", &m).unwrap_err();
+        assert_eq!(e.to_string(), "line 1: the header has no `action` column");
+        let e = parse_csv("x,action\n0,safe_step,extra\n", &m).unwrap_err();
+        assert_eq!(e.to_string(), "line 2: 3 fields, the header has 2");
+        let e = parse_csv("x,action,probability\n0,safe_step,0.5\n", &m).unwrap_err();
+        assert!(e.to_string().starts_with("line 2: probabilities of this state sum to 0.5"), "{e}");
+    }
 
     #[test]
     fn a_risky_table_is_violated_with_a_replayable_counterexample() {

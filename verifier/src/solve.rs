@@ -10,14 +10,17 @@
 //! value and their internal choices are dropped); for `Pmin` the Prob0 pre-computation already
 //! removes every end component from the maybe states, so the fixpoint is unique.
 //!
-//! When the bounds stall (slow mixing, "hiding" regions), components up to
-//! [`SolveOptions::exact_limit`] states are solved by policy iteration with an exact dense LU
-//! solve per policy; larger ones keep iterating up to the sweep budget and are then reported
-//! as unknown with the bounds reached.
+//! When the bounds stall (the lower bound has settled but the optimistic upper guess does not
+//! verify, as in slow-mixing "hiding" regions and long corridors), a component is solved by
+//! policy iteration from the lower bound's choices: each policy's
+//! chain is solved directly ([`crate::linear`]: its own strongly connected components in
+//! topological order, banded LU per component), then improved until no choice is better. A
+//! component whose chain is too large for a direct solve keeps iterating up to the sweep
+//! budget and is then reported as unknown with the bounds reached.
 
 use crate::graph::{self, Preds};
+use crate::linear::{self, Limits, System};
 use crate::scc::{mecs, SccScratch};
-use nalgebra::{DMatrix, DVector};
 use safespec_compiler::mdp::{Mdp, OptDir};
 use serde::Serialize;
 
@@ -28,10 +31,16 @@ pub struct SolveOptions {
     /// Relative precision: bounds have converged at a state when `upper - lower <=
     /// epsilon * (upper + lower)`, i.e. the midpoint is within `epsilon` relative of the truth.
     pub epsilon: f64,
-    /// Sweeps after which a component of at most `exact_limit` states is solved exactly.
+    /// Sweeps after which a component is tried again by policy iteration (when the earlier
+    /// try was not possible).
     pub stall_sweeps: u64,
-    /// Largest component (in collapsed nodes) solved by dense policy iteration.
+    /// Sweeps of interval iteration after which a component whose bounds have not met is
+    /// first tried by policy iteration (it is tried again when the lower bound has settled).
+    pub exact_after: u64,
+    /// Largest component (in collapsed nodes) solved by policy iteration (0 disables it).
     pub exact_limit: usize,
+    /// Size limits of one direct solve.
+    pub direct: Limits,
     /// Sweep budget per component before giving up with "unknown".
     pub max_sweeps: u64,
     /// Work budget per component in transition visits (sweeps × transitions); the sweep
@@ -42,7 +51,15 @@ pub struct SolveOptions {
 
 impl Default for SolveOptions {
     fn default() -> Self {
-        SolveOptions { epsilon: 1e-6, stall_sweeps: 1000, exact_limit: 1500, max_sweeps: 200_000, max_work: 2_000_000_000 }
+        SolveOptions {
+            epsilon: 1e-6,
+            stall_sweeps: 1000,
+            exact_after: 32,
+            exact_limit: usize::MAX,
+            direct: Limits::default(),
+            max_sweeps: 200_000,
+            max_work: 2_000_000_000,
+        }
     }
 }
 
@@ -437,6 +454,8 @@ impl Problem<'_> {
         let mut sweeps = 0u64;
         let has_upper = self.cost.is_none();
         let mut next_guess = 8u64;
+        let mut exact_tries = 0u32;
+        let mut ovi_failed = false;
         let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
         let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
         loop {
@@ -476,12 +495,15 @@ impl Problem<'_> {
                     break;
                 }
                 next_guess = sweeps + sweeps.max(8);
+                ovi_failed = true;
             }
-            let stalled = sweeps.is_multiple_of(self.opts.stall_sweeps.max(1));
+            let stalled =
+                sweeps == self.opts.exact_after || std::mem::take(&mut ovi_failed) || sweeps.is_multiple_of(self.opts.stall_sweeps.max(1));
             let lower_settled =
                 !has_upper && delta_lo <= eps * 1e-3 * comp.nodes.iter().map(|&s| at(lower, s as usize)).fold(0.0, f64::max);
-            if (stalled || lower_settled) && comp.nodes.len() <= self.opts.exact_limit && self.exact(comp, pos, lower, upper, sol) {
-                {
+            let may_exact = exact_tries < 2 && comp.nodes.len() <= self.opts.exact_limit;
+            if (stalled || lower_settled) && may_exact {
+                if self.exact(comp, pos, lower, upper, sol) {
                     sol.exact_components += 1;
                     for &node in &comp.nodes {
                         if let Some(e) = sol.exact.get_mut(node as usize) {
@@ -490,8 +512,9 @@ impl Problem<'_> {
                     }
                     break;
                 }
+                exact_tries += 1;
             }
-            if sweeps >= budget || (lower_settled && comp.nodes.len() > self.opts.exact_limit) {
+            if sweeps >= budget || (lower_settled && !may_exact) {
                 sol.unknown_components += 1;
                 break;
             }
@@ -587,7 +610,7 @@ impl Problem<'_> {
     /// Policy iteration with exact dense solves, once with the successors' lower bounds and
     /// (if they differ) once with their upper bounds. Returns false if a solve failed.
     fn exact(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) -> bool {
-        let Some((xl, pol)) = self.policy_iteration(comp, pos, lower) else { return false };
+        let Some((xl, pol)) = self.policy_iteration(comp, pos, lower, None) else { return false };
         let exits_differ = comp.nodes.iter().enumerate().any(|(i, _)| {
             self.node_choices(comp, i).iter().any(|&c| {
                 self.mdp.dist(c as usize).any(|(t, _)| {
@@ -597,13 +620,24 @@ impl Problem<'_> {
             })
         });
         let xh = if exits_differ {
-            match self.policy_iteration(comp, pos, upper) {
+            match self.policy_iteration(comp, pos, upper, Some(&pol)) {
                 Some((x, _)) => x,
                 None => return false,
             }
         } else {
             xl.clone()
         };
+        // The direct solves are floating point: a result outside the proven bounds (beyond
+        // rounding) means an ill-conditioned chain, and is refused rather than clamped.
+        for (i, &node) in comp.nodes.iter().enumerate() {
+            let s = node as usize;
+            let (ol, oh) = (at(lower, s), at(upper, s));
+            let tol = 1e-9 * ol.abs().max(oh.abs().min(1.0)) + 1e-15;
+            let (a, b) = (at(&xl, i), at(&xh, i));
+            if !(a >= ol - tol && b <= oh + tol && a <= b + tol) {
+                return false;
+            }
+        }
         for (i, &node) in comp.nodes.iter().enumerate() {
             let s = node as usize;
             let (ol, oh) = (at(lower, s), at(upper, s));
@@ -618,38 +652,45 @@ impl Problem<'_> {
         true
     }
 
-    fn policy_iteration(&self, comp: &Component, pos: &[u32], fixed: &[f64]) -> Option<(Vec<f64>, Vec<u32>)> {
+    /// Policy iteration on the component with exits valued by `fixed`, from `init` (else the
+    /// choices that are optimal for `fixed`). Returns the values and the final policy.
+    fn policy_iteration(&self, comp: &Component, pos: &[u32], fixed: &[f64], init: Option<&[u32]>) -> Option<(Vec<f64>, Vec<u32>)> {
         let k = comp.nodes.len();
         let local = |t: usize| -> Option<usize> {
             let r = self.rep(t);
             pos.get(r).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
         };
-        let mut policy: Vec<u32> = (0..k).map(|i| self.update(comp, i, fixed).1).collect();
+        let mut policy: Vec<u32> = match init {
+            Some(p) if p.len() == k => p.to_vec(),
+            _ => (0..k).map(|i| self.update(comp, i, fixed).1).collect(),
+        };
         let mut x = vec![0.0; k];
-        for _round in 0..200 {
-            let mut a = DMatrix::<f64>::identity(k, k);
-            let mut b = DVector::<f64>::zeros(k);
-            for (i, &c) in policy.iter().enumerate() {
+        let mut sys = System::with_capacity(k);
+        // Each round costs a direct solve: bound the rounds by the work budget.
+        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let rounds = (self.opts.max_work / 10 / work).clamp(8, 64);
+        for _round in 0..rounds {
+            sys.clear();
+            for &c in &policy {
                 let mut rhs = self.cost(c as usize);
+                let at_row = sys.col.len();
                 for (t, p) in self.mdp.dist(c as usize) {
                     match local(t) {
-                        Some(j) => {
-                            if let Some(e) = a.get_mut((i, j)) {
-                                *e -= p;
-                            }
-                        }
+                        Some(j) => sys.push_entry(j, p),
                         None => rhs += p * at(fixed, self.rep(t)),
                     }
                 }
-                if let Some(e) = b.get_mut(i) {
-                    *e = rhs;
-                }
+                sys.row_start.push(at_row);
+                sys.rhs.push(rhs);
             }
-            let sol = a.lu().solve(&b)?;
-            if sol.iter().any(|v| !v.is_finite()) {
+            sys.finish();
+            x = linear::solve(&sys, &self.opts.direct)?;
+            // A value outside [0, cap] can only come from an ill-conditioned chain (a policy
+            // that almost never leaves a region): give up on policy iteration.
+            let cap = if self.cost.is_none() { 1.0 + 1e-9 } else { f64::INFINITY };
+            if x.iter().any(|&v| !(v >= -1e-12 && v <= cap)) {
                 return None;
             }
-            x = sol.iter().copied().collect();
             let val = |t: usize| -> f64 {
                 match local(t) {
                     Some(j) => at(&x, j),

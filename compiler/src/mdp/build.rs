@@ -3,7 +3,8 @@
 use super::expr::{compile_bool, compile_real, compile_stored, BoolFn, IntFn, RealFn};
 use super::{BuildError, Label, Mdp, RewardVec, StateLayout, VarKind, VarSlot, NO_ACTION, NO_COMMAND};
 use rustc_hash::FxHashMap;
-use safespec_lang::model::{Domain, Model, ModelKind, RewardKind, Value};
+use safespec_lang::ast::{BinOp, Span};
+use safespec_lang::model::{Domain, Expr, ExprKind, Model, ModelKind, RewardKind, Value};
 
 /// Limits for exploration.
 #[derive(Debug, Clone, Copy)]
@@ -30,9 +31,50 @@ struct CompiledBranch {
 
 struct CompiledCommand {
     action: u32,
-    guard: BoolFn,
+    /// The guard's top-level conjuncts, as indices into [`Guards::conjuncts`].
+    conjuncts: Vec<u32>,
+    /// Per conjunct position `d`, the next command whose first `d + 1` conjuncts differ from
+    /// this one's: when conjunct `d` is false, every command up to it is disabled too.
+    skip: Vec<u32>,
     branches: Vec<CompiledBranch>,
     span: safespec_lang::ast::Span,
+}
+
+/// Distinct guard conjuncts, shared between commands. PRISM imports flatten synchronised
+/// products into one command per combination of module commands, whose guards are
+/// conjunctions of the modules' guards: evaluating each distinct conjunct once per state and
+/// skipping whole runs of commands that share a false prefix makes the product cost about
+/// the number of enabled combinations instead of all of them.
+struct Guards {
+    conjuncts: Vec<BoolFn>,
+    /// Per conjunct, the state index it was last evaluated in and the value.
+    memo: Vec<(usize, bool)>,
+}
+
+fn flatten_and<'e>(e: &'e Expr, out: &mut Vec<&'e Expr>) {
+    match &e.kind {
+        ExprKind::Binary(BinOp::And, a, b) => {
+            flatten_and(a, out);
+            flatten_and(b, out);
+        }
+        _ => out.push(e),
+    }
+}
+
+/// A span-free structural key of an expression (commands copied by a product have equal
+/// guards at different places).
+fn expr_key(e: &Expr) -> String {
+    fn strip(e: &Expr) -> Expr {
+        let kind = match &e.kind {
+            ExprKind::Unary(op, a) => ExprKind::Unary(*op, Box::new(strip(a))),
+            ExprKind::Binary(op, a, b) => ExprKind::Binary(*op, Box::new(strip(a)), Box::new(strip(b))),
+            ExprKind::Call(f, args) => ExprKind::Call(*f, args.iter().map(strip).collect()),
+            ExprKind::If(c, a, b) => ExprKind::If(Box::new(strip(c)), Box::new(strip(a)), Box::new(strip(b))),
+            k => k.clone(),
+        };
+        Expr { kind, ty: e.ty.clone(), span: Span::default() }
+    }
+    format!("{:?}", strip(e))
 }
 
 struct CompiledReward {
@@ -137,13 +179,32 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         return Err(BuildError::NotDiscrete);
     }
     let layout = layout(model)?;
-    let commands = model
+    let mut guards = Guards { conjuncts: Vec::new(), memo: Vec::new() };
+    let mut conjunct_ids: FxHashMap<String, u32> = FxHashMap::default();
+    let mut commands = model
         .commands
         .iter()
         .map(|c| {
+            let mut parts = Vec::new();
+            flatten_and(&c.guard, &mut parts);
+            let mut conjuncts = Vec::with_capacity(parts.len());
+            for part in parts {
+                let key = expr_key(part);
+                let id = match conjunct_ids.get(&key) {
+                    Some(&id) => id,
+                    None => {
+                        let id = u32::try_from(guards.conjuncts.len()).unwrap_or(u32::MAX);
+                        guards.conjuncts.push(compile_bool(part)?);
+                        conjunct_ids.insert(key, id);
+                        id
+                    }
+                };
+                conjuncts.push(id);
+            }
             Ok(CompiledCommand {
                 action: c.action.map_or(NO_ACTION, |a| u32::try_from(a).unwrap_or(NO_ACTION)),
-                guard: compile_bool(&c.guard)?,
+                conjuncts,
+                skip: Vec::new(),
                 branches: c
                     .branches
                     .iter()
@@ -158,6 +219,28 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             })
         })
         .collect::<Result<Vec<_>, BuildError>>()?;
+    guards.memo = vec![(usize::MAX, false); guards.conjuncts.len()];
+    // skip[d] of command i: the first j > i whose conjuncts 0..=d differ from i's.
+    let ncmd = commands.len();
+    for i in (0..ncmd).rev() {
+        let next = commands.get(i + 1).map(|c| c.conjuncts.clone());
+        let next_skip = commands.get(i + 1).map(|c| c.skip.clone()).unwrap_or_default();
+        let mine = commands.get(i).map(|c| c.conjuncts.clone()).unwrap_or_default();
+        let skip: Vec<u32> = (0..mine.len())
+            .map(|d| {
+                let same_prefix = next.as_ref().is_some_and(|n| n.len() > d && n.get(..=d) == mine.get(..=d));
+                let j = if same_prefix {
+                    next_skip.get(d).copied().unwrap_or(u32::try_from(i + 1).unwrap_or(u32::MAX))
+                } else {
+                    u32::try_from(i + 1).unwrap_or(u32::MAX)
+                };
+                j
+            })
+            .collect();
+        if let Some(c) = commands.get_mut(i) {
+            c.skip = skip;
+        }
+    }
     let mut label_defs = vec![("unsafe".to_string(), model.unsafe_expr()), ("goal".to_string(), model.goal_expr())];
     for p in model.unsafe_preds.iter().chain(&model.goals).chain(&model.labels) {
         if !label_defs.iter().any(|(n, _)| *n == p.name) {
@@ -241,10 +324,30 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             rv.state.push(total);
         }
         let first_choice = mdp.choice_action.len();
-        for (ci, cmd) in commands.iter().enumerate() {
-            if !(cmd.guard)(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
+        let mut ci = 0usize;
+        while let Some(cmd) = commands.get(ci) {
+            let mut disabled_at = None;
+            for (d, &k) in cmd.conjuncts.iter().enumerate() {
+                let Some(memo) = guards.memo.get_mut(k as usize) else { continue };
+                let v = if memo.0 == s {
+                    memo.1
+                } else {
+                    let f = guards.conjuncts.get(k as usize).ok_or_else(|| BuildError::TooLarge("conjunct index".into()))?;
+                    let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
+                    *memo = (s, v);
+                    v
+                };
+                if !v {
+                    disabled_at = Some(d);
+                    break;
+                }
+            }
+            if let Some(d) = disabled_at {
+                ci = cmd.skip.get(d).map_or(ci + 1, |&j| (j as usize).max(ci + 1));
                 continue;
             }
+            ci += 1;
+            let ci = ci - 1;
             dist.clear();
             let mut sum = 0.0;
             for br in &cmd.branches {
