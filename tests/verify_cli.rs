@@ -179,3 +179,78 @@ fn the_shield_policy_meets_the_bound_and_bad_policies_exit_2() {
     std::fs::write(&p, r#"[{"state": {"x": 0}, "action": "right"}]"#).unwrap();
     assert_eq!(run(&["verify", "specs/cliff_grid.safe", "--policy", p.to_str().unwrap()]).0, 2);
 }
+
+const POLICY_SPEC: &str = "spec corridor
+delta 0.05
+state x: int in [0, 3] init 0
+action step, jump
+transitions {
+  [step] x < 2 -> 0.99: (x' = x + 1) + 0.01: (x' = 3)
+  [jump] x < 2 -> 0.5: (x' = 2) + 0.5: (x' = 3)
+  [] x >= 2 -> true
+}
+unsafe fell: x == 3
+verify {
+  safe_run: policy safe
+  short_run: policy safe horizon 1
+}
+";
+
+fn policy_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("safespec-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn policy_safe_needs_a_policy_and_is_decided_with_one() {
+    let dir = policy_dir("policy-safe");
+    let spec = dir.join("corridor.safe");
+    std::fs::write(&spec, POLICY_SPEC).unwrap();
+    let spec = spec.to_str().unwrap();
+    let (code, out, _) = run(&["verify", spec, "--format", "json"]);
+    assert_eq!(code, 1, "undecided without a policy");
+    assert!(json(&out)["properties"][0]["holds"].is_null());
+    // Stepping twice: Pmax(F unsafe) = 1 - 0.99^2 = 0.0199 <= δ; one step: 0.01.
+    let good = dir.join("good.csv");
+    std::fs::write(&good, "x,action\n0,step\n1,step\n").unwrap();
+    let (code, out, err) = run(&["verify", spec, "--policy", good.to_str().unwrap(), "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    assert_eq!(v["properties"][0]["holds"], true);
+    assert!((v["properties"][0]["value"].as_f64().unwrap() - 0.0199).abs() < 1e-9);
+    assert!((v["properties"][1]["value"].as_f64().unwrap() - 0.01).abs() < 1e-9);
+    // Jumping at x = 1 half the time: 0.01 + 0.99 * (0.5 * 0.01 + 0.5 * 0.5) > δ.
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "x,action,probability\n0,step,1\n1,step,0.5\n1,jump,0.5\n").unwrap();
+    let (code, out, _) = run(&["verify", spec, "--policy", bad.to_str().unwrap(), "--format", "json"]);
+    assert_eq!(code, 1);
+    let v = json(&out);
+    assert_eq!(v["properties"][0]["holds"], false);
+    assert!((v["properties"][0]["value"].as_f64().unwrap() - (0.01 + 0.99 * 0.255)).abs() < 1e-9);
+}
+
+#[test]
+fn a_bad_csv_row_is_a_located_error() {
+    let dir = policy_dir("policy-csv-bad");
+    let spec = dir.join("corridor.safe");
+    std::fs::write(&spec, POLICY_SPEC).unwrap();
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "x,action\n0,step\nnine,step\n").unwrap();
+    let (code, out, err) = run(&["verify", spec.to_str().unwrap(), "--policy", bad.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(out.is_empty());
+    assert!(err.contains("bad.csv: line 3: `x` must be an integer, got `nine`"), "{err}");
+}
+
+#[test]
+fn json_reports_are_byte_identical_and_carry_no_timing() {
+    for args in
+        [&["verify", "specs/cliff_grid.safe", "--format", "json"][..], &["classes", "specs/cliff_grid.safe", "--format", "json"][..]]
+    {
+        let (_, a, _) = run(args);
+        let (_, b, _) = run(args);
+        assert_eq!(a, b, "{args:?}");
+        assert!(!a.contains("millis") && !a.contains("seconds"), "{args:?}");
+    }
+}
