@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 use safespec_compiler::mdp::{Label, Mdp, OptDir, StateLayout, VarKind, VarSlot, NO_ACTION, NO_COMMAND};
+use safespec_verifier::classes::{classify, Class};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::solve::{bounded_reach, reach, Reach, SolveOptions, Status};
 
@@ -150,13 +151,16 @@ fn check(m: &Mdp, stay: Option<&[bool]>, target: &[bool], max: bool) -> Result<(
     let st = stay.unwrap_or(&all);
     let expect = brute(m, st, target, max);
     let opt = if max { OptDir::Max } else { OptDir::Min };
-    let opts = SolveOptions { epsilon: 1e-12, ..SolveOptions::default() };
-    let sol = reach(m, &Preds::new(m), &Reach { stay, target, opt }, &opts);
-    for s in 0..n {
-        let iv = sol.at(s);
-        prop_assert!(iv.status != Status::Unknown, "state {s} unknown: {iv:?}");
-        prop_assert!(iv.lower <= expect[s] + 1e-9 && expect[s] <= iv.upper + 1e-9, "state {s}: {iv:?} vs {}", expect[s]);
-        prop_assert!((iv.value - expect[s]).abs() <= 1e-9, "state {s}: {} vs {}", iv.value, expect[s]);
+    // Default tuning, and policy iteration with direct solves forced after the first sweep.
+    for exact_after in [SolveOptions::default().exact_after, 1] {
+        let opts = SolveOptions { epsilon: 1e-12, exact_after, ..SolveOptions::default() };
+        let sol = reach(m, &Preds::new(m), &Reach { stay, target, opt }, &opts);
+        for s in 0..n {
+            let iv = sol.at(s);
+            prop_assert!(iv.status != Status::Unknown, "state {s} unknown: {iv:?}");
+            prop_assert!(iv.lower <= expect[s] + 1e-9 && expect[s] <= iv.upper + 1e-9, "state {s}: {iv:?} vs {}", expect[s]);
+            prop_assert!((iv.value - expect[s]).abs() <= 1e-9, "state {s}: {} vs {}", iv.value, expect[s]);
+        }
     }
     Ok(())
 }
@@ -174,6 +178,31 @@ proptest! {
     fn reach_avoid_matches_brute_force((m, target, stay) in arb_mdp()) {
         check(&m, Some(&stay), &target, true)?;
         check(&m, Some(&stay), &target, false)?;
+    }
+
+    /// Seed 5.1 with threshold δ: unsafe = labelled or `Pmin(F unsafe) >= 1 - δ`; critical = not
+    /// unsafe and some action enters an unsafe-class state with probability `> δ`; safe otherwise.
+    #[test]
+    fn classes_match_brute_force((m, unsafe_set, _stay) in arb_mdp(), delta in prop::sample::select(vec![0.01, 0.1, 0.3])) {
+        let n = m.num_states();
+        let all = vec![true; n];
+        let pmin = brute(&m, &all, &unsafe_set, false);
+        // Skip draws on a threshold, where rounding decides.
+        prop_assume!(pmin.iter().all(|p| (p - (1.0 - delta)).abs() > 1e-9));
+        let is_unsafe: Vec<bool> = (0..n).map(|s| unsafe_set[s] || pmin[s] >= 1.0 - delta).collect();
+        let risk: Vec<f64> = (0..m.num_choices()).map(|c| m.dist(c).filter(|(t, _)| is_unsafe[*t]).map(|(_, p)| p).sum()).collect();
+        prop_assume!(risk.iter().all(|r| (r - delta).abs() > 1e-9));
+        let c = classify(&m, &unsafe_set, None, delta, delta, &SolveOptions::default());
+        for s in 0..n {
+            let want = if is_unsafe[s] {
+                Class::Unsafe
+            } else if m.choices(s).any(|ch| risk[ch] > delta) {
+                Class::Critical
+            } else {
+                Class::Safe
+            };
+            prop_assert_eq!(c.classes[s], want, "state {} (pmin {})", s, pmin[s]);
+        }
     }
 
     #[test]
