@@ -229,3 +229,38 @@ fn a_learned_classifier_ships_and_verifies() {
     assert!(err.contains("features are (a, b)"), "{err}");
     assert_eq!(code, 2, "{err}");
 }
+
+/// A classifier trained on the wrong physics (friction p = 0.5, pushes up to 2·e^x look safe)
+/// is caught twice: held-out false negatives against the true system, and counterexamples the
+/// falsifier finds against the cautious ensemble — each replayed.
+#[test]
+fn a_wrong_classifier_is_falsified() {
+    let mut rows = String::from("x,u,label\n");
+    for i in 0..30 {
+        for j in 0..30 {
+            let (x, u) = (2.0 * f64::from(i) / 29.0, 0.1 + 9.9 * f64::from(j) / 29.0);
+            let safe = x - (0.5 * u).ln().max(0.0) >= 0.0;
+            rows.push_str(&format!("{x},{u},{}\n", if safe { "safe" } else { "unsafe" }));
+        }
+    }
+    let data = tmp("wrong.csv");
+    std::fs::write(&data, rows).unwrap();
+    let model = tmp("wrong-model.json");
+    let (code, _, err) = safespec(&["classifier", "train", "--data", &data, "--out", &model]);
+    assert_eq!(code, 0, "{err}");
+    let a = compile("specs/egg_curling.safe", &["--classifier", &model], "egg-wrong.json");
+    let (code, out, err) = safespec(&["verify", "specs/egg_curling.safe", "--artifact", &a, "--falsify", "64", "--format", "json"]);
+    assert_eq!(code, 1, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let props = v["properties"].as_array().unwrap();
+    let h = props.iter().find(|p| p["kind"] == "heldout").unwrap();
+    assert!(h["fn"].as_u64().unwrap() > 0, "{h}");
+    assert_eq!(h["counterexample"]["replayed"], "fallen", "{h}");
+    let f = props.iter().find(|p| p["kind"] == "falsify").unwrap();
+    assert_eq!(f["holds"], false, "{f}");
+    assert!(f["found"].as_u64().unwrap() > 0);
+    assert_eq!(f["counterexample"]["replays"], true);
+    // By hand: some plausible p makes the egg fall for the counterexample.
+    let (x, u) = (f["counterexample"]["state"]["x"].as_f64().unwrap(), f["counterexample"]["action"]["u"].as_f64().unwrap());
+    assert!(x - (10.0 * u).ln().max(0.0) < 0.0, "x={x} u={u} is safe for every p in [0.5, 10]");
+}

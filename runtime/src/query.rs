@@ -144,6 +144,14 @@ impl Runtime {
         }
     }
 
+    /// For a classifier: how far below its threshold the decision value lies (positive = safe
+    /// side), e.g. to find the boundary; `None` for other safety functions or malformed queries.
+    pub fn classifier_margin(&self, state: &[f64], action: &[f64]) -> Option<f64> {
+        let Function::Classifier(svm) = &self.function else { return None };
+        let d = svm.try_decision(&[state, action].concat()).ok()?;
+        Some(svm.threshold() - d)
+    }
+
     /// Batched [`Runtime::is_safe`]: `states` and `actions` are row-major, one row per query;
     /// `out` receives one answer per row.
     pub fn is_safe_batch(&self, states: &[f64], actions: &[f64], out: &mut [bool]) -> Result<(), QueryError> {

@@ -187,7 +187,9 @@ fn gate_with(
     rows.push(Row { stage: "compile", ok: true, text: format!("{summary}; sha256 {}", art.content_sha256) });
     progress("verifying the artifact (as `safespec verify --artifact` does)");
     let rt = safespec::runtime::query::Runtime::from_json(&text).map_err(|e| format!("{}: {e}", e.code()))?;
-    let settings = Settings { epsilon: 1e-6, heldout_grid, ..Settings::default() };
+    // Expression dynamics are cheap to judge: the gate also searches for counterexamples.
+    let falsify = if matches!(model.dynamics, Dynamics::Scene(_)) || model.kind == ModelKind::Discrete { 0 } else { 256 };
+    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, ..Settings::default() };
     let outcomes = verify_artifact::check(&settings, &args.spec, src, model, &rt).map_err(fail)?;
     let verdict = verify_artifact::verdict(&outcomes);
     let list: Vec<String> = outcomes

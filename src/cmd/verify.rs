@@ -76,6 +76,11 @@ pub struct Args {
     /// property's `grid`, else 20), labelled by the simulator at the parameters' `true` values.
     #[arg(long, value_name = "N", requires = "artifact", conflicts_with = "heldout")]
     pub heldout_grid: Option<u32>,
+    /// With --artifact (continuous specs): actively search for counterexamples — this many
+    /// (state, action) points the artifact calls safe, half of them nearest its boundary, judged
+    /// by the cautious ensemble over the artifact's plausible box. 0 = no search.
+    #[arg(long, value_name = "N", requires = "artifact", default_value_t = 0)]
+    pub falsify: usize,
     /// With --prism and --goal: compute only the reach-avoid maximum (the other fields are
     /// printed as null). For benchmarks.
     #[arg(long, requires = "goal")]

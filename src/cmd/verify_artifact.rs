@@ -44,6 +44,8 @@ pub struct Settings {
     pub heldout_grid: Option<u32>,
     /// Relative precision of the discrete solver.
     pub epsilon: f64,
+    /// Falsification budget (ensemble judgements); 0 = none.
+    pub falsify: usize,
 }
 
 /// The outcome of one property.
@@ -98,7 +100,8 @@ fn go(args: &Args, path: &str, file: &str, src: &str, model: &Model) -> Result<u
             art.spec.name, art.spec.canonical_sha256, want.canonical_sha256
         )));
     }
-    let settings = Settings { heldout: args.heldout.clone(), heldout_grid: args.heldout_grid, epsilon: args.epsilon };
+    let settings =
+        Settings { heldout: args.heldout.clone(), heldout_grid: args.heldout_grid, epsilon: args.epsilon, falsify: args.falsify };
     let outcomes = check(&settings, file, src, model, &rt)?;
     let verdict = verdict(&outcomes);
     match args.format {
@@ -239,13 +242,114 @@ fn continuous(args: &Settings, model: &Model, rt: &Runtime) -> Result<Vec<Outcom
             asked.push(("policy_safe".into(), &default_policy));
         }
     }
-    asked
+    let mut out: Vec<Outcome> = asked
         .into_iter()
         .map(|(name, kind)| match kind {
             PropertyKind::Heldout { cmp, bound, grid } => heldout(args, model, sim.as_ref(), rt, &name, *cmp, *bound, *grid),
             _ => policy_safe(model, rt, &name),
         })
-        .collect()
+        .collect::<Result<_, _>>()?;
+    if args.falsify > 0 {
+        out.push(falsify(model, sim.as_ref(), rt, args.falsify)?);
+    }
+    Ok(out)
+}
+
+/// Candidates drawn per falsification judgement.
+const FALSIFY_POOL: usize = 4;
+
+/// Search for points the artifact calls safe that the cautious ensemble (over the artifact's
+/// plausible box) calls unsafe: a seeded uniform pool over states × actions, of which the
+/// points called safe are judged, half nearest the artifact's boundary first, half at random.
+fn falsify(model: &Model, sim: &dyn Simulator, rt: &Runtime, budget: usize) -> Result<Outcome, Failure> {
+    let mut o = Outcome::new("falsification", "falsify");
+    let art = rt.artifact();
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let ens = Ensemble::new(sim, model, bounds).map_err(|e| Failure::invalid(e.to_string()))?;
+    let vars = &art.variables;
+    let ranges: Vec<(f64, f64)> = vars.states.iter().chain(&vars.actions).map(|r| (r.lo, r.hi)).collect();
+    let ds = vars.states.len();
+    let mut rng = safespec::compiler::ensemble::rng::SplitMix64::new(art.provenance.seed, 0x5AFE);
+    let action_ranges = ranges.get(ds..).unwrap_or_default();
+    let mut called_safe: Vec<(f64, usize, Vec<f64>)> = Vec::new();
+    for draw in 0..budget.saturating_mul(FALSIFY_POOL) {
+        let mut x: Vec<f64> = ranges.iter().map(|(lo, hi)| lo + (hi - lo) * rng.next_f64()).collect();
+        // One action: draw it inside the artifact's safe set (where a counterexample must lie),
+        // at an end of a safe interval half of the time.
+        if let ([_], Some(s)) = (vars.actions.as_slice(), x.get(..ds)) {
+            if let Ok(safespec::runtime::query::SafeSet::Intervals(iv)) = rt.safe_actions(s) {
+                #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "index below len")]
+                let pick = iv.get(((rng.next_f64() * iv.len() as f64) as usize).min(iv.len().saturating_sub(1)));
+                if let (Some([lo, hi]), Some(u)) = (pick, x.get_mut(ds)) {
+                    let t = rng.next_f64();
+                    *u = if t < 0.25 {
+                        *lo
+                    } else if t < 0.5 {
+                        *hi
+                    } else {
+                        lo + (hi - lo) * rng.next_f64()
+                    };
+                }
+            }
+        }
+        let (s, a) = x.split_at(ds);
+        if rt.is_safe(s, a).map_err(|e| Failure::invalid(e.to_string()))? {
+            called_safe.push((boundary_distance(rt, s, a, action_ranges), draw, x));
+        }
+    }
+    // Nearest the boundary first for half the budget, then the rest in draw order.
+    called_safe.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
+    let split = (budget / 2).min(called_safe.len());
+    let mut rest = called_safe.split_off(split);
+    rest.sort_by_key(|p| p.1);
+    let picks: Vec<Vec<f64>> = called_safe.into_iter().chain(rest).take(budget).map(|p| p.2).collect();
+    let (states, actions, _) = cautious::var_names(model);
+    let mut found = 0usize;
+    for x in &picks {
+        let (s, a) = x.split_at(ds);
+        let j = ens.judge(s, a).map_err(|e| Failure::invalid(e.to_string()))?;
+        if !j.safe {
+            found += 1;
+            if o.counterexample.is_none() {
+                let again = ens.judge(s, a).map_err(|e| Failure::invalid(e.to_string()))?;
+                o.counterexample = Some(json!({
+                    "state": cautious::named(&states, s),
+                    "action": cautious::named(&actions, a),
+                    "artifact_says": "safe",
+                    "ensemble_safe_instances": j.safe_instances,
+                    "ensemble_instances": j.instances,
+                    "replays": !again.safe,
+                }));
+            }
+        }
+    }
+    o.figures.insert("judged".into(), json!(picks.len()));
+    o.figures.insert("found".into(), json!(found));
+    o.holds = Some(found == 0);
+    o.note = format!(
+        "{} points the artifact calls safe judged by the ensemble ({} instances, verdict {})",
+        picks.len(),
+        ens.instances.len(),
+        cautious::verdict_name(ens.verdict)
+    );
+    Ok(o)
+}
+
+/// How close a safe-called point is to the artifact's boundary: a classifier's margin below its
+/// threshold, or for an action table the distance (relative to the range) to the nearest end of
+/// the safe set along the action axis.
+fn boundary_distance(rt: &Runtime, s: &[f64], a: &[f64], action_ranges: &[(f64, f64)]) -> f64 {
+    if let Some(m) = rt.classifier_margin(s, a) {
+        return m;
+    }
+    let ([u], [(lo, hi)]) = (a, action_ranges) else { return 0.0 };
+    let w = (hi - lo).max(f64::MIN_POSITIVE);
+    match rt.safe_actions(s) {
+        Ok(safespec::runtime::query::SafeSet::Intervals(iv)) => {
+            iv.iter().flat_map(|i| [i[0], i[1]]).map(|e| (e - u).abs() / w).fold(f64::INFINITY, f64::min)
+        }
+        _ => 0.0,
+    }
 }
 
 fn true_params(model: &Model) -> Option<Vec<f64>> {
