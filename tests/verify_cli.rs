@@ -149,6 +149,11 @@ fn qvbs_small_instances_match_references() {
     // resource-gathering B=200: 24064 states.
     let j = prism_check(&q, "resource-gathering/resource-gathering.pm", "B=200,GOLD_TO_COLLECT=15,GEM_TO_COLLECT=15", "success");
     assert_eq!(j["states"], 24064);
+    // firewire (false) delay=3 deadline=200: 4093 states; a leader is elected (`done`) surely.
+    // Its synchronised products are the case the builder's shared guard conjuncts speed up.
+    let j = prism_check(&q, "firewire/firewire.false.prism", "delay=3,deadline=200", "done");
+    assert_eq!(j["states"], 4093);
+    assert_eq!(j["pmin"]["value"], 1.0);
 }
 
 #[test]

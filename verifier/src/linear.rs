@@ -361,7 +361,7 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
     // Elimination: for each pivot row k, rows k+1 ..= k+bl.
     for k in 0..m {
         let piv = band.get(k * width + bl).copied()?;
-        if !(piv > 1e-300) || !piv.is_finite() {
+        if piv.partial_cmp(&1e-300) != Some(std::cmp::Ordering::Greater) || !piv.is_finite() {
             return None;
         }
         let hi = (k + bu).min(m - 1);
@@ -407,6 +407,7 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use proptest::prelude::*;

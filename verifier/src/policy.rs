@@ -141,8 +141,9 @@ pub fn parse_csv(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyEr
         return Err(herr(format!("unknown column `{}`", extra.1)));
     }
     let index: HashMap<u64, usize> = mdp.codes.iter().enumerate().map(|(i, c)| (*c, i)).collect();
-    // Per state: its distribution so far and the line it started on.
-    let mut dists: Vec<(u64, usize, Vec<(String, f64)>)> = Vec::new();
+    // Per state: its code, the line it started on and its distribution so far.
+    type Rows = Vec<(u64, usize, Vec<(String, f64)>)>;
+    let mut dists: Rows = Vec::new();
     let mut seen: HashMap<u64, usize> = HashMap::new();
     for (ln, row) in lines {
         let line = ln + 1;

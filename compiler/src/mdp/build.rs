@@ -72,7 +72,7 @@ fn expr_key(e: &Expr) -> String {
             ExprKind::If(c, a, b) => ExprKind::If(Box::new(strip(c)), Box::new(strip(a)), Box::new(strip(b))),
             k => k.clone(),
         };
-        Expr { kind, ty: e.ty.clone(), span: Span::default() }
+        Expr { kind, ty: e.ty, span: Span::default() }
     }
     format!("{:?}", strip(e))
 }
