@@ -87,13 +87,15 @@ def safespec_run(tmp, x, y, heldout_csv, seed):
     write_csv(train_csv, x, y)
     cmd = [BIN, "classifier", "train", "--data", train_csv, "--c-unsafe", "500", "--c-safe", "10",
            "--seed", str(seed), "--out", model, "--format", "json"] + EXTRA
-    subprocess.run(cmd, check=True, capture_output=True)
+    t = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    # The fit time comes from `train` (model files hold no timing, so `eval` reports null).
+    fit_seconds = json.loads(t.stdout)["fit_seconds"]
     r = subprocess.run([BIN, "classifier", "eval", "--model", model, "--data", heldout_csv, "--format", "json"],
                        capture_output=True, text=True)
     if r.returncode not in (0, 1):
         sys.exit(f"safespec eval failed: {r.stderr}")
     ev = json.loads(r.stdout)
-    return ev["fit_seconds"], (ev["fn"], ev["precision"] if ev["precision"] is not None else float("nan")), ev
+    return fit_seconds, (ev["fn"], ev["precision"] if ev["precision"] is not None else float("nan")), ev
 
 
 def main():
