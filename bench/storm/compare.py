@@ -88,10 +88,12 @@ def main():
         print(f"running {m['name']} ...", flush=True)
         path, consts, label, goal = m["path"], m.get("consts", ""), m["label"], m.get("goal", "")
         so, se, rc, wall_s, mem_s = run(["timeout", "240", py, "-c", STORM_CHILD, path, consts, label, goal])
+        storm = None
         if rc != 0:
-            print(f"{m['name']}: storm failed: {se.strip()[-400:]}")
-            continue
-        storm = json.loads(so.strip().splitlines()[-1])
+            why = "timed out after 240 s" if rc == 124 else se.strip()[-400:]
+            print(f"{m['name']}: storm failed: {why} (wall {wall_s:.1f} s)")
+        else:
+            storm = json.loads(so.strip().splitlines()[-1])
         cmd = [SAFESPEC, "verify", "--prism", path, "--label", label, "--format", "json", "--stats"]
         if goal:
             cmd += ["--goal", goal, "--reach-avoid-only"]
@@ -104,6 +106,12 @@ def main():
         ours = json.loads(oo)
         stats = dict(l.split() for l in oe.strip().splitlines() if len(l.split()) == 2)
         keys = ["reach_avoid_max"] if goal else ["pmax", "pmin"]
+        if storm is None:
+            tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))
+            print(f"{m['name']}: safespec alone: states {ours['states']}, transitions {ours['transitions']}, build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s, peak RSS {mem_o:.0f} MiB)")
+            for k in keys:
+                print(f"  {k:16} safespec {ours[k]['value']:.10f} [{ours[k]['lower']:.10f}, {ours[k]['upper']:.10f}]")
+            continue
         diffs = [abs(ours[k]["value"] - v) for k, v in zip(keys, storm["values"])]
         worst = max([worst] + diffs)
         tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))

@@ -704,7 +704,8 @@ impl Problem<'_> {
                 let mut best = (cur, *pc);
                 for &c in self.node_choices(comp, i) {
                     let v = q(c);
-                    let tol = 1e-12 * cur.abs().max(1.0);
+                    // Relative: values can be tiny (reach-avoid across many hazards).
+                    let tol = 1e-12 * cur.abs().max(1e-300);
                     let strictly = match self.opt {
                         OptDir::Max => v > best.0 + tol,
                         OptDir::Min => v < best.0 - tol,
