@@ -34,14 +34,14 @@ pub fn parse_consts(raw: &[String]) -> Result<Vec<(String, String)>, String> {
         .collect()
 }
 
-/// Read, import and check a PRISM model; returns the spec text and the import result, or an
-/// already-printed error.
+/// Read, import and check a PRISM model; returns the spec text, the import result and the
+/// checked model (so callers need not check the text again), or an already-printed error.
 pub fn import_file(
     file: &str,
     raw_consts: &[String],
     unsafe_label: Option<&str>,
     goal_label: Option<&str>,
-) -> Result<(String, safespec_prism::Imported), u8> {
+) -> Result<(String, safespec_prism::Imported, lang::model::Model), u8> {
     let consts = parse_consts(raw_consts).map_err(|m| {
         io::stderr(&format!("error: {m}\n"));
         exit::INVALID
@@ -59,21 +59,37 @@ pub fn import_file(
         io::stderr(&format!("{file}: warning: {w}\n"));
     }
     let text = lang::fmt::format_spec(&imported.spec, "");
-    let checked = lang::check_source(&text);
-    if checked.has_errors() {
-        io::stderr(&format!("{file}: error: the imported spec does not check (unsupported construct?):\n"));
-        io::stderr(&safespec::render::render(&checked.diagnostics, "<imported>", &text, safespec::render::ErrorFormat::Human, false));
-        return Err(exit::INVALID);
+    // Check the imported syntax tree directly: re-parsing the text costs more than the rest of
+    // the import on models with large synchronised products (firewire: 5024 commands). Only
+    // when it fails is the text checked, for diagnostics located in it.
+    let (model, diagnostics) = lang::checker::check(&imported.spec);
+    if let Some(model) = model.filter(|_| !diagnostics.iter().any(lang::Diagnostic::is_error)) {
+        return Ok((text, imported, model));
     }
-    Ok((text, imported))
+    let checked = lang::check_source(&text);
+    match checked.model {
+        Some(model) if !checked.has_errors() => Ok((text, imported, model)),
+        _ => {
+            io::stderr(&format!("{file}: error: the imported spec does not check (unsupported construct?):\n"));
+            io::stderr(&safespec::render::render(&checked.diagnostics, "<imported>", &text, safespec::render::ErrorFormat::Human, false));
+            Err(exit::INVALID)
+        }
+    }
 }
 
 /// Run `import`.
 pub fn run(args: &Args) -> u8 {
-    let (text, _) = match import_file(&args.file, &args.consts, args.unsafe_label.as_deref(), args.goal_label.as_deref()) {
+    let (text, _, _) = match import_file(&args.file, &args.consts, args.unsafe_label.as_deref(), args.goal_label.as_deref()) {
         Ok(x) => x,
         Err(code) => return code,
     };
+    // The printed text itself must check, not only the tree it was formatted from.
+    let checked = lang::check_source(&text);
+    if checked.has_errors() {
+        io::stderr(&format!("{}: error: the imported spec text does not check:\n", args.file));
+        io::stderr(&safespec::render::render(&checked.diagnostics, "<imported>", &text, safespec::render::ErrorFormat::Human, false));
+        return exit::INVALID;
+    }
     match &args.output {
         Some(path) => match io::write_atomic(path, text.as_bytes()) {
             Ok(()) => exit::OK,

@@ -333,12 +333,10 @@ struct PrismReport {
 
 fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
     let t0 = Instant::now();
-    let (text, _imported) = match super::import::import_file(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
+    let (text, _imported, model) = match super::import::import_file(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
         Ok(x) => x,
         Err(c) => return c,
     };
-    let checked = lang::check_source(&text);
-    let Some(model) = checked.model else { return fail(&format!("{file}: the imported spec does not check")) };
     let m = match build_mdp(file, &text, &model) {
         Ok(m) => m,
         Err(c) => return c,
