@@ -24,6 +24,7 @@ use safespec::lang::ast::Cmp;
 use safespec::lang::model::{Dynamics, Model, ModelKind, PropertyKind};
 use safespec::runtime::artifact::{Artifact, Safety};
 use safespec::runtime::query::Runtime;
+use safespec::verifier::artifact as checks;
 use safespec::verifier::check::check_properties;
 use safespec::verifier::classes::unsafe_and_goal;
 use safespec::verifier::policy::check_induced;
@@ -255,101 +256,36 @@ fn continuous(args: &Settings, model: &Model, rt: &Runtime) -> Result<Vec<Outcom
     Ok(out)
 }
 
-/// Candidates drawn per falsification judgement.
-const FALSIFY_POOL: usize = 4;
-
-/// Search for points the artifact calls safe that the cautious ensemble (over the artifact's
-/// plausible box) calls unsafe: a seeded uniform pool over states × actions, of which the
-/// points called safe are judged, half nearest the artifact's boundary first, half at random.
+/// Falsification (see [`checks::falsify`]) as a property: holds when the ensemble finds no
+/// counterexample among `budget` points the artifact calls safe.
 fn falsify(model: &Model, sim: &dyn Simulator, rt: &Runtime, budget: usize) -> Result<Outcome, Failure> {
     let mut o = Outcome::new("falsification", "falsify");
     let art = rt.artifact();
     let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
     let ens = Ensemble::new(sim, model, bounds).map_err(|e| Failure::invalid(e.to_string()))?;
-    let vars = &art.variables;
-    let ranges: Vec<(f64, f64)> = vars.states.iter().chain(&vars.actions).map(|r| (r.lo, r.hi)).collect();
-    let ds = vars.states.len();
-    let mut rng = safespec::compiler::ensemble::rng::SplitMix64::new(art.provenance.seed, 0x5AFE);
-    let action_ranges = ranges.get(ds..).unwrap_or_default();
-    let mut called_safe: Vec<(f64, usize, Vec<f64>)> = Vec::new();
-    for draw in 0..budget.saturating_mul(FALSIFY_POOL) {
-        let mut x: Vec<f64> = ranges.iter().map(|(lo, hi)| lo + (hi - lo) * rng.next_f64()).collect();
-        // One action: draw it inside the artifact's safe set (where a counterexample must lie),
-        // at an end of a safe interval half of the time.
-        if let ([_], Some(s)) = (vars.actions.as_slice(), x.get(..ds)) {
-            if let Ok(safespec::runtime::query::SafeSet::Intervals(iv)) = rt.safe_actions(s) {
-                #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "index below len")]
-                let pick = iv.get(((rng.next_f64() * iv.len() as f64) as usize).min(iv.len().saturating_sub(1)));
-                if let (Some([lo, hi]), Some(u)) = (pick, x.get_mut(ds)) {
-                    let t = rng.next_f64();
-                    *u = if t < 0.25 {
-                        *lo
-                    } else if t < 0.5 {
-                        *hi
-                    } else {
-                        lo + (hi - lo) * rng.next_f64()
-                    };
-                }
-            }
-        }
-        let (s, a) = x.split_at(ds);
-        if rt.is_safe(s, a).map_err(|e| Failure::invalid(e.to_string()))? {
-            called_safe.push((boundary_distance(rt, s, a, action_ranges), draw, x));
-        }
-    }
-    // Nearest the boundary first for half the budget, then the rest in draw order.
-    called_safe.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
-    let split = (budget / 2).min(called_safe.len());
-    let mut rest = called_safe.split_off(split);
-    rest.sort_by_key(|p| p.1);
-    let picks: Vec<Vec<f64>> = called_safe.into_iter().chain(rest).take(budget).map(|p| p.2).collect();
+    let f = checks::falsify(rt, &ens, budget, art.provenance.seed).map_err(|e| Failure::invalid(e.to_string()))?;
     let (states, actions, _) = cautious::var_names(model);
-    let mut found = 0usize;
-    for x in &picks {
-        let (s, a) = x.split_at(ds);
-        let j = ens.judge(s, a).map_err(|e| Failure::invalid(e.to_string()))?;
-        if !j.safe {
-            found += 1;
-            if o.counterexample.is_none() {
-                let again = ens.judge(s, a).map_err(|e| Failure::invalid(e.to_string()))?;
-                o.counterexample = Some(json!({
-                    "state": cautious::named(&states, s),
-                    "action": cautious::named(&actions, a),
-                    "artifact_says": "safe",
-                    "ensemble_safe_instances": j.safe_instances,
-                    "ensemble_instances": j.instances,
-                    "replays": !again.safe,
-                }));
-            }
-        }
+    if let Some((x, j, replays)) = &f.first {
+        let (s, a) = x.split_at(states.len().min(x.len()));
+        o.counterexample = Some(json!({
+            "state": cautious::named(&states, s),
+            "action": cautious::named(&actions, a),
+            "artifact_says": "safe",
+            "ensemble_safe_instances": j.safe_instances,
+            "ensemble_instances": j.instances,
+            "replays": replays,
+        }));
     }
-    o.figures.insert("judged".into(), json!(picks.len()));
-    o.figures.insert("found".into(), json!(found));
-    o.holds = Some(found == 0);
+    o.figures.insert("judged".into(), json!(f.judged));
+    o.figures.insert("found".into(), json!(f.found));
+    o.holds = Some(f.found == 0);
     o.note = format!(
         "{} points the artifact calls safe judged by the ensemble ({} instances, verdict {})",
-        picks.len(),
+        f.judged,
         ens.instances.len(),
         cautious::verdict_name(ens.verdict)
     );
     Ok(o)
-}
-
-/// How close a safe-called point is to the artifact's boundary: a classifier's margin below its
-/// threshold, or for an action table the distance (relative to the range) to the nearest end of
-/// the safe set along the action axis.
-fn boundary_distance(rt: &Runtime, s: &[f64], a: &[f64], action_ranges: &[(f64, f64)]) -> f64 {
-    if let Some(m) = rt.classifier_margin(s, a) {
-        return m;
-    }
-    let ([u], [(lo, hi)]) = (a, action_ranges) else { return 0.0 };
-    let w = (hi - lo).max(f64::MIN_POSITIVE);
-    match rt.safe_actions(s) {
-        Ok(safespec::runtime::query::SafeSet::Intervals(iv)) => {
-            iv.iter().flat_map(|i| [i[0], i[1]]).map(|e| (e - u).abs() / w).fold(f64::INFINITY, f64::min)
-        }
-        _ => 0.0,
-    }
 }
 
 fn true_params(model: &Model) -> Option<Vec<f64>> {
@@ -390,7 +326,7 @@ fn heldout(
             let n = args.heldout_grid.or(grid).unwrap_or(DEFAULT_GRID).max(2);
             let ranges: Vec<(f64, f64)> = vars.states.iter().chain(&vars.actions).map(|r| (r.lo, r.hi)).collect();
             o.note = "grid over states × actions, labelled by the true-parameter simulator".into();
-            (grid_points(&ranges, n), None)
+            (checks::grid_points(&ranges, n, MAX_GRID_POINTS), None)
         }
     };
     let labels = match labels {
@@ -409,36 +345,18 @@ fn heldout(
                 .collect()
         }
     };
-    let (mut tp, mut tn, mut fp, mut fn_) = (0usize, 0usize, 0usize, 0usize);
-    let mut first_fn = None;
-    for (x, is_unsafe) in points.iter().zip(&labels) {
-        let (s, a) = x.split_at(ds);
-        let predicted_safe = rt.is_safe(s, a).map_err(|e| Failure::invalid(e.to_string()))?;
-        match (*is_unsafe, predicted_safe) {
-            (true, true) => {
-                fn_ += 1;
-                if first_fn.is_none() {
-                    first_fn = Some(x.clone());
-                }
-            }
-            (true, false) => tp += 1,
-            (false, true) => tn += 1,
-            (false, false) => fp += 1,
-        }
-    }
-    let total = tp + tn + fp + fn_;
-    #[expect(clippy::cast_precision_loss, reason = "counts")]
-    let ratio = |a: usize, b: usize| if b == 0 { Value::Null } else { json!(a as f64 / b as f64) };
+    let c = checks::confusion(rt, &points, &labels, ds).map_err(|e| Failure::invalid(e.to_string()))?;
     for (k, v) in [
-        ("fn", json!(fn_)),
-        ("fp", json!(fp)),
-        ("tp", json!(tp)),
-        ("tn", json!(tn)),
-        ("accuracy", ratio(tp + tn, total)),
-        ("precision", ratio(tp, tp + fp)),
+        ("fn", json!(c.fn_)),
+        ("fp", json!(c.fp)),
+        ("tp", json!(c.tp)),
+        ("tn", json!(c.tn)),
+        ("accuracy", json!(c.accuracy())),
+        ("precision", json!(c.precision())),
     ] {
         o.figures.insert(k.into(), v);
     }
+    let (fn_, first_fn) = (c.fn_, c.first_fn);
     #[expect(clippy::cast_precision_loss, reason = "counts")]
     let count = fn_ as f64;
     o.holds = Some(match cmp {
@@ -463,26 +381,6 @@ fn heldout(
     Ok(o)
 }
 
-fn grid_points(ranges: &[(f64, f64)], n: u32) -> Vec<Vec<f64>> {
-    let d = ranges.len().max(1);
-    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss, reason = "small positive counts")]
-    let cap = ((MAX_GRID_POINTS as f64).powf(1.0 / d as f64).floor() as u32).max(2);
-    let per = n.min(cap);
-    let mut pts: Vec<Vec<f64>> = vec![Vec::new()];
-    for (lo, hi) in ranges {
-        let mut next = Vec::with_capacity(pts.len() * per as usize);
-        for p in &pts {
-            for k in 0..per {
-                let mut q = p.clone();
-                q.push(if k + 1 == per { *hi } else { lo + (hi - lo) * f64::from(k) / f64::from(per - 1) });
-                next.push(q);
-            }
-        }
-        pts = next;
-    }
-    pts
-}
-
 fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failure> {
     let mut o = Outcome::new(name, "policy_safe");
     let art = rt.artifact();
@@ -495,7 +393,7 @@ fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failu
     }
     let asim = AnalyticSim::new(model).map_err(|e| Failure::invalid(e.to_string()))?;
     let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
-    let instances = probe_params(&bounds);
+    let instances = checks::probe_params(&bounds);
     let problem = AnalyticProblem::new(model, &asim, bounds.clone(), instances.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
     o.figures.insert("theta".into(), cautious::named(&pol.theta_names, &pol.theta));
     if problem.is_safe(&pol.theta).map_err(|e| Failure::invalid(e.to_string()))? {
@@ -509,8 +407,13 @@ fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failu
     let horizon = problem_horizon(model);
     for s0 in &starts {
         for p in &instances {
-            let Some(trace) = rollout(&asim, &problem, s0, p, &pol.theta, horizon)? else { continue };
-            let replay = rollout(&asim, &problem, s0, p, &pol.theta, horizon)?;
+            let Some(trace) =
+                checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, horizon).map_err(|e| Failure::invalid(e.to_string()))?
+            else {
+                continue;
+            };
+            let replay =
+                checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, horizon).map_err(|e| Failure::invalid(e.to_string()))?;
             let steps: Vec<Value> =
                 trace.iter().map(|(s, a)| json!({"state": cautious::named(&states, s), "action": cautious::named(&actions, a)})).collect();
             o.holds = Some(false);
@@ -574,48 +477,4 @@ fn problem_horizon(model: &Model) -> usize {
         Some(safespec::lang::model::ObjectiveKind::Return { horizon, .. }) => (*horizon as usize).max(1),
         _ => 1,
     }
-}
-
-/// Parameters to probe for a counterexample: the box's corners, centre and a per-axis grid.
-fn probe_params(bounds: &[Interval]) -> Vec<Vec<f64>> {
-    let mut out: Vec<Vec<f64>> = vec![bounds.iter().map(Interval::mid).collect()];
-    let d = bounds.len().min(10);
-    for mask in 0..(1usize << d) {
-        out.push(bounds.iter().enumerate().map(|(i, b)| if i < d && mask >> i & 1 == 1 { b.hi } else { b.lo }).collect());
-    }
-    for (i, b) in bounds.iter().enumerate() {
-        for k in 0..=64 {
-            let mut p: Vec<f64> = bounds.iter().map(Interval::mid).collect();
-            if let Some(x) = p.get_mut(i) {
-                *x = b.lo + b.width() * f64::from(k) / 64.0;
-            }
-            out.push(p);
-        }
-    }
-    out
-}
-
-type Trace = Vec<(Vec<f64>, Vec<f64>)>;
-
-/// Roll the policy out; `Some(trace)` when a step ends unsafe (the trace ends with that step).
-fn rollout(
-    sim: &AnalyticSim,
-    problem: &AnalyticProblem<'_>,
-    s0: &[f64],
-    p: &[f64],
-    theta: &[f64],
-    horizon: usize,
-) -> Result<Option<Trace>, Failure> {
-    let mut s = s0.to_vec();
-    let mut trace = Vec::new();
-    for _ in 0..horizon {
-        let a = problem.action_at(&s, theta).map_err(|e| Failure::invalid(e.to_string()))?;
-        let out = sim.step(&s, &a, p).map_err(|e| Failure::invalid(e.to_string()))?;
-        trace.push((s.clone(), a));
-        if !out.is_safe() {
-            return Ok(Some(trace));
-        }
-        s = out.next;
-    }
-    Ok(None)
 }

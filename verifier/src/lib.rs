@@ -4,10 +4,12 @@
 //! pre-computations ([`graph`]), strongly connected and end components ([`scc`]), sound
 //! numerical solution with interval iteration and exact fallbacks ([`solve`], [`linear`]), the seed's
 //! safety classes and shields with a global guarantee ([`classes`]), policy checks with
-//! counterexamples ([`policy`]) and property reports ([`check`]).
+//! counterexamples ([`policy`]), property reports ([`check`]) and checks of compiled artifacts
+//! against the simulators ([`artifact`]).
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
+pub mod artifact;
 pub mod check;
 pub mod classes;
 pub mod graph;
