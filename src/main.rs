@@ -29,7 +29,8 @@ enum Command {
     Prune(cmd::prune::Args),
     /// Play the real system (parameters at their `true` values) and write observations.
     SampleObservations(cmd::sample_observations::Args),
-    /// Model-check a discrete spec's properties (exit 1 if one is violated), or a PRISM model.
+    /// Model-check a discrete spec's properties (exit 1 if one is violated), a PRISM model, or a
+    /// compiled artifact against its spec (`--artifact`: the CI gate, JSON or JUnit).
     Verify(cmd::verify::Args),
     /// Translate a PRISM model (DTMC/MDP) into a spec.
     Import(cmd::import::Args),
