@@ -151,19 +151,9 @@ type Outcome = Result<(Value, Option<Value>), String>;
 
 /// Compile the artifact and re-verify it through the runtime's loader, as CI would; adds the
 /// `compile` and `gate` rows and returns the gate's report.
+/// `heldout_grid`: points per axis of the held-out grid (physics scenes keep it small: one
+/// episode per point); `None` = the spec's or the default.
 fn gate(
-    args: &Args,
-    src: &str,
-    model: &Model,
-    opts: &Options,
-    rows: &mut Vec<Row>,
-    artifact: &mut Vec<(&'static str, String)>,
-) -> Result<Value, String> {
-    gate_with(args, src, model, opts, rows, artifact, None)
-}
-
-/// [`gate`] with an explicit held-out grid (physics scenes keep it small: one episode per point).
-fn gate_with(
     args: &Args,
     src: &str,
     model: &Model,
@@ -258,7 +248,7 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact
             ))
         ),
     });
-    let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact)?;
+    let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
     let report = json!({
         "gate": gate,
         "states": m.num_states(),
@@ -302,7 +292,7 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
         });
     }
     if model.policy.is_none() {
-        let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact)?;
+        let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
         return Ok((json!({"safe_actions": safe_rep, "gate": gate}), None));
     }
     progress("searching for a better safe policy");
@@ -338,7 +328,7 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
     let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
     let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
     let opts = Options { plausible: Some(rep.plausible.clone()), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
-    let gate = gate(args, src, model, &opts, rows, artifact)?;
+    let gate = gate(args, src, model, &opts, rows, artifact, None)?;
     if let Some(svg) = picture(model, &sim, &problem, &rep.theta, artifact) {
         artifact.push(("safe_actions.svg", svg));
     }
@@ -425,7 +415,7 @@ fn scene(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &
     let (gate, learning) = match learned {
         Some((svm, per)) => {
             let opts = Options { classifier_model: Some(svm), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
-            (gate_with(args, src, model, &opts, rows, artifact, Some(args.gate_grid))?, per)
+            (gate(args, src, model, &opts, rows, artifact, Some(args.gate_grid))?, per)
         }
         None => {
             rows.push(Row {
