@@ -47,3 +47,12 @@ fn invalid_specs_exit_2() {
     assert!(out.is_empty());
     assert!(err.contains("safespec::E0304"));
 }
+
+#[test]
+fn run_json_is_byte_identical_across_runs() {
+    let (code, a, err) = safespec(&["run", "specs/egg_curling.safe", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let (_, b, _) = safespec(&["run", "specs/egg_curling.safe", "--format", "json"]);
+    assert_eq!(a, b, "same spec, same report");
+    assert!(!a.contains("seconds") && !a.contains("millis"), "no timing in the report");
+}

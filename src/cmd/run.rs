@@ -105,7 +105,6 @@ pub fn run(args: &Args) -> u8 {
         "verdict": if all_ok { "ok" } else { "violated" },
         "stages": rows.iter().map(|r| json!({"stage": r.stage, "ok": r.ok, "summary": r.text})).collect::<Vec<_>>(),
         "report": report,
-        "seconds": t0.elapsed().as_secs_f64(),
     });
     if let Some(dir) = &args.out {
         if let Err(e) = std::fs::create_dir_all(dir) {
