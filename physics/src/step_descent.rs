@@ -280,6 +280,60 @@ struct Handles {
     terrain: Vec<ColliderHandle>,
 }
 
+/// The belt track (its contacts drive the robot, see [`Belts`]) and the chassis box of the body.
+pub(crate) fn attach_hull(world: &mut PhysicsWorld, body: RigidBodyHandle, friction: f64) {
+    let track = ColliderBuilder::capsule_x(TRACK_HALF_BASE, TRACK_RADIUS)
+        .friction(friction)
+        .density(0.0)
+        .user_data(BELT)
+        .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
+    world.colliders.insert_with_parent(track, body, &mut world.bodies);
+    let chassis = ColliderBuilder::cuboid(0.18, 0.045).translation(Vector::new(0.0, TRACK_RADIUS + 0.045)).friction(friction).density(0.0);
+    world.colliders.insert_with_parent(chassis, body, &mut world.bodies);
+}
+
+/// One motorised flipper to attach.
+pub(crate) struct Flipper {
+    /// 1 for the front flipper, −1 for the rear one (whose shape points backwards).
+    pub(crate) dir: f64,
+    /// Angle below the horizontal (tip down positive).
+    pub(crate) angle: f64,
+    /// Axle position along the body, m.
+    pub(crate) axle: f64,
+    /// Start position of the body (its scene's start x and height), m.
+    pub(crate) at: [f64; 2],
+    /// Friction of the flipper surface.
+    pub(crate) friction: f64,
+    /// Motor stiffness and damping.
+    pub(crate) motor: [f64; 2],
+    /// Motor force limit.
+    pub(crate) torque: f64,
+}
+
+/// Attach a flipper to `body` with a position-controlled revolute motor holding its angle.
+/// Tip down is a clockwise turn for the front flipper (−angle) and a counter-clockwise one for
+/// the rear flipper (+angle).
+pub(crate) fn attach_flipper(
+    world: &mut PhysicsWorld,
+    body: RigidBodyHandle,
+    f: Flipper,
+) -> Result<(RigidBodyHandle, ImpulseJointHandle), SimError> {
+    let rot = -f.dir * f.angle;
+    let [x0, y0] = f.at;
+    let fb = world.insert_body(RigidBodyBuilder::dynamic().translation(Vector::new(x0 + f.axle, y0)).rotation(rot).can_sleep(false));
+    let shape = flipper_collider(f.dir, f.friction).ok_or_else(|| SimError::Physics("cannot build the flipper shape".into()))?;
+    world.colliders.insert_with_parent(shape, fb, &mut world.bodies);
+    let [k, c] = f.motor;
+    let joint = RevoluteJointBuilder::new()
+        .local_anchor1(Vector::new(f.axle, 0.0))
+        .local_anchor2(Vector::ZERO)
+        .contacts_enabled(false)
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(rot, k, c)
+        .motor_max_force(f.torque);
+    Ok((fb, world.impulse_joints.insert(body, fb, joint, true)))
+}
+
 pub(crate) fn flipper_collider(dir: f64, friction: f64) -> Option<ColliderBuilder> {
     // A tapered flipper from the axle wheel (radius = track radius) to the tip wheel, along
     // `dir` (+1 forwards for the front flipper, −1 backwards for the rear one) in its frame.
@@ -336,15 +390,7 @@ fn build(world: &mut PhysicsWorld, p: &StepParams) -> Result<Handles, SimError> 
             inertia,
         )),
     );
-    let track = ColliderBuilder::capsule_x(TRACK_HALF_BASE, TRACK_RADIUS)
-        .friction(p.friction)
-        .density(0.0)
-        .user_data(BELT)
-        .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
-    world.colliders.insert_with_parent(track, body, &mut world.bodies);
-    let chassis =
-        ColliderBuilder::cuboid(0.18, 0.045).translation(Vector::new(0.0, TRACK_RADIUS + 0.045)).friction(p.friction).density(0.0);
-    world.colliders.insert_with_parent(chassis, body, &mut world.bodies);
+    attach_hull(world, body, p.friction);
     let mut sensors = Vec::new();
     for part in FRAGILE_PARTS {
         let c = ColliderBuilder::ball(part.radius).translation(Vector::new(part.at[0], part.at[1])).sensor(true).density(0.0);
@@ -354,18 +400,11 @@ fn build(world: &mut PhysicsWorld, p: &StepParams) -> Result<Handles, SimError> 
     for (dir, angle, axle) in [(1.0, p.flipper, TRACK_HALF_BASE), (-1.0, p.rear_flipper, -TRACK_HALF_BASE)] {
         // Tip down is a clockwise turn for the front flipper (−angle) and a counter-clockwise
         // one for the rear flipper (+angle), whose shape points backwards.
-        let rot = -dir * angle;
-        let fb = world.insert_body(RigidBodyBuilder::dynamic().translation(Vector::new(START_X + axle, y0)).rotation(rot).can_sleep(false));
-        let shape = flipper_collider(dir, p.friction).ok_or_else(|| SimError::Physics("cannot build the flipper shape".into()))?;
-        world.colliders.insert_with_parent(shape, fb, &mut world.bodies);
-        let joint = RevoluteJointBuilder::new()
-            .local_anchor1(Vector::new(axle, 0.0))
-            .local_anchor2(Vector::ZERO)
-            .contacts_enabled(false)
-            .motor_model(MotorModel::ForceBased)
-            .motor_position(rot, 400.0, 40.0)
-            .motor_max_force(p.torque_limit);
-        world.impulse_joints.insert(body, fb, joint, true);
+        attach_flipper(
+            world,
+            body,
+            Flipper { dir, angle, axle, at: [START_X, y0], friction: p.friction, motor: [400.0, 40.0], torque: p.torque_limit },
+        )?;
     }
     Ok(Handles { body, sensors, terrain })
 }

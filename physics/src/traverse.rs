@@ -39,7 +39,7 @@
 //!
 //! Each episode is a pure function of its inputs (`enhanced-determinism`, fixed time step).
 
-use crate::step_descent::{flipper_collider, Belts, BELT, FRAGILE_PARTS, TRACK_HALF_BASE, TRACK_RADIUS};
+use crate::step_descent::{attach_flipper, attach_hull, Belts, Flipper, FRAGILE_PARTS, TRACK_HALF_BASE, TRACK_RADIUS};
 use crate::step_descent::{FLIPPER_LENGTH, FLIPPER_MASS, FLIPPER_TIP_RADIUS};
 use rapier2d_f64::prelude::*;
 use safespec_compiler::sim::SimError;
@@ -499,33 +499,12 @@ impl Traverse {
                 .can_sleep(false)
                 .additional_mass_properties(body_mass_props(&p.robot)),
         );
-        let track = ColliderBuilder::capsule_x(TRACK_HALF_BASE, TRACK_RADIUS)
-            .friction(p.robot.friction)
-            .density(0.0)
-            .user_data(BELT)
-            .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
-        world.colliders.insert_with_parent(track, body, &mut world.bodies);
-        let chassis = ColliderBuilder::cuboid(0.18, 0.045)
-            .translation(Vector::new(0.0, TRACK_RADIUS + 0.045))
-            .friction(p.robot.friction)
-            .density(0.0);
-        world.colliders.insert_with_parent(chassis, body, &mut world.bodies);
+        attach_hull(&mut world, body, p.robot.friction);
         let mut flippers = Vec::new();
         for (dir, angle, axle) in [(1.0, cfg.front, TRACK_HALF_BASE), (-1.0, cfg.rear, -TRACK_HALF_BASE)] {
-            let rot = -dir * angle;
-            let fb =
-                world.insert_body(RigidBodyBuilder::dynamic().translation(Vector::new(START_X + axle, y0)).rotation(rot).can_sleep(false));
-            let shape =
-                flipper_collider(dir, p.robot.friction).ok_or_else(|| SimError::Physics("cannot build the flipper shape".into()))?;
-            world.colliders.insert_with_parent(shape, fb, &mut world.bodies);
-            let joint = RevoluteJointBuilder::new()
-                .local_anchor1(Vector::new(axle, 0.0))
-                .local_anchor2(Vector::ZERO)
-                .contacts_enabled(false)
-                .motor_model(MotorModel::ForceBased)
-                .motor_position(rot, MOTOR_K, MOTOR_C)
-                .motor_max_force(cfg.torque);
-            let jh = world.impulse_joints.insert(body, fb, joint, true);
+            let flipper =
+                Flipper { dir, angle, axle, at: [START_X, y0], friction: p.robot.friction, motor: [MOTOR_K, MOTOR_C], torque: cfg.torque };
+            let (fb, jh) = attach_flipper(&mut world, body, flipper)?;
             flippers.push((fb, jh, dir));
         }
         let [f0, f1] = [flippers.first().copied(), flippers.get(1).copied()];

@@ -65,12 +65,18 @@ pub struct Runtime {
 impl Runtime {
     /// Load and verify an artifact file (see [`Artifact::from_json`]).
     pub fn from_json(text: &str) -> Result<Runtime, ArtifactError> {
-        Runtime::new(Artifact::from_json(text)?)
+        // `Artifact::from_json` has validated the content already.
+        Runtime::prepare(Artifact::from_json(text)?)
     }
 
-    /// Wrap a verified artifact.
+    /// Wrap an artifact built in memory (validated here).
     pub fn new(artifact: Artifact) -> Result<Runtime, ArtifactError> {
         artifact.validate()?;
+        Runtime::prepare(artifact)
+    }
+
+    /// Precompute the query structures of a validated artifact.
+    fn prepare(artifact: Artifact) -> Result<Runtime, ArtifactError> {
         let function = match &artifact.safety {
             Safety::Table(t) => Function::Table(t.clone()),
             Safety::Classifier { model } => {

@@ -4,7 +4,7 @@
 
 use super::cautious::{self, Failure};
 use super::io;
-use super::verify::{build_mdp, load_model};
+use super::verify::{build_mdp, load_model, Format};
 use safespec::compiler::artifact::{self as build, TableSettings};
 use safespec::compiler::mdp;
 use safespec::exit;
@@ -15,16 +15,6 @@ use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe
 use safespec::verifier::solve::SolveOptions;
 use serde_json::{json, Value};
 use std::path::Path;
-
-/// Output format of the summary.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// One line for humans (stderr).
-    #[default]
-    Text,
-    /// A JSON summary on stdout (needs `--out`).
-    Json,
-}
 
 /// Arguments of `compile`.
 #[derive(Debug, clap::Args)]
@@ -49,7 +39,7 @@ pub struct Args {
     /// Write the artifact here (atomically); without it the artifact goes to stdout.
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: Option<String>,
-    /// Summary format.
+    /// Summary format: `text` (one line on stderr) or `json` (on stdout; needs `--out`).
     #[arg(long, value_enum, default_value_t)]
     pub format: Format,
 }
@@ -156,10 +146,12 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String), Failure> {
 
 fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String), Failure> {
     let sim = cautious::simulator_for(model)?;
-    let (mut ens, _) = cautious::plausible(sim.as_ref(), model, opts.observations.as_deref())?;
-    if let Some(b) = &opts.plausible {
-        ens = safespec::compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(|e| Failure::invalid(e.to_string()))?;
-    }
+    let ens = match &opts.plausible {
+        Some(b) => {
+            safespec::compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(|e| Failure::invalid(e.to_string()))?
+        }
+        None => cautious::plausible(sim.as_ref(), model, opts.observations.as_deref())?.0,
+    };
     if let Some(obs) = &opts.observations {
         data.push(file_ref("observations", obs)?.0);
     }

@@ -18,6 +18,7 @@ use safespec::compiler::search::analytic::{run as search_run, AnalyticProblem, R
 use safespec::compiler::search::{sampled, SearchProblem};
 use safespec::exit;
 use safespec::lang::model::{Dynamics, Model, ModelKind};
+use safespec::runtime::artifact::Artifact;
 use safespec::verifier::check::check_properties;
 use safespec::verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound, Class};
 use safespec::verifier::solve::SolveOptions;
@@ -149,7 +150,8 @@ pub fn run(args: &Args) -> u8 {
 type Outcome = Result<(Value, Option<Value>), String>;
 
 /// Compile the artifact and re-verify it through the runtime's loader, as CI would; adds the
-/// `compile` and `gate` rows and returns the gate's report.
+/// `compile` and `gate` rows and returns the gate's report with the artifact (`None` when there
+/// is nothing safe to ship).
 /// `heldout_grid`: points per axis of the held-out grid (physics scenes keep it small: one
 /// episode per point); `None` = the spec's or the default.
 fn gate(
@@ -160,7 +162,7 @@ fn gate(
     rows: &mut Vec<Row>,
     artifact: &mut Vec<(&'static str, String)>,
     heldout_grid: Option<u32>,
-) -> Result<Value, String> {
+) -> Result<(Value, Option<Artifact>), String> {
     progress("compiling the artifact");
     let fail = |f: cautious::Failure| f.message;
     let Some((art, text, summary)) = compile::build(&args.spec, src, model, opts).map_err(fail)? else {
@@ -171,7 +173,7 @@ fn gate(
             ok: true,
             text: "skipped: no shield meets the bound, so there is no safe artifact to ship".into(),
         });
-        return Ok(Value::Null);
+        return Ok((Value::Null, None));
     };
     rows.push(Row { stage: "compile", ok: true, text: format!("{summary}; sha256 {}", art.content_sha256) });
     progress("verifying the artifact (as `safespec verify --artifact` does)");
@@ -197,9 +199,8 @@ fn gate(
         .collect();
     rows.push(Row { stage: "gate", ok: verdict == "holds", text: format!("{verdict}: {}", list.join(", ")) });
     artifact.push(("artifact.json", text));
-    Ok(
-        json!({"content_sha256": art.content_sha256, "verdict": verdict, "properties": outcomes.iter().map(verify_artifact::Outcome::json).collect::<Vec<_>>()}),
-    )
+    let report = json!({"content_sha256": art.content_sha256, "verdict": verdict, "properties": outcomes.iter().map(verify_artifact::Outcome::json).collect::<Vec<_>>()});
+    Ok((report, Some(art)))
 }
 
 fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
@@ -247,7 +248,7 @@ fn discrete(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact
             ))
         ),
     });
-    let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
+    let (gate, _) = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
     let report = json!({
         "gate": gate,
         "states": m.num_states(),
@@ -291,7 +292,7 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
         });
     }
     if model.policy.is_none() {
-        let gate = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
+        let (gate, _) = gate(args, src, model, &Options { cells: 256, ..Options::default() }, rows, artifact, None)?;
         return Ok((json!({"safe_actions": safe_rep, "gate": gate}), None));
     }
     progress("searching for a better safe policy");
@@ -327,8 +328,8 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
     let acts: Vec<Value> = rep.actions.iter().map(|(s, a)| json!({"state": named(&states, s), "action": named(&actions, a)})).collect();
     let policy = json!({"spec": model.name, "theta": named(&rep.theta_names, &rep.theta)});
     let opts = Options { plausible: Some(rep.plausible.clone()), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
-    let gate = gate(args, src, model, &opts, rows, artifact, None)?;
-    if let Some(svg) = picture(model, &sim, &problem, &rep.theta, artifact) {
+    let (gate, art) = gate(args, src, model, &opts, rows, artifact, None)?;
+    if let Some(svg) = art.and_then(|a| picture(model, &sim, &problem, &rep.theta, &a)) {
         artifact.push(("safe_actions.svg", svg));
     }
     let report = json!({
@@ -349,16 +350,8 @@ fn expressions(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artif
 }
 
 /// The one-state, one-action picture of the artifact, the true system and the policy.
-fn picture(
-    model: &Model,
-    sim: &AnalyticSim,
-    problem: &AnalyticProblem<'_>,
-    theta: &[f64],
-    files: &[(&'static str, String)],
-) -> Option<String> {
+fn picture(model: &Model, sim: &AnalyticSim, problem: &AnalyticProblem<'_>, theta: &[f64], art: &Artifact) -> Option<String> {
     use safespec::compiler::sim::Simulator;
-    let text = files.iter().find(|(n, _)| *n == "artifact.json").map(|(_, t)| t)?;
-    let art = safespec::runtime::artifact::Artifact::from_json(text).ok()?;
     let ([s], [a]) = (art.variables.states.as_slice(), art.variables.actions.as_slice()) else { return None };
     let truth_p: Vec<f64> = model.params.iter().map(|p| p.true_value).collect::<Option<_>>()?;
     let top = match &art.safety {
@@ -381,7 +374,7 @@ fn picture(
             problem.action_at(&[x], theta).ok().and_then(|v| v.first().copied()).map(|u| (x, u))
         })
         .collect();
-    super::plot::table_svg(&art, &truth, &policy)
+    super::plot::table_svg(art, &truth, &policy)
 }
 
 fn scene(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &mut Vec<(&'static str, String)>) -> Outcome {
@@ -414,7 +407,7 @@ fn scene(args: &Args, src: &str, model: &Model, rows: &mut Vec<Row>, artifact: &
     let (gate, learning) = match learned {
         Some((svm, per)) => {
             let opts = Options { classifier_model: Some(svm), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
-            (gate(args, src, model, &opts, rows, artifact, Some(args.gate_grid))?, per)
+            (gate(args, src, model, &opts, rows, artifact, Some(args.gate_grid))?.0, per)
         }
         None => {
             rows.push(Row {

@@ -404,7 +404,7 @@ fn policy_safe(model: &Model, rt: &Runtime, name: &str) -> Result<Outcome, Failu
     // Not proven: look for a concrete unsafe rollout, and replay it before reporting it.
     let (states, actions, params) = cautious::var_names(model);
     let starts = start_states(model).map_err(|e| Failure::invalid(e.to_string()))?;
-    let horizon = problem_horizon(model);
+    let horizon = problem.horizon();
     for s0 in &starts {
         for p in &instances {
             let Some(trace) =
@@ -470,11 +470,4 @@ fn scene_policy(model: &Model, art: &Artifact, mut o: Outcome) -> Result<Outcome
         o.note = "not safe under the ensemble verdict, and no single unsafe episode replayed".into();
     }
     Ok(o)
-}
-
-fn problem_horizon(model: &Model) -> usize {
-    match model.objective.as_ref().map(|o| &o.kind) {
-        Some(safespec::lang::model::ObjectiveKind::Return { horizon, .. }) => (*horizon as usize).max(1),
-        _ => 1,
-    }
 }

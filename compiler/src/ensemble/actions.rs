@@ -12,7 +12,7 @@
 //! one by one, reported as points, never as intervals.
 
 use super::{Ensemble, EnsembleError};
-use crate::expr::Interval;
+use crate::expr::{widest_relative, Interval};
 use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 use rayon::prelude::*;
 use safespec_lang::model::Verdict;
@@ -165,9 +165,7 @@ pub fn proven_safe_intervals_over(
     let range_w = range.width().max(f64::MIN_POSITIVE);
     let tol = settings.rel_tolerance * range_w;
     let w0: Vec<f64> = params.iter().map(Interval::width).collect();
-    let rel_p = |b: &[Interval]| -> Option<(usize, f64)> {
-        b.iter().zip(&w0).enumerate().map(|(i, (x, w))| (i, if *w > 0.0 { x.width() / w } else { 0.0 })).max_by(|x, y| x.1.total_cmp(&y.1))
-    };
+    let rel_p = |b: &[Interval]| widest_relative(b, &w0);
     let mut out = Vec::new();
     let mut stack: Vec<(Interval, Vec<Vec<Interval>>)> = vec![(range, vec![params.to_vec()])];
     let mut spent = 0usize;

@@ -2,7 +2,7 @@
 //! arithmetic with bisection. Each sub-box ends proven safe, proven unsafe (then a concrete
 //! witness is returned), or too small / over budget — which counts as unsafe (cautious).
 
-use crate::expr::Interval;
+use crate::expr::{widest_relative, Interval};
 use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
 
 /// Limits of the bisection.
@@ -78,12 +78,7 @@ pub fn decide(
             return SoundVerdict::Unsafe { params: p, action: a, everywhere: false };
         }
         // Split the widest side relative to the original box.
-        let widest = b
-            .iter()
-            .zip(&widths)
-            .enumerate()
-            .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
-            .max_by(|x, y| x.1.total_cmp(&y.1));
+        let widest = widest_relative(&b, &widths);
         let Some((i, rel)) = widest else { return SoundVerdict::Unknown { params: b } };
         if rel <= limits.min_rel_width || spent >= limits.budget {
             return SoundVerdict::Unknown { params: b };

@@ -140,6 +140,16 @@ impl BoolSet {
     }
 }
 
+/// The axis of `b` that is widest relative to `reference` (the original box's widths; axes of
+/// zero reference width count as 0), with that relative width. Branch-and-bound splits here.
+pub fn widest_relative(b: &[Interval], reference: &[f64]) -> Option<(usize, f64)> {
+    b.iter()
+        .zip(reference)
+        .enumerate()
+        .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+}
+
 /// An interval value: a number range or a set of truth values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum IVal {

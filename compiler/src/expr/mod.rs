@@ -7,6 +7,6 @@ pub mod interval;
 pub mod program;
 pub mod scalar;
 
-pub use interval::{BoolSet, Interval};
+pub use interval::{widest_relative, BoolSet, Interval};
 pub use program::{CompileError, Layout, Program, RunError, RunErrorKind, StateRef};
 pub use scalar::{Dual, Scalar};

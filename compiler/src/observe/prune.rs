@@ -22,7 +22,7 @@
 use super::noise::{GaussianNoise, NoiseModel};
 use super::Observation;
 use crate::ensemble::{sampling, SamplingError};
-use crate::expr::Interval;
+use crate::expr::{widest_relative, Interval};
 use crate::sim::{IntervalSimulator, Simulator};
 use safespec_lang::model::Model;
 use thiserror::Error;
@@ -109,6 +109,21 @@ pub fn narrow(
     let s: Vec<Interval> = o.state.iter().map(|v| Interval::point(*v)).collect();
     let a: Vec<Interval> = o.action.iter().map(|v| Interval::point(*v)).collect();
     let target: Vec<Interval> = o.next.iter().map(|y| Interval { lo: y - tolerance(noise, *y), hi: y + tolerance(noise, *y) }).collect();
+    bisect_hull(bounds, limits, |b| {
+        let nb = isim.next_box(&s, &a, b);
+        if nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).any(|(n, t)| n.hi < t.lo || n.lo > t.hi)) {
+            return Some(false);
+        }
+        // Every parameter in `b` explains the observation: keep it whole, no need to split.
+        nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).all(|(n, t)| t.encloses(n))).then_some(true)
+    })
+}
+
+/// Branch and bound over sub-boxes of `bounds`: `test` drops a box (`Some(false)`), keeps it
+/// whole (`Some(true)`) or leaves it undecided (`None`), and undecided boxes are split along
+/// their relatively widest axis until `limits` stop it (then kept, cautiously). Returns the hull
+/// of the kept boxes; `None` when every box was dropped.
+fn bisect_hull(bounds: &[Interval], limits: PruneLimits, mut test: impl FnMut(&[Interval]) -> Option<bool>) -> Option<Vec<Interval>> {
     let widths: Vec<f64> = bounds.iter().map(Interval::width).collect();
     let mut hull: Option<Vec<Interval>> = None;
     let mut stack = vec![bounds.to_vec()];
@@ -118,20 +133,13 @@ pub fn narrow(
             continue;
         }
         spent += 1;
-        let nb = isim.next_box(&s, &a, &b);
-        if nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).any(|(n, t)| n.hi < t.lo || n.lo > t.hi)) {
+        let verdict = test(&b);
+        if verdict == Some(false) {
             continue;
         }
-        // Every parameter in `b` explains the observation: keep it whole, no need to split.
-        let inside = nb.as_ref().is_some_and(|nb| nb.iter().zip(&target).all(|(n, t)| t.encloses(n)));
-        let widest = b
-            .iter()
-            .zip(&widths)
-            .enumerate()
-            .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
-            .max_by(|x, y| x.1.total_cmp(&y.1));
+        let widest = widest_relative(&b, &widths);
         match widest {
-            Some((i, rel)) if !inside && rel > limits.min_rel_width && spent < limits.budget => {
+            Some((i, rel)) if verdict.is_none() && rel > limits.min_rel_width && spent < limits.budget => {
                 let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
                 let mut left = b.clone();
                 let mut right = b;
@@ -230,46 +238,7 @@ pub fn narrow_sum(
     if obs.is_empty() {
         return Some(bounds.to_vec());
     }
-    let widths: Vec<f64> = bounds.iter().map(Interval::width).collect();
-    let mut hull: Option<Vec<Interval>> = None;
-    let mut stack = vec![bounds.to_vec()];
-    let mut spent = 0usize;
-    while let Some(b) = stack.pop() {
-        if hull.as_ref().is_some_and(|h| h.iter().zip(&b).all(|(h, x)| h.encloses(x))) {
-            continue;
-        }
-        spent += 1;
-        let verdict = sum_test(isim, obs, &b, g);
-        if verdict == Some(false) {
-            continue;
-        }
-        let widest = b
-            .iter()
-            .zip(&widths)
-            .enumerate()
-            .map(|(i, (x, w0))| (i, if *w0 > 0.0 { x.width() / w0 } else { 0.0 }))
-            .max_by(|x, y| x.1.total_cmp(&y.1));
-        match widest {
-            Some((i, rel)) if verdict.is_none() && rel > limits.min_rel_width && spent < limits.budget => {
-                let Some((l, r)) = b.get(i).map(Interval::split) else { continue };
-                let mut left = b.clone();
-                let mut right = b;
-                if let (Some(x), Some(y)) = (left.get_mut(i), right.get_mut(i)) {
-                    *x = l;
-                    *y = r;
-                }
-                stack.push(right);
-                stack.push(left);
-            }
-            _ => {
-                hull = Some(match hull {
-                    None => b,
-                    Some(h) => h.iter().zip(&b).map(|(p, q)| p.hull(q)).collect(),
-                });
-            }
-        }
-    }
-    hull
+    bisect_hull(bounds, limits, |b| sum_test(isim, obs, b, g))
 }
 
 /// Whether the point simulator with `params` passes both tests of `g` on `obs`.

@@ -162,6 +162,11 @@ impl<'m> AnalyticProblem<'m> {
         Ok(problem)
     }
 
+    /// Steps of a rollout: the objective's horizon, else the `policy safe` property's (≥ 1).
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
     /// Replace the plausible box and its instances (after pruning); an empty instance list
     /// stands for the box's midpoint.
     pub fn set_plausible(&mut self, bounds: Vec<Interval>, instances: Vec<Vec<f64>>) {

@@ -114,8 +114,8 @@ impl PolicyPrograms {
         Ok((a, jac))
     }
 
-    /// The unclipped mean of one action expression in `state`.
-    pub fn action_mean(&self, p: &ActionProgram, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+    /// The program inputs for `state` and `theta` (other slots zero).
+    fn inputs(&self, state: &[f64], theta: &[f64]) -> Vec<f64> {
         let l = self.layout;
         let mut inp = vec![0.0; l.len()];
         for (k, v) in state.iter().enumerate() {
@@ -128,26 +128,21 @@ impl PolicyPrograms {
                 *slot = *t;
             }
         }
+        inp
+    }
+
+    /// The unclipped mean of one action expression in `state`.
+    pub fn action_mean(&self, p: &ActionProgram, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+        let inp = self.inputs(state, theta);
         let mut regs = vec![0.0; self.scratch];
         p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))
     }
 
     /// The (clipped) action the policy takes in `state`.
     pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
-        let l = self.layout;
-        let mut inp = vec![0.0; l.len()];
-        for (k, v) in state.iter().enumerate() {
-            if let Some(slot) = inp.get_mut(l.state(k)) {
-                *slot = *v;
-            }
-        }
-        for (k, t) in theta.iter().enumerate() {
-            if let Some(slot) = inp.get_mut(l.theta(k)) {
-                *slot = *t;
-            }
-        }
+        let inp = self.inputs(state, theta);
         let mut regs = vec![0.0; self.scratch];
-        let mut a = vec![0.0; l.actions];
+        let mut a = vec![0.0; self.layout.actions];
         for p in &self.actions {
             let u = p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?.clamp(p.lo, p.hi);
             if let Some(slot) = a.get_mut(p.action) {
