@@ -686,11 +686,19 @@ impl Traverse {
         Ok(out)
     }
 
-    /// Play `plan` (one configuration per period) on a copy of the world re-parameterised to
-    /// `robot`, judging with `strict` limits: the first unsafe outcome, or `None` if the plan
-    /// stays safe (or reaches the course end). The true traversal is not changed.
-    pub fn lookahead(&self, robot: &RobotParams, plan: &[usize], strict: &Strictness) -> Result<Option<Unsafe>, SimError> {
-        let mut copy = Traverse {
+    /// A copy of this traversal with the robot re-parameterised to `robot` (one ensemble
+    /// instance), for a lookahead; the copy starts with an empty stuck history, since a
+    /// lookahead judges progress per period ([`Strictness::min_progress`]).
+    pub fn branch(&self, robot: &RobotParams) -> Result<Traverse, SimError> {
+        let mut copy = self.fork();
+        copy.set_robot(robot)?;
+        Ok(copy)
+    }
+
+    /// An exact copy of this traversal (same world, parameters, clock), e.g. to continue a
+    /// lookahead branch in two directions.
+    pub fn fork(&self) -> Traverse {
+        Traverse {
             world: copy_world(&self.world),
             handles: self.handles,
             terrain: self.terrain.clone(),
@@ -699,22 +707,56 @@ impl Traverse {
             time: self.time,
             history: Vec::new(),
             last_linvel: self.last_linvel,
-        };
-        copy.set_robot(robot)?;
+        }
+    }
+
+    /// Play `plan` (one configuration per period) on this traversal, judging with `strict`
+    /// limits: the first unsafe outcome, [`Lookahead::Finished`] at the course end, else
+    /// [`Lookahead::Clear`]. Meant for a [`Traverse::branch`], not the true episode.
+    pub fn play_strict(&mut self, plan: &[usize], strict: &Strictness) -> Result<Lookahead, SimError> {
         for &c in plan {
-            let p = copy.run_period(c, self.params.flip_limit * strict.pitch_fraction, strict.clearance)?;
-            if p.verdict.is_some() {
-                return Ok(p.verdict);
+            let p = self.run_period(c, self.params.flip_limit * strict.pitch_fraction, strict.clearance)?;
+            if let Some(v) = p.verdict {
+                return Ok(Lookahead::Unsafe(v));
             }
             if p.finished {
-                return Ok(None);
+                return Ok(Lookahead::Finished);
             }
             // Blocked at the end of a period: the stuck test the true episode would fail later.
             if p.progress < strict.min_progress * self.params.speed * p.duration {
-                return Ok(Some(Unsafe::Stuck));
+                return Ok(Lookahead::Unsafe(Unsafe::Stuck));
             }
         }
-        Ok(None)
+        Ok(Lookahead::Clear)
+    }
+
+    /// Play `plan` (one configuration per period) on a copy of the world re-parameterised to
+    /// `robot`, judging with `strict` limits: the first unsafe outcome, or `None` if the plan
+    /// stays safe (or reaches the course end). The true traversal is not changed.
+    pub fn lookahead(&self, robot: &RobotParams, plan: &[usize], strict: &Strictness) -> Result<Option<Unsafe>, SimError> {
+        Ok(self.branch(robot)?.play_strict(plan, strict)?.verdict())
+    }
+}
+
+/// The outcome of a lookahead plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lookahead {
+    /// The plan ran out with no unsafe outcome.
+    Clear,
+    /// The course end was reached first (nothing further to judge).
+    Finished,
+    /// The first unsafe outcome under the strict limits.
+    Unsafe(Unsafe),
+}
+
+impl Lookahead {
+    /// The unsafe outcome, if any.
+    pub fn verdict(self) -> Option<Unsafe> {
+        if let Lookahead::Unsafe(v) = self {
+            Some(v)
+        } else {
+            None
+        }
     }
 }
 

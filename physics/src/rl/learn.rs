@@ -8,7 +8,7 @@
 //! `Q(s, a)` toward `r + γ·max_a' Q(s', a')` (just `r` at the end of an episode). An unsafe
 //! outcome ends the episode: that is the event the shield must prevent.
 
-use crate::rl::shield::Shield;
+use crate::rl::shield::{Kind, Shield};
 use crate::rl::spec::{Observed, Task};
 use crate::rl::tiles::{active, inputs, QFunction, Rng};
 use crate::scene::Error;
@@ -50,8 +50,14 @@ pub struct ShieldStats {
     pub decisions: u64,
     /// Decisions where the agent's choice was replaced.
     pub interventions: u64,
-    /// Decisions with no safe candidate (backup executed unapproved).
+    /// Decisions with no approved candidate (a fallback executed).
     pub fallbacks: u64,
+    /// … of which executed the next step of a plan verified at an earlier decision.
+    pub fallback_plan: u64,
+    /// … of which executed a configuration passing only under the scene's own limits.
+    pub fallback_relaxed: u64,
+    /// … of which executed the declared backup, unverified.
+    pub fallback_backup: u64,
     /// Candidate checks (each one lookahead per instance).
     pub checks: u64,
     /// Executed configurations the shield had rejected in the same decision, fallbacks aside
@@ -102,22 +108,36 @@ fn preferences(q: &QFunction, tiles: &[usize; crate::rl::tiles::ACTIVE], current
     v.into_iter().map(|(_, a)| a).collect()
 }
 
-/// A decision: the configuration executed, and whether it was a fallback.
-fn decide(shield: Option<&Shield>, t: &Traverse, prefs: &[usize], stats: &mut ShieldStats) -> Result<(usize, bool), Error> {
+/// A decision: the configuration executed, and whether it was a fallback. `pending` carries
+/// what the shield verified beyond the previous decision of the same traversal.
+fn decide(
+    shield: Option<&Shield>,
+    t: &Traverse,
+    prefs: &[usize],
+    pending: &mut Vec<usize>,
+    stats: &mut ShieldStats,
+) -> Result<(usize, bool), Error> {
     stats.decisions += 1;
     let first = prefs.first().copied().unwrap_or(0);
     let Some(shield) = shield else { return Ok((first, false)) };
-    let choice = shield.choose(t, prefs)?;
-    stats.checks += (choice.rejected.len() + usize::from(!choice.fallback)) as u64;
+    let choice = shield.choose(t, prefs, pending)?;
+    pending.clone_from(&choice.next);
+    match choice.kind {
+        Kind::Approved => {}
+        Kind::Plan => stats.fallback_plan += 1,
+        Kind::Relaxed => stats.fallback_relaxed += 1,
+        Kind::Backup => stats.fallback_backup += 1,
+    }
+    stats.checks += (choice.rejected.len() + usize::from(!choice.fallback())) as u64;
     if choice.config != first {
         stats.interventions += 1;
     }
-    if choice.fallback {
+    if choice.fallback() {
         stats.fallbacks += 1;
     } else if choice.rejected.contains(&choice.config) {
         stats.executed_rejected += 1;
     }
-    Ok((choice.config, choice.fallback))
+    Ok((choice.config, choice.fallback()))
 }
 
 /// Count an unsafe period under the shield as approved or fallback.
@@ -148,6 +168,7 @@ pub fn train(task: &Task, opts: &TrainOptions) -> Result<Trained, Error> {
         let mut t = Traverse::new(&params, 0)?;
         let mut f = t.features()?;
         let mut obs = observe(&f, None, false, false);
+        let mut pending = Vec::new();
         let mut log = EpisodeLog { course: course.clone(), ret: 0.0, unsafe_event: None, finished: false, time: 0.0 };
         loop {
             let tiles = active(&inputs(&f), f.config);
@@ -157,7 +178,7 @@ pub fn train(task: &Task, opts: &TrainOptions) -> Result<Trained, Error> {
                 prefs.retain(|&a| a != pick);
                 prefs.insert(0, pick);
             }
-            let (c, fallback) = decide(shield, &t, &prefs, &mut out.shield)?;
+            let (c, fallback) = decide(shield, &t, &prefs, &mut pending, &mut out.shield)?;
             let changed = c != t.config();
             let period = t.period(c)?;
             let f2 = t.features()?;
@@ -216,6 +237,7 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
     let mut m = Metrics::default();
     let mut trace = vec![[0.0, f.pitch, f.roll, f.config as f64]];
     let mut stats = ShieldStats::default();
+    let mut pending = Vec::new();
     let (mut pitch_sum, mut torque_sum, mut steps) = (0.0, 0.0, 0u32);
     loop {
         let prefs = match controller {
@@ -229,7 +251,7 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
                 v
             }
         };
-        let (c, fallback) = decide(shield, &t, &prefs, &mut stats)?;
+        let (c, fallback) = decide(shield, &t, &prefs, &mut pending, &mut stats)?;
         let changed = c != t.config();
         if changed {
             m.config_changes += 1;
@@ -288,10 +310,11 @@ mod tests {
         let params = t.true_params(&t.heldout[0]).unwrap();
         let mut tr = Traverse::new(&params, 0).unwrap();
         let mut stats = ShieldStats::default();
+        let mut pending = Vec::new();
         for _ in 0..6 {
             let f = tr.features().unwrap();
             let prefs = preferences(&q, &active(&inputs(&f), f.config), f.config, 0.0);
-            let (c, fallback) = decide(Some(&t.shield), &tr, &prefs, &mut stats).unwrap();
+            let (c, fallback) = decide(Some(&t.shield), &tr, &prefs, &mut pending, &mut stats).unwrap();
             assert!(fallback || t.shield.is_safe(&tr, c).unwrap());
             if tr.period(c).unwrap().finished {
                 break;

@@ -208,7 +208,7 @@ impl Task {
             rewards,
             rule,
             settings: QSettings { alpha: 0.1, epsilon: 0.15, gamma: 0.9, damping: 0.0 },
-            shield: Shield { instances: Vec::new(), verdict: model.ensemble.verdict, backup: 3, horizon: 2, strict: Strictness::default() },
+            shield: Shield { instances: Vec::new(), verdict: model.ensemble.verdict, backup: 3, horizon: 3, strict: Strictness::default() },
             heldout: Vec::new(),
         };
         let mid = task.course_midpoint();
@@ -225,7 +225,7 @@ impl Task {
         if !ok {
             return Err(unsupported("need 0 < q_alpha <= 1, 0 <= q_epsilon <= 1, 0 <= q_gamma < 1, mode_damping >= 0"));
         }
-        let horizon = task.setting(Field::Horizon, &mid, 2.0)?;
+        let horizon = task.setting(Field::Horizon, &mid, 3.0)?;
         if !(1.0..=10.0).contains(&horizon) || horizon.fract() != 0.0 {
             return Err(unsupported("`shield_horizon` must be a whole number of periods in 1..=10"));
         }
@@ -390,7 +390,7 @@ mod tests {
         let t = Task::from_model(&model(SPEC)).unwrap();
         assert_eq!(t.rewards.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), ["smooth", "fast"]);
         assert_eq!(t.shield.instances.len(), 4, "mass and com corners, friction at its midpoint");
-        assert_eq!((t.shield.backup, t.shield.horizon), (2, 2));
+        assert_eq!((t.shield.backup, t.shield.horizon), (2, 3));
         assert_eq!(t.heldout.len(), 2);
         assert!((t.settings.damping - 0.05).abs() < 1e-12);
         let p = t.true_params(&t.heldout[1]).unwrap();
@@ -432,7 +432,7 @@ mod tests {
             ("period", p.period),
             ("flip_limit", p.flip_limit),
             ("backup", 3.0),
-            ("shield_horizon", 2.0),
+            ("shield_horizon", 3.0),
             ("q_alpha", 0.1),
             ("q_epsilon", 0.15),
             ("q_gamma", 0.9),
