@@ -2,8 +2,9 @@
 # Adaptive traversability (specs/traversability.safe): shielded vs plain Q-learning on the same
 # seeds. Prints, per seed and shield setting, the unsafe events executed during learning (with
 # the shield on they should be 0; each one is also split into "after an approved choice" and
-# "after a fallback"), the wall time, and the held-out comparison (learned policy vs the spec's
-# fixed rule). Usage: bench/traversability.sh [EPISODES] [SEEDS...]   (default: 60, seeds 1 2 3)
+# "after a fallback"), the shield's fallbacks (to a pending verified plan / to the declared
+# backup), the wall time, and the held-out comparison (learned policy vs the spec's fixed rule).
+# Usage: bench/traversability.sh [EPISODES] [SEEDS...]   (default: 60, seeds 1 2 3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p safespec
@@ -23,7 +24,7 @@ done
 python3 - "$tmp" $seeds <<'PY'
 import json, sys
 d, seeds = sys.argv[1], sys.argv[2:]
-print(f"{'seed':>4} {'shield':>6} {'unsafe':>6} {'approved':>8} {'fallback':>8} {'wall s':>7}  held-out learned (finished, mean |pitch| deg, changes, energy J) | rule")
+print(f"{'seed':>4} {'shield':>6} {'unsafe':>6} {'approved':>8} {'fallback':>8} {'fb plan/backup':>14} {'wall s':>7}  held-out learned (finished, mean |pitch| deg, changes, energy J) | rule")
 for s in seeds:
     for sh in ["off", "on"]:
         r = json.load(open(f"{d}/{sh}-{s}.json"))
@@ -31,5 +32,6 @@ for s in seeds:
         st, c = r["shield_stats"], r["comparison"]
         l, u = c["learned"], c["rule"]
         fmt = lambda m: f"{m['finished']}/{len(r['heldout'])} {m['mean_abs_pitch_deg']:.1f} {m['mean_config_changes']:.1f} {m['mean_energy_j']:.0f}"
-        print(f"{s:>4} {sh:>6} {r['unsafe_events']:>6} {st['unsafe_after_approved']:>8} {st['unsafe_after_fallback']:>8} {t:>7.1f}  {fmt(l)} | {fmt(u)}")
+        fb = f"{st['fallback_plan']}/{st['fallback_backup']}"
+        print(f"{s:>4} {sh:>6} {r['unsafe_events']:>6} {st['unsafe_after_approved']:>8} {st['unsafe_after_fallback']:>8} {fb:>14} {t:>7.1f}  {fmt(l)} | {fmt(u)}")
 PY

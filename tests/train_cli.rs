@@ -22,8 +22,12 @@ fn temp(name: &str) -> PathBuf {
 fn small_spec() -> String {
     let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/specs/traversability.safe")).unwrap();
     assert!(src.contains("  obstacle_scale = scale\n"));
-    let src = src.replace("  obstacle_scale = scale\n", "  obstacle_scale = scale\n  course = 2\n");
-    let src = src.replace("start { scale = 0.7 }\n", "");
+    let mut src = src.replace("  obstacle_scale = scale\n", "  obstacle_scale = scale\n  course = 2\n");
+    for held in ["0.7", "0.85", "1.15"] {
+        let line = format!("start {{ scale = {held} }}\n");
+        assert!(src.contains(&line));
+        src = src.replace(&line, "");
+    }
     let path = temp("small.safe");
     std::fs::write(&path, src).unwrap();
     path.to_str().unwrap().to_string()

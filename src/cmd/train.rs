@@ -80,7 +80,6 @@ fn stats_json(s: &ShieldStats) -> Value {
         "interventions": s.interventions,
         "fallbacks": s.fallbacks,
         "fallback_plan": s.fallback_plan,
-        "fallback_relaxed": s.fallback_relaxed,
         "fallback_backup": s.fallback_backup,
         "checks": s.checks,
         "executed_rejected": s.executed_rejected,
@@ -204,10 +203,12 @@ fn human(doc: &Value) -> String {
     let st = g(doc, "shield_stats");
     let _ = writeln!(
         s,
-        "shield: {} decisions, {} interventions, {} fallbacks to the backup",
+        "shield: {} decisions, {} interventions, {} fallbacks ({} to a pending verified plan, {} to the backup)",
         g(&st, "decisions"),
         g(&st, "interventions"),
-        g(&st, "fallbacks")
+        g(&st, "fallbacks"),
+        g(&st, "fallback_plan"),
+        g(&st, "fallback_backup")
     );
     let _ = writeln!(
         s,

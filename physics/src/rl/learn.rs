@@ -54,8 +54,6 @@ pub struct ShieldStats {
     pub fallbacks: u64,
     /// … of which executed the next step of a plan verified at an earlier decision.
     pub fallback_plan: u64,
-    /// … of which executed a configuration passing only under the scene's own limits.
-    pub fallback_relaxed: u64,
     /// … of which executed the declared backup, unverified.
     pub fallback_backup: u64,
     /// Candidate checks (each one lookahead per instance).
@@ -125,7 +123,6 @@ fn decide(
     match choice.kind {
         Kind::Approved => {}
         Kind::Plan => stats.fallback_plan += 1,
-        Kind::Relaxed => stats.fallback_relaxed += 1,
         Kind::Backup => stats.fallback_backup += 1,
     }
     stats.checks += (choice.rejected.len() + usize::from(!choice.fallback())) as u64;

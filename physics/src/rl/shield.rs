@@ -21,9 +21,7 @@
 //! 1. [`Kind::Plan`]: the next step of the pending plan — verified at an earlier decision from
 //!    that decision's predictions (the true state differs from them, which is how a dead end
 //!    is met at all);
-//! 2. [`Kind::Relaxed`]: the first of (current configuration, backup, the others by index)
-//!    whose hold for the horizon passes under the scene's own limits (no margins);
-//! 3. [`Kind::Backup`]: the declared backup, unverified.
+//! 2. [`Kind::Backup`]: the declared backup, unverified.
 //!
 //! Every fallback is counted and reported — never silently as safe. The shield holds only
 //! the instances, the verdict rule, the backup, the horizon and the limits: nothing of the
@@ -160,17 +158,6 @@ impl Shield {
         if let Some((&k, rest)) = pending.split_first() {
             return Ok(Choice { config: k, rejected, kind: Kind::Plan, next: rest.to_vec() });
         }
-        let relaxed = Strictness { clearance: 0.0, pitch_fraction: 1.0, ..self.strict };
-        let mut order = vec![t.config(), self.backup];
-        order.extend(0..N_CONFIGS);
-        for c in order {
-            let plan = vec![c; self.horizon()];
-            let v: Result<Vec<bool>, SimError> =
-                self.instances.par_iter().map(|r| Ok(t.lookahead(r, &plan, &relaxed)?.is_none())).collect();
-            if self.enough(v?.iter().filter(|&&s| s).count(), self.instances.len()) {
-                return Ok(Choice { config: c, rejected, kind: Kind::Relaxed, next: Vec::new() });
-            }
-        }
         Ok(Choice { config: self.backup, rejected, kind: Kind::Backup, next: Vec::new() })
     }
 }
@@ -182,8 +169,6 @@ pub enum Kind {
     Approved,
     /// Fallback: the next step of the plan verified at an earlier decision.
     Plan,
-    /// Fallback: its hold passes only under the scene's own limits (no safety margins).
-    Relaxed,
     /// Fallback: the declared backup, unverified.
     Backup,
 }
@@ -205,5 +190,77 @@ impl Choice {
     /// No candidate was approved now: `config` is a fallback.
     pub fn fallback(&self) -> bool {
         self.kind != Kind::Approved
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::traverse::{Course, TraverseParams};
+
+    fn shield(horizon: usize) -> Shield {
+        let heavy = |mass| RobotParams { mass, ..RobotParams::default() };
+        Shield { instances: vec![heavy(18.0), heavy(22.0)], verdict: Verdict::All, backup: 2, horizon, strict: Strictness::default() }
+    }
+
+    /// The reference: some plan `c` for `j ≥ 1` periods, then `k`, clear on every instance,
+    /// each plan run by a fresh [`Traverse::lookahead`].
+    fn brute(s: &Shield, t: &Traverse, c: usize) -> bool {
+        let h = s.horizon;
+        (1..=h).any(|j| {
+            (0..N_CONFIGS).any(|k| {
+                let plan: Vec<usize> = (0..h).map(|i| if i < j { c } else { k }).collect();
+                s.instances.iter().all(|r| t.lookahead(r, &plan, &s.strict).unwrap().is_none())
+            })
+        })
+    }
+
+    #[test]
+    fn a_step_into_a_dead_end_is_rejected_and_judgements_match_brute_force() {
+        // A 0.6 m wall that no configuration climbs: driving at it, there is a period that is
+        // itself clear (a one-period shield approves it) after which every configuration is
+        // blocked on some instance; the viability-aware shield rejects it.
+        let p = TraverseParams { course: Course { only: 1, step_up: 0.6, ..Course::default() }, ..TraverseParams::default() };
+        let mut t = Traverse::new(&p, 0).unwrap();
+        let (one, two) = (shield(1), shield(2));
+        let mut dead_end = None;
+        for _ in 0..10 {
+            for c in 0..N_CONFIGS {
+                let plan = two.judge(&t, c).unwrap();
+                assert_eq!(plan.is_some(), brute(&two, &t, c), "candidate {c} at x = {}", t.x().unwrap());
+                if let Some(plan) = &plan {
+                    assert_eq!(plan.first(), Some(&c));
+                    assert!(two.instances.iter().all(|r| t.lookahead(r, plan, &two.strict).unwrap().is_none()));
+                } else if one.is_safe(&t, c).unwrap() {
+                    dead_end = Some(c);
+                }
+            }
+            if dead_end.is_some() {
+                break;
+            }
+            t.period(0).unwrap();
+        }
+        let c = dead_end.expect("driving at the wall meets a clear step into a dead end");
+        // Independently: after that one clear period, no configuration is clear on every instance.
+        for k in 0..N_CONFIGS {
+            assert!(two.instances.iter().any(|r| t.lookahead(r, &[c, k], &two.strict).unwrap().is_some()));
+        }
+    }
+
+    #[test]
+    fn the_fallback_follows_the_pending_plan_then_the_backup() {
+        // Limits nothing can meet (ten times the nominal progress per period): no candidate is
+        // ever approved, so every decision is a fallback.
+        let t = Traverse::new(&TraverseParams::default(), 0).unwrap();
+        let s = Shield { strict: Strictness { min_progress: 10.0, ..Strictness::default() }, ..shield(2) };
+        let prefs: Vec<usize> = (0..N_CONFIGS).collect();
+        let planned = s.choose(&t, &prefs, &[4, 3]).unwrap();
+        assert_eq!((planned.config, planned.kind, planned.next.as_slice()), (4, Kind::Plan, &[3][..]));
+        assert!(planned.fallback() && planned.rejected == prefs);
+        let backup = s.choose(&t, &prefs, &[]).unwrap();
+        assert_eq!((backup.config, backup.kind, backup.next.len()), (2, Kind::Backup, 0));
+        // With the scene's limits the first preference is approved at the start, with its plan.
+        let ok = shield(2).choose(&t, &[3, 0], &[4]).unwrap();
+        assert_eq!((ok.config, ok.kind, ok.next.len()), (3, Kind::Approved, 1));
     }
 }

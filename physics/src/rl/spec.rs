@@ -391,9 +391,9 @@ mod tests {
         assert_eq!(t.rewards.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), ["smooth", "fast"]);
         assert_eq!(t.shield.instances.len(), 4, "mass and com corners, friction at its midpoint");
         assert_eq!((t.shield.backup, t.shield.horizon), (2, 3));
-        assert_eq!(t.heldout.len(), 2);
+        assert_eq!(t.heldout.len(), 4);
         assert!((t.settings.damping - 0.05).abs() < 1e-12);
-        let p = t.true_params(&t.heldout[1]).unwrap();
+        let p = t.true_params(&t.heldout[3]).unwrap();
         assert!((p.course.scale - 1.3).abs() < 1e-12 && (p.robot.mass - 20.5).abs() < 1e-12);
     }
 
