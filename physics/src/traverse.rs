@@ -695,8 +695,8 @@ impl Traverse {
         Ok(copy)
     }
 
-    /// An exact copy of this traversal (same world, parameters, clock), e.g. to continue a
-    /// lookahead branch in two directions.
+    /// A copy of this traversal (same world, parameters and clock; empty stuck history, as
+    /// for [`Traverse::branch`]), e.g. to continue a lookahead branch in two directions.
     pub fn fork(&self) -> Traverse {
         Traverse {
             world: copy_world(&self.world),

@@ -157,6 +157,12 @@ fn go(args: &Args) -> Result<u8, Failure> {
         "verdict": cautious::verdict_name(task.shield.verdict),
         "backup": CONFIGS.get(task.shield.backup).map_or("?", |c| c.name),
         "horizon_periods": task.shield.horizon,
+        "plan": "candidate for at least one period, then at most one switch; fallback: pending verified plan, else backup",
+        "limits": {
+            "clearance_m": task.shield.strict.clearance,
+            "pitch_fraction": task.shield.strict.pitch_fraction,
+            "min_progress": task.shield.strict.min_progress,
+        },
     });
     let doc = json!({
         "spec": model.name,
