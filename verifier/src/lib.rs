@@ -17,3 +17,4 @@ pub mod linear;
 pub mod policy;
 pub mod scc;
 pub mod solve;
+pub mod sweep;

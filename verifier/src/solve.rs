@@ -21,6 +21,7 @@
 use crate::graph::{self, Preds};
 use crate::linear::{self, Limits, System};
 use crate::scc::{mecs, SccScratch};
+use crate::sweep::Packed;
 use safespec_compiler::mdp::{Mdp, OptDir};
 use serde::Serialize;
 
@@ -55,10 +56,10 @@ impl Default for SolveOptions {
             epsilon: 1e-6,
             stall_sweeps: 1000,
             exact_after: 32,
-            exact_limit: usize::MAX,
+            exact_limit: 200_000,
             direct: Limits::default(),
             max_sweeps: 200_000,
-            max_work: 2_000_000_000,
+            max_work: 50_000_000_000,
         }
     }
 }
@@ -165,6 +166,10 @@ fn get(v: &[bool], i: usize) -> bool {
 
 fn at(v: &[f64], i: usize) -> f64 {
     v.get(i).copied().unwrap_or(0.0)
+}
+
+fn at_usize(v: &[usize], i: usize) -> usize {
+    v.get(i).copied().unwrap_or(i)
 }
 
 fn put(v: &mut [f64], i: usize, x: f64) {
@@ -453,60 +458,78 @@ impl Problem<'_> {
         }
         let mut sweeps = 0u64;
         let has_upper = self.cost.is_none();
+        let maximise = self.opt == OptDir::Max;
         let mut next_guess = 8u64;
         let mut exact_tries = 0u32;
         let mut ovi_failed = false;
         let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
         let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
+        let node = |i: u32| comp.nodes.get(i as usize).copied().unwrap_or(0) as usize;
+        let mut order: Vec<u32> = (0..comp.nodes.len()).map(|i| u32::try_from(i).unwrap_or(u32::MAX)).collect();
+        let mut packed = self.pack(comp, pos, order.clone(), lower, upper);
+        let load = |packed: &Packed, v: &[f64]| -> Vec<f64> { packed.node_at.iter().map(|&i| at(v, node(i))).collect() };
+        let (mut lo, mut hi) = (load(&packed, lower), load(&packed, upper));
+        let mut pol: Vec<u32> = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
+        let (zeros, caps) = (vec![0.0; lo.len()], vec![if has_upper { 1.0 } else { f64::INFINITY }; lo.len()]);
+        // Copy the packed values back into the per-state arrays.
+        let store = |packed: &Packed, lo: &[f64], hi: &[f64], pol: &[u32], lower: &mut [f64], upper: &mut [f64], policy: &mut [u32]| {
+            for (p, &i) in packed.node_at.iter().enumerate() {
+                let s = node(i);
+                put(lower, s, at(lo, p));
+                put(upper, s, at(hi, p));
+                if let (Some(slot), Some(&c)) = (policy.get_mut(s), pol.get(p)) {
+                    *slot = c;
+                }
+            }
+        };
         loop {
             sweeps += 1;
-            // The plain upper iteration is only a fallback (the optimistic guess below usually
-            // closes the gap much sooner), so it runs on every 8th sweep.
-            let iterate_upper = has_upper && sweeps.is_multiple_of(8);
-            let mut done = has_upper;
-            let mut delta_lo: f64 = 0.0;
-            let mut max_lo: f64 = 0.0;
-            for (i, &node) in comp.nodes.iter().enumerate() {
-                let s = node as usize;
-                let (l, c) = self.update(comp, i, lower);
-                let old = at(lower, s);
-                let l = l.max(old);
-                delta_lo = delta_lo.max(l - old);
-                max_lo = max_lo.max(l);
-                put(lower, s, l);
-                if let Some(p) = sol.policy.get_mut(s) {
-                    *p = c;
-                }
-                let h = if iterate_upper {
-                    let (h, _) = self.update(comp, i, upper);
-                    let h = h.min(at(upper, s)).max(l);
-                    put(upper, s, h);
-                    h
-                } else {
-                    at(upper, s)
-                };
-                done &= met(l, h, eps);
+            // (From sweep 64 on: the first policy-iteration try, at `exact_after`, starts from
+            // the greedy policy of the distance-ordered sweeps, which is the better start.)
+            if has_upper && (sweeps.is_power_of_two() && sweeps >= 64 || sweeps.is_multiple_of(512)) {
+                // Re-sort by descending lower bound: probabilities flow from high values (near
+                // the target) to low ones, so a sweep in this order carries new information
+                // down the whole value landscape instead of one state per sweep.
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
+                packed = self.pack(comp, pos, order.clone(), lower, upper);
+                (lo, hi) = (load(&packed, lower), load(&packed, upper));
+                pol = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
             }
+            let st = packed.sweep(&mut lo, false, maximise, true, &zeros, &caps, Some(&mut pol));
+            // The plain upper iteration is only a fallback (the guesses below usually close the
+            // gap much sooner), so it runs on every 8th sweep.
+            if has_upper && sweeps.is_multiple_of(8) {
+                packed.sweep(&mut hi, true, maximise, false, &lo, &caps, None);
+            }
+            let done = has_upper && lo.iter().zip(&hi).all(|(&l, &h)| met(l, h.max(l), eps));
             if done {
                 break;
             }
+            let (delta_lo, max_lo) = (st.delta, st.max);
             if has_upper && sweeps >= next_guess && (delta_lo <= 0.5 * eps * max_lo || delta_lo <= 1e-17) {
-                if self.optimistic(comp, lower, upper) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let ok = if maximise { self.grouped_upper(comp, pos, &order, lower, upper) } else { self.optimistic(comp, lower, upper) };
+                hi = load(&packed, upper);
+                if ok {
                     break;
                 }
-                next_guess = sweeps + sweeps.max(8);
+                next_guess = sweeps + if maximise { 16 } else { sweeps.max(8) };
                 ovi_failed = true;
             }
             let stalled =
                 sweeps == self.opts.exact_after || std::mem::take(&mut ovi_failed) || sweeps.is_multiple_of(self.opts.stall_sweeps.max(1));
-            let lower_settled =
-                !has_upper && delta_lo <= eps * 1e-3 * comp.nodes.iter().map(|&s| at(lower, s as usize)).fold(0.0, f64::max);
+            let lower_settled = !has_upper && delta_lo <= eps * 1e-3 * max_lo;
             let may_exact = exact_tries < 2 && comp.nodes.len() <= self.opts.exact_limit;
             if (stalled || lower_settled) && may_exact {
-                if self.exact(comp, pos, lower, upper, sol) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let exact = self.exact(comp, pos, lower, upper, sol);
+                (lo, hi) = (load(&packed, lower), load(&packed, upper));
+                pol = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
+                if exact {
                     sol.exact_components += 1;
-                    for &node in &comp.nodes {
-                        if let Some(e) = sol.exact.get_mut(node as usize) {
+                    for &n in &comp.nodes {
+                        if let Some(e) = sol.exact.get_mut(n as usize) {
                             *e = true;
                         }
                     }
@@ -519,7 +542,212 @@ impl Problem<'_> {
                 break;
             }
         }
+        store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
         sol.sweeps += sweeps;
+    }
+
+    /// Pack the component in `order` (node indices) with its exits at their current bounds.
+    fn pack(&self, comp: &Component, pos: &[u32], order: Vec<u32>, lower: &[f64], upper: &[f64]) -> Packed {
+        let mut position = vec![u32::MAX; comp.nodes.len()];
+        for (p, &i) in order.iter().enumerate() {
+            if let Some(x) = position.get_mut(i as usize) {
+                *x = u32::try_from(p).unwrap_or(u32::MAX);
+            }
+        }
+        let local = |t: usize| -> Option<u32> {
+            let r = self.rep(t);
+            pos.get(r).copied().filter(|&p| p != u32::MAX).and_then(|i| position.get(i as usize).copied())
+        };
+        let nodes = order.clone();
+        Packed::new(order, |p| {
+            let i = nodes.get(p).copied().unwrap_or(0) as usize;
+            self.node_choices(comp, i)
+                .iter()
+                .map(|&c| {
+                    let trans = self
+                        .mdp
+                        .dist(c as usize)
+                        .map(|(t, pr)| {
+                            let r = self.rep(t);
+                            (local(t).ok_or((at(lower, r), at(upper, r))), pr)
+                        })
+                        .collect();
+                    (c, self.cost(c as usize), trans)
+                })
+                .collect()
+        })
+    }
+
+    /// Upper bound from a guess that is constant on *flat groups*: states joined (single
+    /// linkage) by transitions between values within `ε/64` relative of each other, whose
+    /// lower bounds span at most `ε` relative. Each group is guessed at its largest lower bound
+    /// times `1 + ε/2`. The guess `U` is then checked to be a pre-fixpoint of the Bellman
+    /// operator, `T(U) ≤ U`, which proves `U ≥` the least fixpoint, i.e. the reachability
+    /// probability (Knaster–Tarski; no uniqueness of the fixpoint is needed). Because a choice's
+    /// mass inside its own group meets the very same number, the check reduces to
+    /// `Σ_{t∉g} P(t)·U(t) ≤ (Σ_{t∉g} P(t))·U_g`: choices that wander inside a near-flat region
+    /// (where the plain optimistic check fails on rounding, and upper iteration needs ~10^11
+    /// sweeps) pass exactly, and only the moves between groups need slack.
+    fn grouped_upper(&self, comp: &Component, pos: &[u32], order: &[u32], lower: &[f64], upper: &mut [f64]) -> bool {
+        let eps = self.opts.epsilon;
+        let k = comp.nodes.len();
+        let local = |t: usize| -> Option<usize> {
+            let r = self.rep(t);
+            pos.get(r).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
+        };
+        let node = |i: usize| comp.nodes.get(i).copied().unwrap_or(0) as usize;
+        let lo = |i: usize| at(lower, node(i));
+        let mut parent: Vec<usize> = (0..k).collect();
+        let find = |parent: &mut Vec<usize>, mut i: usize| -> usize {
+            while let Some(&p) = parent.get(i) {
+                if p == i {
+                    break;
+                }
+                let gp = parent.get(p).copied().unwrap_or(p);
+                if let Some(x) = parent.get_mut(i) {
+                    *x = gp;
+                }
+                i = gp;
+            }
+            i
+        };
+        let link = eps / 8.0;
+        for i in 0..k {
+            for &c in self.node_choices(comp, i) {
+                for (t, _) in self.mdp.dist(c as usize) {
+                    let Some(j) = local(t) else { continue };
+                    let (a, b) = (lo(i), lo(j));
+                    if j != i && (a - b).abs() <= link * a.max(b) {
+                        let (ra, rb) = (find(&mut parent, i), find(&mut parent, j));
+                        if ra != rb {
+                            if let Some(x) = parent.get_mut(ra.max(rb)) {
+                                *x = ra.min(rb);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut group: Vec<usize> = (0..k).map(|i| find(&mut parent, i)).collect();
+        let (mut gmax, mut gmin) = (vec![0.0f64; k], vec![f64::INFINITY; k]);
+        for i in 0..k {
+            let g = at_usize(&group, i);
+            if let (Some(x), Some(n)) = (gmax.get_mut(g), gmin.get_mut(g)) {
+                *x = x.max(lo(i));
+                *n = n.min(lo(i));
+            }
+        }
+        let mut u = vec![0.0f64; k];
+        for i in 0..k {
+            let g = at_usize(&group, i);
+            let spread_ok = at(&gmax, g) <= at(&gmin, g) * (1.0 + eps);
+            if !spread_ok {
+                if let Some(x) = group.get_mut(i) {
+                    *x = i;
+                }
+            }
+            let base = if spread_ok { at(&gmax, g) } else { lo(i) };
+            let guess = base * (1.0 + eps / 2.0) + 1e-300;
+            let cap = at(upper, node(i));
+            if guess > cap {
+                if let Some(x) = group.get_mut(i) {
+                    *x = i;
+                }
+            }
+            put(&mut u, i, guess.min(cap).max(lo(i)));
+        }
+        // A group whose members got different guesses (capped, or split) is checked member by
+        // member: every member with a guess different from its group's keeps its own group.
+        for i in 0..k {
+            let g = at_usize(&group, i);
+            if g != i && at(&u, g) != at(&u, i) {
+                if let Some(x) = group.get_mut(i) {
+                    *x = i;
+                }
+            }
+        }
+        // Members per group (groups are named by a member), in sweep order.
+        let mut start = vec![0usize; k + 1];
+        for i in 0..k {
+            if let Some(x) = start.get_mut(at_usize(&group, i) + 1) {
+                *x += 1;
+            }
+        }
+        for g in 0..k {
+            let prev = at_usize(&start, g);
+            if let Some(x) = start.get_mut(g + 1) {
+                *x += prev;
+            }
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0usize; k];
+        for &i in order {
+            let i = i as usize;
+            let g = at_usize(&group, i);
+            if let Some(f) = fill.get_mut(g) {
+                if let Some(m) = members.get_mut(*f) {
+                    *m = i;
+                }
+                *f += 1;
+            }
+        }
+        let groups: Vec<usize> = order.iter().map(|&i| i as usize).filter(|&i| at_usize(&group, i) == i).collect();
+        let cap = |i: usize| at(upper, node(i));
+        for round in 0..64 {
+            let mut increased = false;
+            for &g in &groups {
+                let ms = members.get(at_usize(&start, g)..at_usize(&start, g + 1)).unwrap_or(&[]);
+                let old = at(&u, g);
+                // The group's new value: the largest exit value, mass-normalised, over its
+                // members' choices (mass inside the group meets the group's own value).
+                let mut new: f64 = 0.0;
+                for &i in ms {
+                    for &c in self.node_choices(comp, i) {
+                        let (mut out, mut mass) = (0.0f64, 0.0f64);
+                        for (t, p) in self.mdp.dist(c as usize) {
+                            match local(t) {
+                                Some(j) if at_usize(&group, j) == g => {}
+                                Some(j) => {
+                                    out += p * at(&u, j);
+                                    mass += p;
+                                }
+                                None => {
+                                    out += p * at(upper, self.rep(t));
+                                    mass += p;
+                                }
+                            }
+                        }
+                        if mass > 0.0 {
+                            new = new.max(out * (1.0 + 4.0 * f64::EPSILON) / mass);
+                        }
+                    }
+                }
+                let limit = ms.iter().map(|&i| cap(i)).fold(f64::INFINITY, f64::min);
+                let new = new.min(limit);
+                if new > old && old < limit {
+                    increased = true;
+                }
+                for &i in ms {
+                    put(&mut u, i, new);
+                }
+            }
+            // A guess that has risen beyond ε of the lower bound cannot close the gap; the lower
+            // bound is not yet good enough, so stop early and let the caller iterate on.
+            if round >= 4 && increased && (0..k).any(|i| !met(lo(i), at(&u, i), eps)) {
+                return false;
+            }
+            if !increased {
+                let mut all_met = true;
+                for i in 0..k {
+                    let s = node(i);
+                    let h = at(&u, i).min(at(upper, s)).max(at(lower, s));
+                    put(upper, s, h);
+                    all_met &= met(at(lower, s), h, eps);
+                }
+                return all_met;
+            }
+        }
+        false
     }
 
     /// Optimistic value iteration (Hartmanns & Kaminski 2020): guess an upper bound just above

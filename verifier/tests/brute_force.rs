@@ -162,6 +162,27 @@ fn check(m: &Mdp, stay: Option<&[bool]>, target: &[bool], max: bool) -> Result<(
             prop_assert!((iv.value - expect[s]).abs() <= 1e-9, "state {s}: {} vs {}", iv.value, expect[s]);
         }
     }
+    // Iteration only (no direct solves), so the upper bounds come from the verified guesses
+    // (flat-group guesses for Pmax, optimistic ones for Pmin): they must still enclose the truth.
+    for epsilon in [1e-6, 1e-3] {
+        let opts = SolveOptions { epsilon, exact_limit: 0, ..SolveOptions::default() };
+        let sol = reach(m, &Preds::new(m), &Reach { stay, target, opt }, &opts);
+        for s in 0..n {
+            let iv = sol.at(s);
+            prop_assert!(
+                iv.lower <= expect[s] + 1e-12 && expect[s] <= iv.upper + 1e-12,
+                "state {s} (eps {epsilon}): {iv:?} vs {}",
+                expect[s]
+            );
+            if iv.status != Status::Unknown {
+                prop_assert!(
+                    (iv.value - expect[s]).abs() <= 2.0 * epsilon * expect[s].max(1e-12) + 1e-12,
+                    "state {s}: {iv:?} vs {}",
+                    expect[s]
+                );
+            }
+        }
+    }
     Ok(())
 }
 

@@ -238,3 +238,44 @@ fn hiding_model_is_never_answered_wrongly() {
     assert_eq!(iv.status, Status::Unknown);
     assert!(iv.lower <= 0.5 && 0.5 <= iv.upper, "{iv:?}");
 }
+
+/// The slippery gridworld of `bench/gridworld.py` (walls of holes with one-cell bridges, a
+/// sparse pattern of extra holes), as PRISM text.
+fn gridworld_prism(n: usize) -> String {
+    let hole = "((mod(y, 8) = 4 & mod(x + 3 * floor(y / 8), 16) != 0) | (mod(y, 8) != 4 & mod(7 * x + 13 * y, 29) = 0)) & !(x = 0 & y = 0) & !(x = N - 1 & y = N - 1)";
+    let moves = [
+        ("up", "(y'=min(y+1,N-1))", "(x'=max(x-1,0))", "(x'=min(x+1,N-1))"),
+        ("down", "(y'=max(y-1,0))", "(x'=max(x-1,0))", "(x'=min(x+1,N-1))"),
+        ("left", "(x'=max(x-1,0))", "(y'=max(y-1,0))", "(y'=min(y+1,N-1))"),
+        ("right", "(x'=min(x+1,N-1))", "(y'=max(y-1,0))", "(y'=min(y+1,N-1))"),
+    ];
+    let mut out = format!("mdp\nconst int N = {n};\nconst double slip = 0.1;\nformula hole = {hole};\nformula at_goal = x = N - 1 & y = N - 1;\nformula done = hole | at_goal;\nmodule grid\n  x : [0..N-1] init 0;\n  y : [0..N-1] init 0;\n");
+    for (a, m, s1, s2) in moves {
+        out.push_str(&format!("  [{a}] !done -> 1 - slip : {m} + slip / 2 : {s1} + slip / 2 : {s2};\n"));
+    }
+    out.push_str("  [] done -> true;\nendmodule\nlabel \"hole\" = hole;\nlabel \"goal\" = at_goal;\n");
+    out
+}
+
+/// Near-flat regions (long stretches where a careful agent loses almost nothing) make the
+/// upper bound of plain interval iteration creep down for ~10^11 sweeps. Without direct solves
+/// the flat-group certificate must still close the gap, and enclose the exact value.
+#[test]
+fn gridworld_upper_bound_closes_without_direct_solves() {
+    let src = gridworld_prism(40);
+    let imported = safespec_prism::import(&src, &[], Some("hole"), Some("goal")).unwrap();
+    let text = safespec_lang::fmt::format_spec(&imported.spec, "");
+    let md = safespec_lang::check_source(&text).model.unwrap();
+    let m = safespec_compiler::mdp::build(&md, &safespec_compiler::mdp::BuildOptions::default()).unwrap();
+    let stay: Vec<bool> = m.label("unsafe").unwrap().iter().map(|u| !u).collect();
+    let goal = m.label("goal").unwrap().to_vec();
+    let preds = Preds::new(&m);
+    let q = Reach { stay: Some(&stay), target: &goal, opt: OptDir::Max };
+    let exact = reach(&m, &preds, &q, &SolveOptions::default()).at_initial(&m);
+    let opts = SolveOptions { exact_limit: 0, ..SolveOptions::default() };
+    let iterated = reach(&m, &preds, &q, &opts).at_initial(&m);
+    assert_eq!(iterated.status, Status::Converged, "{iterated:?}");
+    let tol = 1e-9 * exact.value;
+    assert!(iterated.lower <= exact.upper + tol && exact.lower <= iterated.upper + tol, "{iterated:?} vs {exact:?}");
+    assert!(iterated.upper - iterated.lower <= 2.0 * 1e-6 * iterated.value, "{iterated:?}");
+}

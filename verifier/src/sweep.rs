@@ -1,0 +1,206 @@
+//! A component's Bellman equations packed for fast Gauss–Seidel sweeps.
+//!
+//! Sweeping a large component through the MDP's own arrays costs an indirection per
+//! transition (representative, then value) and, once the sweep order follows the values rather
+//! than the state numbering, a cache miss per state. [`Packed`] copies the component once per
+//! sweep order: nodes stored in sweep order, successors inside the component renumbered to
+//! their positions, and the (fixed) contribution of successors outside the component folded
+//! into one constant per choice, separately for the lower and the upper bounds. A sweep then
+//! reads its arrays front to back and only the value vectors are accessed at random.
+
+/// One component in sweep order.
+pub struct Packed {
+    /// Node index (into the component's node list) at each position.
+    pub node_at: Vec<u32>,
+    /// Per position, the first packed choice; one extra entry at the end.
+    choice_start: Vec<u32>,
+    /// Per packed choice, the MDP choice it copies.
+    pub choice_id: Vec<u32>,
+    /// Per packed choice, the first packed transition; one extra entry at the end.
+    trans_start: Vec<u32>,
+    /// Per packed choice, its cost plus the exits' contribution at their lower bounds.
+    exit_lo: Vec<f64>,
+    /// Per packed choice, its cost plus the exits' contribution at their upper bounds.
+    exit_hi: Vec<f64>,
+    /// Per packed transition, the successor's position.
+    succ: Vec<u32>,
+    /// Per packed transition, its probability.
+    prob: Vec<f64>,
+}
+
+/// What one sweep changed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SweepStats {
+    /// Largest increase of a value.
+    pub delta: f64,
+    /// Largest value after the sweep.
+    pub max: f64,
+}
+
+/// Builder input for one node: its choices, each as (MDP choice id, cost, transitions), where a
+/// transition is either `Ok(position)` inside the component or `Err((lo, hi))`, the exit's
+/// fixed lower and upper values.
+pub type NodeChoices = Vec<(u32, f64, Vec<(Result<u32, (f64, f64)>, f64)>)>;
+
+impl Packed {
+    /// Pack nodes given in sweep order; `node_at[p]` is the node at position `p` and
+    /// `choices(p)` its choices.
+    pub fn new(node_at: Vec<u32>, mut choices: impl FnMut(usize) -> NodeChoices) -> Packed {
+        let k = node_at.len();
+        let mut p = Packed {
+            node_at,
+            choice_start: Vec::with_capacity(k + 1),
+            choice_id: Vec::new(),
+            trans_start: Vec::new(),
+            exit_lo: Vec::new(),
+            exit_hi: Vec::new(),
+            succ: Vec::new(),
+            prob: Vec::new(),
+        };
+        for pos in 0..k {
+            p.choice_start.push(u32::try_from(p.choice_id.len()).unwrap_or(u32::MAX));
+            for (id, cost, trans) in choices(pos) {
+                p.choice_id.push(id);
+                p.trans_start.push(u32::try_from(p.succ.len()).unwrap_or(u32::MAX));
+                let (mut lo, mut hi) = (cost, cost);
+                for (t, pr) in trans {
+                    match t {
+                        Ok(j) => {
+                            p.succ.push(j);
+                            p.prob.push(pr);
+                        }
+                        Err((l, h)) => {
+                            lo += pr * l;
+                            hi += pr * h;
+                        }
+                    }
+                }
+                p.exit_lo.push(lo);
+                p.exit_hi.push(hi);
+            }
+        }
+        p.choice_start.push(u32::try_from(p.choice_id.len()).unwrap_or(u32::MAX));
+        p.trans_start.push(u32::try_from(p.succ.len()).unwrap_or(u32::MAX));
+        p
+    }
+
+    /// Number of positions.
+    pub fn len(&self) -> usize {
+        self.node_at.len()
+    }
+
+    /// Whether there are no positions.
+    pub fn is_empty(&self) -> bool {
+        self.node_at.is_empty()
+    }
+
+    fn range(v: &[u32], i: usize) -> std::ops::Range<usize> {
+        let a = v.get(i).copied().unwrap_or(0) as usize;
+        let b = v.get(i + 1).copied().unwrap_or(0) as usize;
+        a..b.max(a)
+    }
+
+    /// The value of packed choice `c` on values `x` (by position), with exits at `lower`
+    /// (`upper` when `hi`).
+    fn choice_value(&self, c: usize, x: &[f64], hi: bool) -> f64 {
+        let base = if hi { &self.exit_hi } else { &self.exit_lo };
+        let mut v = base.get(c).copied().unwrap_or(0.0);
+        let r = Self::range(&self.trans_start, c);
+        let succ = self.succ.get(r.clone()).unwrap_or(&[]);
+        let prob = self.prob.get(r).unwrap_or(&[]);
+        for (&j, &p) in succ.iter().zip(prob) {
+            v += p * x.get(j as usize).copied().unwrap_or(0.0);
+        }
+        v
+    }
+
+    /// One Gauss–Seidel sweep of `x = opt_c (b_c + Σ P x)`, never lowering a value when
+    /// `monotone_up` (a lower bound) and never raising one otherwise (an upper bound), and
+    /// keeping each value within `[floor, ceil]` per position. Records the optimal packed
+    /// choice per position in `policy` when given.
+    #[expect(clippy::too_many_arguments, reason = "one hot loop; the flags pick the bound being iterated")]
+    pub fn sweep(
+        &self,
+        x: &mut [f64],
+        hi: bool,
+        maximise: bool,
+        monotone_up: bool,
+        floor: &[f64],
+        ceil: &[f64],
+        mut policy: Option<&mut [u32]>,
+    ) -> SweepStats {
+        let mut stats = SweepStats::default();
+        for pos in 0..self.len() {
+            let mut best: Option<(f64, usize)> = None;
+            for c in Self::range(&self.choice_start, pos) {
+                let v = self.choice_value(c, x, hi);
+                best = match best {
+                    Some((b, bc)) if !(if maximise { v > b } else { v < b }) => Some((b, bc)),
+                    _ => Some((v, c)),
+                };
+            }
+            let Some((v, c)) = best else { continue };
+            let Some(old) = x.get(pos).copied() else { continue };
+            let v = if monotone_up { v.max(old) } else { v.min(old) };
+            let lo = floor.get(pos).copied().unwrap_or(f64::NEG_INFINITY);
+            let up = ceil.get(pos).copied().unwrap_or(f64::INFINITY);
+            let v = v.min(up).max(lo);
+            stats.delta = stats.delta.max(v - old);
+            stats.max = stats.max.max(v);
+            if let Some(slot) = x.get_mut(pos) {
+                *slot = v;
+            }
+            if let Some(pol) = policy.as_deref_mut() {
+                if let (Some(slot), Some(&id)) = (pol.get_mut(pos), self.choice_id.get(c)) {
+                    *slot = id;
+                }
+            }
+        }
+        stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two positions: 0 moves to 1 with 0.5 and to an exit valued [0.2, 0.4] with 0.5; 1 has
+    /// a choice staying in 1 with 0.5 and exiting to [1, 1] with 0.5, and a worse one.
+    fn small() -> Packed {
+        Packed::new(vec![0, 1], |p| match p {
+            0 => vec![(10, 0.0, vec![(Ok(1), 0.5), (Err((0.2, 0.4)), 0.5)])],
+            _ => vec![(20, 0.0, vec![(Ok(1), 0.5), (Err((1.0, 1.0)), 0.5)]), (21, 0.0, vec![(Err((0.0, 0.0)), 1.0)])],
+        })
+    }
+
+    #[test]
+    fn sweeps_converge_to_the_fixpoint_of_each_bound() {
+        let p = small();
+        let (floor, ceil) = (vec![0.0; 2], vec![1.0; 2]);
+        let mut lo = vec![0.0; 2];
+        let mut pol = vec![0u32; 2];
+        for _ in 0..200 {
+            p.sweep(&mut lo, false, true, true, &floor, &ceil, Some(&mut pol));
+        }
+        // x1 = 0.5 x1 + 0.5 -> 1; x0 = 0.5 x1 + 0.5 * 0.2 = 0.6.
+        assert!((lo[1] - 1.0).abs() < 1e-12 && (lo[0] - 0.6).abs() < 1e-12, "{lo:?}");
+        assert_eq!(pol, vec![10, 20]);
+        let mut hi = vec![1.0; 2];
+        for _ in 0..200 {
+            p.sweep(&mut hi, true, true, false, &floor, &ceil, None);
+        }
+        assert!((hi[0] - 0.7).abs() < 1e-12, "{hi:?}");
+    }
+
+    #[test]
+    fn monotone_sweeps_never_move_the_wrong_way() {
+        let p = small();
+        let (floor, ceil) = (vec![0.0; 2], vec![1.0; 2]);
+        let mut lo = vec![0.9, 1.0];
+        p.sweep(&mut lo, false, true, true, &floor, &ceil, None);
+        assert!(lo[0] >= 0.9);
+        let mut hi = vec![0.1, 0.2];
+        p.sweep(&mut hi, true, true, false, &floor, &ceil, None);
+        assert!(hi[0] <= 0.1 && hi[1] <= 0.2);
+    }
+}
