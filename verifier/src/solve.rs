@@ -39,6 +39,8 @@ pub struct SolveOptions {
     /// first tried by policy iteration (it is tried again when the lower bound has settled).
     pub exact_after: u64,
     /// Largest component (in collapsed nodes) solved by policy iteration (0 disables it).
+    /// Default 200 000: beyond that a failed try (an ill-conditioned intermediate policy)
+    /// costs more than the sweeps it would save.
     pub exact_limit: usize,
     /// Size limits of one direct solve.
     pub direct: Limits,
@@ -46,7 +48,7 @@ pub struct SolveOptions {
     pub max_sweeps: u64,
     /// Work budget per component in transition visits (sweeps × transitions); the sweep
     /// budget shrinks for large components so that a stalled solve ends in "unknown" in
-    /// bounded time.
+    /// bounded time. Default 10^10 (about a minute of sweeps on this machine).
     pub max_work: u64,
 }
 
@@ -59,7 +61,7 @@ impl Default for SolveOptions {
             exact_limit: 200_000,
             direct: Limits::default(),
             max_sweeps: 200_000,
-            max_work: 50_000_000_000,
+            max_work: 10_000_000_000,
         }
     }
 }
