@@ -1,9 +1,14 @@
 #!/usr/bin/env python3
-"""Run Storm (stormpy, sparse engine, default solver) and safespec on the same PRISM models.
+"""Run Storm (stormpy, sparse engine) and safespec on the same PRISM models.
 
-For each model: Pmax/Pmin(F label) and, with a goal, Pmax/Pmin(!label U goal) at the initial
-state; build and check times; peak RSS of each tool (each runs in its own child process).
-Prints both values, their agreement and the safespec/Storm time and memory ratios.
+For each model: Pmax/Pmin(F label) and, with a goal, Pmax(!label U goal) at the initial state;
+build and check times; peak RSS of each tool (each runs in its own child process). Prints both
+values, their agreement and the safespec/Storm time and memory ratios.
+
+Storm runs twice when its first run fails: first with stormpy's default environment (since
+stormpy 2.0 a *sound* method, optimistic value iteration), then, if that does not finish, with a
+fresh `stormpy.Environment()`, whose minmax method is plain value iteration: fast, but its
+stopping rule is not sound. That second value is checked against safespec's proven bounds.
 """
 import json, os, subprocess, sys, time
 
@@ -13,7 +18,7 @@ SAFESPEC = os.path.join(ROOT, "target", "release", "safespec")
 
 STORM_CHILD = r'''
 import sys, time, json, stormpy
-path, consts, label, goal = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+path, consts, label, goal, mode = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
 t0 = time.time()
 prog = stormpy.parse_prism_program(path)
 if goal:
@@ -39,7 +44,7 @@ t1 = time.time()
 vals = []
 init = model.initial_states[0]
 for f in formulas:
-    r = stormpy.model_checking(model, f)
+    r = stormpy.model_checking(model, f, environment=stormpy.Environment()) if mode == "vi" else stormpy.model_checking(model, f)
     vals.append(r.get_value(init))
 t2 = time.time()
 print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "values": vals,
@@ -87,13 +92,15 @@ def main():
     for m in models:
         print(f"running {m['name']} ...", flush=True)
         path, consts, label, goal = m["path"], m.get("consts", ""), m["label"], m.get("goal", "")
-        so, se, rc, wall_s, mem_s = run(["timeout", "240", py, "-c", STORM_CHILD, path, consts, label, goal])
-        storm = None
-        if rc != 0:
-            why = "timed out after 240 s" if rc == 124 else se.strip()[-400:]
-            print(f"{m['name']}: storm failed: {why} (wall {wall_s:.1f} s)")
-        else:
-            storm = json.loads(so.strip().splitlines()[-1])
+        storm, storm_mode = None, "default (sound)"
+        for mode, limit in (("default", m.get("sound_timeout", 240)), ("vi", 900)):
+            so, se, rc, wall_s, mem_s = run(["timeout", str(limit), py, "-c", STORM_CHILD, path, consts, label, goal, mode])
+            if rc == 0:
+                storm = json.loads(so.strip().splitlines()[-1])
+                storm_mode = "default (sound)" if mode == "default" else "plain value iteration (unsound stopping rule)"
+                break
+            why = f"timed out after {limit} s" if rc == 124 else se.strip()[-400:]
+            print(f"{m['name']}: storm {mode} failed: {why} (wall {wall_s:.1f} s)")
         cmd = [SAFESPEC, "verify", "--prism", path, "--label", label, "--format", "json", "--stats"]
         if goal:
             cmd += ["--goal", goal, "--reach-avoid-only"]
@@ -115,9 +122,10 @@ def main():
         diffs = [abs(ours[k]["value"] - v) for k, v in zip(keys, storm["values"])]
         worst = max([worst] + diffs)
         tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))
-        print(f"{m['name']}: states {ours['states']} (storm {storm['states']}), transitions {ours['transitions']} (storm {storm['transitions']})")
+        print(f"{m['name']}: states {ours['states']} (storm {storm['states']}), transitions {ours['transitions']} (storm {storm['transitions']}); storm solver: {storm_mode}")
         for k, v, d in zip(keys, storm["values"], diffs):
-            print(f"  {k:16} safespec {ours[k]['value']:.10f} [{ours[k]['lower']:.10f}, {ours[k]['upper']:.10f}]  storm {v:.10f}  |diff| {d:.2e}")
+            inside = ours[k]["lower"] <= v <= ours[k]["upper"]
+            print(f"  {k:16} safespec {ours[k]['value']:.12g} [{ours[k]['lower']:.12g}, {ours[k]['upper']:.12g}]  storm {v:.12g}  |diff| {d:.2e}  storm {'inside' if inside else 'OUTSIDE'} safespec's proven bounds")
         st = storm["build"] + storm["check"]
         print(f"  time: safespec build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s); storm build {storm['build']:.3f}s check {storm['check']:.3f}s (process {wall_s:.3f}s)")
         print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")

@@ -23,7 +23,7 @@ models+="{\"name\":\"pacman MAXSTEPS=5\",\"path\":\"$q/pacman/pacman.nm\",\"cons
 models+="{\"name\":\"resource-gathering B=200\",\"path\":\"$q/resource-gathering/resource-gathering.pm\",\"consts\":\"B=200,GOLD_TO_COLLECT=15,GEM_TO_COLLECT=15\",\"label\":\"success\"},"
 for n in "${sizes[@]}"; do
   python3 "$root/bench/gridworld.py" "$n" "$tmp/grid$n"
-  models+="{\"name\":\"gridworld N=$n\",\"path\":\"$tmp/grid$n.prism\",\"label\":\"hole\",\"goal\":\"goal\"},"
+  models+="{\"name\":\"gridworld N=$n\",\"path\":\"$tmp/grid$n.prism\",\"label\":\"hole\",\"goal\":\"goal\",\"sound_timeout\":60},"
 done
 models="${models%,}]"
 echo "$models" > "$tmp/models.json"
