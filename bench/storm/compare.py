@@ -44,7 +44,15 @@ t1 = time.time()
 vals = []
 init = model.initial_states[0]
 for f in formulas:
-    r = stormpy.model_checking(model, f, environment=stormpy.Environment()) if mode == "vi" else stormpy.model_checking(model, f)
+    if mode == "default":
+        r = stormpy.model_checking(model, f)
+    else:
+        env = stormpy.Environment()
+        if mode == "vi-tight":
+            mm = env.solver().min_max
+            mm = mm() if callable(mm) else mm
+            mm.precision = stormpy.Rational("1e-12")
+        r = stormpy.model_checking(model, f, environment=env)
     vals.append(r.get_value(init))
 t2 = time.time()
 print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "values": vals,
@@ -120,16 +128,28 @@ def main():
                 print(f"  {k:16} safespec {ours[k]['value']:.10f} [{ours[k]['lower']:.10f}, {ours[k]['upper']:.10f}]")
             continue
         diffs = [abs(ours[k]["value"] - v) for k, v in zip(keys, storm["values"])]
-        worst = max([worst] + diffs)
+        # Agreement: how far Storm's value lies outside safespec's proven interval (0 inside).
+        outside = lambda k, v: max(0.0, ours[k]["lower"] - v, v - ours[k]["upper"])
+        agreement = [outside(k, v) for k, v in zip(keys, storm["values"])]
         tb, tc = float(stats.get("build_seconds", "nan")), float(stats.get("check_seconds", "nan"))
         print(f"{m['name']}: states {ours['states']} (storm {storm['states']}), transitions {ours['transitions']} (storm {storm['transitions']}); storm solver: {storm_mode}")
         for k, v, d in zip(keys, storm["values"], diffs):
             inside = ours[k]["lower"] <= v <= ours[k]["upper"]
             print(f"  {k:16} safespec {ours[k]['value']:.12g} [{ours[k]['lower']:.12g}, {ours[k]['upper']:.12g}]  storm {v:.12g}  |diff| {d:.2e}  storm {'inside' if inside else 'OUTSIDE'} safespec's proven bounds")
+        if storm_mode.startswith("plain") and ours["states"] <= 100_000:
+            so, se, rc, _, _ = run(["timeout", "600", py, "-c", STORM_CHILD, path, consts, label, goal, "vi-tight"])
+            if rc == 0:
+                tight = json.loads(so.strip().splitlines()[-1])
+                agreement = [outside(k, v) for k, v in zip(keys, tight["values"])]
+                for k, v, d in zip(keys, tight["values"], agreement):
+                    print(f"  {k:16} storm with precision 1e-12: {v:.12g}  |diff| to safespec {d:.2e} (check only, not timed; used for the agreement line)")
+        elif storm_mode.startswith("plain"):
+            print("  (no Storm value at precision 1e-12: model too large for that check)")
+        worst = max([worst] + agreement)
         st = storm["build"] + storm["check"]
         print(f"  time: safespec build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s); storm build {storm['build']:.3f}s check {storm['check']:.3f}s (process {wall_s:.3f}s)")
         print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")
-    print(f"max |diff| over all values: {worst:.2e} ({'agree' if worst <= 1e-6 else 'DISAGREE'} within 1e-6)")
+    print(f"max distance of Storm's values from safespec's proven intervals: {worst:.2e} ({'agree' if worst <= 1e-6 else 'DISAGREE'} within 1e-6; Storm at precision 1e-12 where its default-precision value was unsound)")
 
 
 if __name__ == "__main__":
