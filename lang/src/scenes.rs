@@ -62,7 +62,11 @@ pub const SCENES: &[SceneSig] = &[
             arg("period", false, "control period in s (default 0.5)"),
             arg("flip_limit", false, "pitch beyond which the robot counts as flipped, rad (default 1.2)"),
             arg("backup", false, "configuration a shield falls back to when no candidate is safe (default 3)"),
-            arg("shield_horizon", false, "periods of the plan a shield verifies per candidate: the candidate, then at most one switch (default 3)"),
+            arg(
+                "shield_horizon",
+                false,
+                "periods of the plan a shield verifies per candidate: the candidate, then at most one switch (default 3)",
+            ),
             arg("q_alpha", false, "Q-learning step size, split over the active tiles (default 0.1)"),
             arg("q_epsilon", false, "Q-learning exploration rate, epsilon-greedy (default 0.15)"),
             arg("q_gamma", false, "Q-learning discount per control period (default 0.9)"),
