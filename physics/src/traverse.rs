@@ -789,31 +789,55 @@ pub fn play(
     mut policy: impl FnMut(&Traverse, &Features) -> Result<usize, SimError>,
 ) -> Result<(Metrics, Vec<[f64; 4]>), SimError> {
     let mut t = Traverse::new(p, start)?;
-    let mut m = Metrics::default();
+    let mut tally = Tally::default();
     let mut trace = Vec::new();
-    let (mut pitch_sum, mut torque_sum, mut steps) = (0.0, 0.0, 0u32);
     loop {
         let f = t.features()?;
         let c = policy(&t, &f)?;
-        if c != t.config() {
-            m.config_changes += 1;
-        }
+        let changed = c != t.config();
         let r = t.period(c)?;
         trace.push([t.time(), t.features()?.pitch, 0.0, c as f64]);
-        pitch_sum += r.mean_abs_pitch * f64::from(r.steps);
-        torque_sum += r.torque * f64::from(r.steps);
-        steps += r.steps;
-        m.energy += r.energy;
-        if r.verdict.is_some() || r.finished {
-            m.verdict = r.verdict;
-            m.finished = r.finished;
+        if tally.add(&r, changed) {
             break;
         }
     }
-    m.time = t.time();
-    m.mean_abs_pitch = pitch_sum / f64::from(steps.max(1));
-    m.mean_torque = torque_sum / f64::from(steps.max(1));
-    Ok((m, trace))
+    Ok((tally.finish(t.time()), trace))
+}
+
+/// Running sums behind [`Metrics`] over the executed periods of one traversal.
+#[derive(Debug, Clone, Default)]
+pub struct Tally {
+    metrics: Metrics,
+    pitch_sum: f64,
+    torque_sum: f64,
+    steps: u32,
+}
+
+impl Tally {
+    /// Record one executed period (`changed`: it switched configuration). Returns whether the
+    /// traversal ended with it (an unsafe event or the course end), recording how.
+    pub fn add(&mut self, r: &Period, changed: bool) -> bool {
+        let m = &mut self.metrics;
+        if changed {
+            m.config_changes += 1;
+        }
+        self.pitch_sum += r.mean_abs_pitch * f64::from(r.steps);
+        self.torque_sum += r.torque * f64::from(r.steps);
+        self.steps += r.steps;
+        m.energy += r.energy;
+        let ended = r.verdict.is_some() || r.finished;
+        if ended {
+            m.verdict = r.verdict;
+            m.finished = r.finished;
+        }
+        ended
+    }
+
+    /// The metrics of the traversal, which took `time` seconds.
+    pub fn finish(self, time: f64) -> Metrics {
+        let steps = f64::from(self.steps.max(1));
+        Metrics { time, mean_abs_pitch: self.pitch_sum / steps, mean_torque: self.torque_sum / steps, ..self.metrics }
+    }
 }
 
 #[cfg(test)]

@@ -365,6 +365,12 @@ impl Problem<'_> {
         self.rep.get(s).copied().unwrap_or(0) as usize
     }
 
+    /// Index within the component being solved (`pos`) of the node that state `t` belongs to;
+    /// `None` for a state outside it (an exit).
+    fn local(&self, pos: &[u32], t: usize) -> Option<usize> {
+        pos.get(self.rep(t)).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
+    }
+
     fn cost(&self, c: usize) -> f64 {
         self.cost.map_or(0.0, |k| at(k, c))
     }
@@ -467,22 +473,14 @@ impl Problem<'_> {
         let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
         let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
         let node = |i: u32| comp.nodes.get(i as usize).copied().unwrap_or(0) as usize;
-        let mut order: Vec<u32> = (0..comp.nodes.len()).map(|i| u32::try_from(i).unwrap_or(u32::MAX)).collect();
-        let mut packed = self.pack(comp, pos, order.clone(), lower, upper);
-        let load = |packed: &Packed, v: &[f64]| -> Vec<f64> { packed.node_at.iter().map(|&i| at(v, node(i))).collect() };
-        let (mut lo, mut hi) = (load(&packed, lower), load(&packed, upper));
-        let mut pol: Vec<u32> = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
-        let (zeros, caps) = (vec![0.0; lo.len()], vec![if has_upper { 1.0 } else { f64::INFINITY }; lo.len()]);
+        let identity: Vec<u32> = (0..comp.nodes.len()).map(|i| u32::try_from(i).unwrap_or(u32::MAX)).collect();
+        let mut packed = self.pack(comp, pos, &identity, lower, upper);
+        let (mut lo, mut hi, mut pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
         // Copy the packed values back into the per-state arrays.
         let store = |packed: &Packed, lo: &[f64], hi: &[f64], pol: &[u32], lower: &mut [f64], upper: &mut [f64], policy: &mut [u32]| {
-            for (p, &i) in packed.node_at.iter().enumerate() {
-                let s = node(i);
-                put(lower, s, at(lo, p));
-                put(upper, s, at(hi, p));
-                if let (Some(slot), Some(&c)) = (policy.get_mut(s), pol.get(p)) {
-                    *slot = c;
-                }
-            }
+            packed.scatter(lo, lower);
+            packed.scatter(hi, upper);
+            packed.scatter(pol, policy);
         };
         loop {
             sweeps += 1;
@@ -493,16 +491,16 @@ impl Problem<'_> {
                 // the target) to low ones, so a sweep in this order carries new information
                 // down the whole value landscape instead of one state per sweep.
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let mut order = packed.node_at.clone();
                 order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
-                packed = self.pack(comp, pos, order.clone(), lower, upper);
-                (lo, hi) = (load(&packed, lower), load(&packed, upper));
-                pol = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
+                packed = self.pack(comp, pos, &order, lower, upper);
+                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
             }
-            let st = packed.sweep(&mut lo, false, maximise, true, &zeros, &caps, Some(&mut pol));
+            let st = packed.sweep(&mut lo, false, None, Some(&mut pol));
             // The plain upper iteration is only a fallback (the guesses below usually close the
             // gap much sooner), so it runs on every 8th sweep.
             if has_upper && sweeps.is_multiple_of(8) {
-                packed.sweep(&mut hi, true, maximise, false, &lo, &caps, None);
+                packed.sweep(&mut hi, true, Some(&lo), None);
             }
             let done = has_upper && lo.iter().zip(&hi).all(|(&l, &h)| met(l, h.max(l), eps));
             if done {
@@ -511,8 +509,12 @@ impl Problem<'_> {
             let (delta_lo, max_lo) = (st.delta, st.max);
             if has_upper && sweeps >= next_guess && (delta_lo <= 0.5 * eps * max_lo || delta_lo <= 1e-17) {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
-                let ok = if maximise { self.grouped_upper(comp, pos, &order, lower, upper) } else { self.optimistic(comp, lower, upper) };
-                hi = load(&packed, upper);
+                let ok = if maximise {
+                    self.grouped_upper(comp, pos, &packed.node_at, lower, upper)
+                } else {
+                    self.optimistic(comp, lower, upper)
+                };
+                hi = packed.gather(upper);
                 if ok {
                     break;
                 }
@@ -526,8 +528,7 @@ impl Problem<'_> {
             if (stalled || lower_settled) && may_exact {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
                 let exact = self.exact(comp, pos, lower, upper, sol);
-                (lo, hi) = (load(&packed, lower), load(&packed, upper));
-                pol = packed.node_at.iter().map(|&i| sol.policy.get(node(i)).copied().unwrap_or(0)).collect();
+                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
                 if exact {
                     sol.exact_components += 1;
                     for &n in &comp.nodes {
@@ -549,20 +550,17 @@ impl Problem<'_> {
     }
 
     /// Pack the component in `order` (node indices) with its exits at their current bounds.
-    fn pack(&self, comp: &Component, pos: &[u32], order: Vec<u32>, lower: &[f64], upper: &[f64]) -> Packed {
+    fn pack(&self, comp: &Component, pos: &[u32], order: &[u32], lower: &[f64], upper: &[f64]) -> Packed {
         let mut position = vec![u32::MAX; comp.nodes.len()];
         for (p, &i) in order.iter().enumerate() {
             if let Some(x) = position.get_mut(i as usize) {
                 *x = u32::try_from(p).unwrap_or(u32::MAX);
             }
         }
-        let local = |t: usize| -> Option<u32> {
-            let r = self.rep(t);
-            pos.get(r).copied().filter(|&p| p != u32::MAX).and_then(|i| position.get(i as usize).copied())
-        };
-        let nodes = order.clone();
-        Packed::new(order, |p| {
-            let i = nodes.get(p).copied().unwrap_or(0) as usize;
+        let states = order.iter().map(|&i| comp.nodes.get(i as usize).copied().unwrap_or(0)).collect();
+        let cap = if self.cost.is_none() { 1.0 } else { f64::INFINITY };
+        Packed::new(order.to_vec(), states, self.opt == OptDir::Max, cap, |p| {
+            let i = order.get(p).copied().unwrap_or(0) as usize;
             self.node_choices(comp, i)
                 .iter()
                 .map(|&c| {
@@ -571,7 +569,8 @@ impl Problem<'_> {
                         .dist(c as usize)
                         .map(|(t, pr)| {
                             let r = self.rep(t);
-                            (local(t).ok_or((at(lower, r), at(upper, r))), pr)
+                            let at_pos = self.local(pos, t).and_then(|i| position.get(i).copied());
+                            (at_pos.ok_or((at(lower, r), at(upper, r))), pr)
                         })
                         .collect();
                     (c, self.cost(c as usize), trans)
@@ -593,10 +592,7 @@ impl Problem<'_> {
     fn grouped_upper(&self, comp: &Component, pos: &[u32], order: &[u32], lower: &[f64], upper: &mut [f64]) -> bool {
         let eps = self.opts.epsilon;
         let k = comp.nodes.len();
-        let local = |t: usize| -> Option<usize> {
-            let r = self.rep(t);
-            pos.get(r).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
-        };
+        let local = |t: usize| self.local(pos, t);
         let node = |i: usize| comp.nodes.get(i).copied().unwrap_or(0) as usize;
         let lo = |i: usize| at(lower, node(i));
         let mut parent: Vec<usize> = (0..k).collect();
@@ -639,27 +635,15 @@ impl Problem<'_> {
                 *n = n.min(lo(i));
             }
         }
+        let cap = |i: usize| at(upper, node(i));
         let mut u = vec![0.0f64; k];
         for i in 0..k {
             let g = at_usize(&group, i);
-            let spread_ok = at(&gmax, g) <= at(&gmin, g) * (1.0 + eps);
-            if !spread_ok {
-                if let Some(x) = group.get_mut(i) {
-                    *x = i;
-                }
-            }
-            let base = if spread_ok { at(&gmax, g) } else { lo(i) };
-            let guess = base * (1.0 + eps / 2.0) + 1e-300;
-            let cap = at(upper, node(i));
-            if guess > cap {
-                if let Some(x) = group.get_mut(i) {
-                    *x = i;
-                }
-            }
-            put(&mut u, i, guess.min(cap).max(lo(i)));
+            let base = if at(&gmax, g) <= at(&gmin, g) * (1.0 + eps) { at(&gmax, g) } else { lo(i) };
+            put(&mut u, i, (base * (1.0 + eps / 2.0) + 1e-300).min(cap(i)).max(lo(i)));
         }
-        // A group whose members got different guesses (capped, or split) is checked member by
-        // member: every member with a guess different from its group's keeps its own group.
+        // A group's members must share one guess: a member whose guess differs from its
+        // group's (capped by its known bound, or the group spans more than ε) goes alone.
         for i in 0..k {
             let g = at_usize(&group, i);
             if g != i && at(&u, g) != at(&u, i) {
@@ -694,7 +678,6 @@ impl Problem<'_> {
             }
         }
         let groups: Vec<usize> = order.iter().map(|&i| i as usize).filter(|&i| at_usize(&group, i) == i).collect();
-        let cap = |i: usize| at(upper, node(i));
         for round in 0..64 {
             let mut increased = false;
             for &g in &groups {
@@ -845,7 +828,7 @@ impl Problem<'_> {
             self.node_choices(comp, i).iter().any(|&c| {
                 self.mdp.dist(c as usize).any(|(t, _)| {
                     let r = self.rep(t);
-                    pos.get(r).copied() == Some(u32::MAX) && at(lower, r) != at(upper, r)
+                    self.local(pos, t).is_none() && at(lower, r) != at(upper, r)
                 })
             })
         });
@@ -886,10 +869,7 @@ impl Problem<'_> {
     /// choices that are optimal for `fixed`). Returns the values and the final policy.
     fn policy_iteration(&self, comp: &Component, pos: &[u32], fixed: &[f64], init: Option<&[u32]>) -> Option<(Vec<f64>, Vec<u32>)> {
         let k = comp.nodes.len();
-        let local = |t: usize| -> Option<usize> {
-            let r = self.rep(t);
-            pos.get(r).copied().filter(|&p| p != u32::MAX).map(|p| p as usize)
-        };
+        let local = |t: usize| self.local(pos, t);
         let mut policy: Vec<u32> = match init {
             Some(p) if p.len() == k => p.to_vec(),
             _ => (0..k).map(|i| self.update(comp, i, fixed).1).collect(),

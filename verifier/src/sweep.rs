@@ -12,6 +12,12 @@
 pub struct Packed {
     /// Node index (into the component's node list) at each position.
     pub node_at: Vec<u32>,
+    /// MDP state of the node at each position.
+    state_at: Vec<u32>,
+    /// Maximise (else minimise) over choices.
+    maximise: bool,
+    /// Largest value any position may take (1 for probabilities).
+    cap: f64,
     /// Per position, the first packed choice; one extra entry at the end.
     choice_start: Vec<u32>,
     /// Per packed choice, the MDP choice it copies.
@@ -43,12 +49,16 @@ pub struct SweepStats {
 pub type NodeChoices = Vec<(u32, f64, Vec<(Result<u32, (f64, f64)>, f64)>)>;
 
 impl Packed {
-    /// Pack nodes given in sweep order; `node_at[p]` is the node at position `p` and
-    /// `choices(p)` its choices.
-    pub fn new(node_at: Vec<u32>, mut choices: impl FnMut(usize) -> NodeChoices) -> Packed {
+    /// Pack nodes given in sweep order; `node_at[p]` is the node at position `p`, `state_at[p]`
+    /// its MDP state and `choices(p)` its choices. Values are optimised in direction
+    /// `maximise` and never exceed `cap`.
+    pub fn new(node_at: Vec<u32>, state_at: Vec<u32>, maximise: bool, cap: f64, mut choices: impl FnMut(usize) -> NodeChoices) -> Packed {
         let k = node_at.len();
         let mut p = Packed {
             node_at,
+            state_at,
+            maximise,
+            cap,
             choice_start: Vec::with_capacity(k + 1),
             choice_id: Vec::new(),
             trans_start: Vec::new(),
@@ -114,37 +124,41 @@ impl Packed {
         v
     }
 
-    /// One Gauss–Seidel sweep of `x = opt_c (b_c + Σ P x)`, never lowering a value when
-    /// `monotone_up` (a lower bound) and never raising one otherwise (an upper bound), and
-    /// keeping each value within `[floor, ceil]` per position. Records the optimal packed
-    /// choice per position in `policy` when given.
-    #[expect(clippy::too_many_arguments, reason = "one hot loop; the flags pick the bound being iterated")]
-    pub fn sweep(
-        &self,
-        x: &mut [f64],
-        hi: bool,
-        maximise: bool,
-        monotone_up: bool,
-        floor: &[f64],
-        ceil: &[f64],
-        mut policy: Option<&mut [u32]>,
-    ) -> SweepStats {
+    /// The values of `v` (indexed by state) in position order.
+    pub fn gather<T: Copy + Default>(&self, v: &[T]) -> Vec<T> {
+        self.state_at.iter().map(|&s| v.get(s as usize).copied().unwrap_or_default()).collect()
+    }
+
+    /// Write `x` (in position order) back into `v` (indexed by state).
+    pub fn scatter<T: Copy>(&self, x: &[T], v: &mut [T]) {
+        for (&s, &value) in self.state_at.iter().zip(x) {
+            if let Some(slot) = v.get_mut(s as usize) {
+                *slot = value;
+            }
+        }
+    }
+
+    /// One Gauss–Seidel sweep of `x = opt_c (b_c + Σ P x)` for the lower bound (exits at
+    /// their lower bounds; a value never decreases) or, with `hi`, the upper bound (exits at
+    /// their upper bounds; a value never increases and stays at least `floor`, the lower
+    /// bound). Values stay within `[0, cap]`. Records the optimal MDP choice per position in
+    /// `policy` when given.
+    pub fn sweep(&self, x: &mut [f64], hi: bool, floor: Option<&[f64]>, mut policy: Option<&mut [u32]>) -> SweepStats {
         let mut stats = SweepStats::default();
         for pos in 0..self.len() {
             let mut best: Option<(f64, usize)> = None;
             for c in Self::range(&self.choice_start, pos) {
                 let v = self.choice_value(c, x, hi);
                 best = match best {
-                    Some((b, bc)) if !(if maximise { v > b } else { v < b }) => Some((b, bc)),
+                    Some((b, bc)) if !(if self.maximise { v > b } else { v < b }) => Some((b, bc)),
                     _ => Some((v, c)),
                 };
             }
             let Some((v, c)) = best else { continue };
             let Some(old) = x.get(pos).copied() else { continue };
-            let v = if monotone_up { v.max(old) } else { v.min(old) };
-            let lo = floor.get(pos).copied().unwrap_or(f64::NEG_INFINITY);
-            let up = ceil.get(pos).copied().unwrap_or(f64::INFINITY);
-            let v = v.min(up).max(lo);
+            let v = if hi { v.min(old) } else { v.max(old) };
+            let lo = floor.and_then(|f| f.get(pos).copied()).unwrap_or(0.0);
+            let v = v.min(self.cap).max(lo);
             stats.delta = stats.delta.max(v - old);
             stats.max = stats.max.max(v);
             if let Some(slot) = x.get_mut(pos) {
@@ -167,7 +181,7 @@ mod tests {
     /// Two positions: 0 moves to 1 with 0.5 and to an exit valued [0.2, 0.4] with 0.5; 1 has
     /// a choice staying in 1 with 0.5 and exiting to [1, 1] with 0.5, and a worse one.
     fn small() -> Packed {
-        Packed::new(vec![0, 1], |p| match p {
+        Packed::new(vec![0, 1], vec![5, 7], true, 1.0, |p| match p {
             0 => vec![(10, 0.0, vec![(Ok(1), 0.5), (Err((0.2, 0.4)), 0.5)])],
             _ => vec![(20, 0.0, vec![(Ok(1), 0.5), (Err((1.0, 1.0)), 0.5)]), (21, 0.0, vec![(Err((0.0, 0.0)), 1.0)])],
         })
@@ -176,18 +190,17 @@ mod tests {
     #[test]
     fn sweeps_converge_to_the_fixpoint_of_each_bound() {
         let p = small();
-        let (floor, ceil) = (vec![0.0; 2], vec![1.0; 2]);
         let mut lo = vec![0.0; 2];
         let mut pol = vec![0u32; 2];
         for _ in 0..200 {
-            p.sweep(&mut lo, false, true, true, &floor, &ceil, Some(&mut pol));
+            p.sweep(&mut lo, false, None, Some(&mut pol));
         }
         // x1 = 0.5 x1 + 0.5 -> 1; x0 = 0.5 x1 + 0.5 * 0.2 = 0.6.
         assert!((lo[1] - 1.0).abs() < 1e-12 && (lo[0] - 0.6).abs() < 1e-12, "{lo:?}");
         assert_eq!(pol, vec![10, 20]);
         let mut hi = vec![1.0; 2];
         for _ in 0..200 {
-            p.sweep(&mut hi, true, true, false, &floor, &ceil, None);
+            p.sweep(&mut hi, true, Some(&lo), None);
         }
         assert!((hi[0] - 0.7).abs() < 1e-12, "{hi:?}");
     }
@@ -195,12 +208,21 @@ mod tests {
     #[test]
     fn monotone_sweeps_never_move_the_wrong_way() {
         let p = small();
-        let (floor, ceil) = (vec![0.0; 2], vec![1.0; 2]);
         let mut lo = vec![0.9, 1.0];
-        p.sweep(&mut lo, false, true, true, &floor, &ceil, None);
+        p.sweep(&mut lo, false, None, None);
         assert!(lo[0] >= 0.9);
         let mut hi = vec![0.1, 0.2];
-        p.sweep(&mut hi, true, true, false, &floor, &ceil, None);
+        p.sweep(&mut hi, true, None, None);
         assert!(hi[0] <= 0.1 && hi[1] <= 0.2);
+    }
+
+    #[test]
+    fn gather_and_scatter_follow_the_states() {
+        let p = small();
+        let v: Vec<f64> = (0..8).map(f64::from).collect();
+        assert_eq!(p.gather(&v), vec![5.0, 7.0]);
+        let mut w = vec![0.0; 8];
+        p.scatter(&[1.5, 2.5], &mut w);
+        assert_eq!((w[5], w[7], w.iter().sum::<f64>()), (1.5, 2.5, 4.0));
     }
 }

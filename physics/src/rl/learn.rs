@@ -12,7 +12,7 @@ use crate::rl::shield::{Kind, Shield};
 use crate::rl::spec::{Observed, Task};
 use crate::rl::tiles::{active, inputs, QFunction, Rng};
 use crate::scene::Error;
-use crate::traverse::{Features, Metrics, Period, Traverse, N_CONFIGS};
+use crate::traverse::{Features, Metrics, Period, Tally, Traverse, N_CONFIGS};
 use std::collections::BTreeMap;
 
 /// Options of one training run.
@@ -231,11 +231,10 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
     let mut t = Traverse::new(&params, 0)?;
     let mut f = t.features()?;
     let mut obs = observe(&f, None, false, false);
-    let mut m = Metrics::default();
+    let mut tally = Tally::default();
     let mut trace = vec![[0.0, f.pitch, f.roll, f.config as f64]];
     let mut stats = ShieldStats::default();
     let mut pending = Vec::new();
-    let (mut pitch_sum, mut torque_sum, mut steps) = (0.0, 0.0, 0u32);
     loop {
         let prefs = match controller {
             Controller::Learned(q) => preferences(q, &active(&inputs(&f), f.config), f.config, task.settings.damping),
@@ -250,31 +249,19 @@ pub fn evaluate(task: &Task, course: &[f64], controller: Controller<'_>, shield:
         };
         let (c, fallback) = decide(shield, &t, &prefs, &mut pending, &mut stats)?;
         let changed = c != t.config();
-        if changed {
-            m.config_changes += 1;
-        }
         let period = t.period(c)?;
         let f2 = t.features()?;
         trace.push([t.time(), f2.pitch, f2.roll, c as f64]);
-        pitch_sum += period.mean_abs_pitch * f64::from(period.steps);
-        torque_sum += period.torque * f64::from(period.steps);
-        steps += period.steps;
-        m.energy += period.energy;
         obs = observe(&f2, Some(&period), changed, period.verdict.is_some());
         f = f2;
         if period.verdict.is_some() {
             count_unsafe(shield.is_some(), fallback, &mut stats);
         }
-        if period.verdict.is_some() || period.finished {
-            m.verdict = period.verdict;
-            m.finished = period.finished;
+        if tally.add(&period, changed) {
             break;
         }
     }
-    m.time = t.time();
-    m.mean_abs_pitch = pitch_sum / f64::from(steps.max(1));
-    m.mean_torque = torque_sum / f64::from(steps.max(1));
-    Ok(Evaluation { metrics: m, trace, shield: stats })
+    Ok(Evaluation { metrics: tally.finish(t.time()), trace, shield: stats })
 }
 
 #[cfg(test)]

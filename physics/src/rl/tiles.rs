@@ -11,6 +11,8 @@
 //! 1/[`TILINGS`] cell along the diagonal; a state activates one cell per (pair, tiling).
 //! The current configuration enters as its own one-hot tiling (staying versus switching).
 
+use safespec_compiler::learn::rng::SplitMix;
+
 /// Scalar inputs of the approximator, each scaled to [0, 1] (see [`inputs`]).
 pub const INPUTS: usize = 6;
 /// Input pairs that get a 2-D tiling: (near, mid), (mid, far), (near, pitch), (behind, pitch),
@@ -103,23 +105,20 @@ impl QFunction {
     }
 }
 
-/// A small deterministic generator (SplitMix64): exploration and course draws.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Rng(u64);
+/// A small deterministic generator (the project's SplitMix64, seeded apart from the learner's
+/// streams): exploration and course draws.
+#[derive(Debug, Clone)]
+pub struct Rng(SplitMix);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Rng(seed ^ 0x5DEE_CE66_D1CE_4E5B)
+        Rng(SplitMix::new(seed ^ 0x5DEE_CE66_D1CE_4E5B))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
