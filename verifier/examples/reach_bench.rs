@@ -31,9 +31,13 @@ fn main() -> Result<(), String> {
     let goal_set = m.label("goal").map(<[bool]>::to_vec).unwrap_or_default();
     let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
     let preds = Preds::new(&m);
+    let mut opts = SolveOptions::default();
+    if let Some(v) = std::env::var("EXACT_LIMIT").ok().and_then(|v| v.parse().ok()) {
+        opts.exact_limit = v;
+    }
     let t1 = Instant::now();
     let obj = Objective::Reach { stay: Some(stay), target: goal_set, steps: None };
-    let sol = check::solve_objective(&m, &preds, OptDir::Max, &obj, &SolveOptions::default());
+    let sol = check::solve_objective(&m, &preds, OptDir::Max, &obj, &opts);
     let iv = sol.at_initial(&m);
     println!(
         "states {} transitions {} commands {} import {:.3} s build {:.3} s check {:.3} s maybe {} sweeps {} exact {} unknown {} value {:e} [{:e}, {:e}] {:?}",

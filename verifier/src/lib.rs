@@ -12,6 +12,7 @@
 pub mod artifact;
 pub mod check;
 pub mod classes;
+pub mod exact_sign;
 pub mod graph;
 pub mod linear;
 pub mod policy;

@@ -18,6 +18,7 @@
 //! component whose chain is too large for a direct solve keeps iterating up to the sweep
 //! budget and is then reported as unknown with the bounds reached.
 
+use crate::exact_sign;
 use crate::graph::{self, Preds};
 use crate::linear::{self, Limits, System};
 use crate::scc::{mecs, SccScratch};
@@ -42,6 +43,10 @@ pub struct SolveOptions {
     /// Default 200 000: beyond that a failed try (an ill-conditioned intermediate policy)
     /// costs more than the sweeps it would save.
     pub exact_limit: usize,
+    /// Sweep at which a maximised reachability component that is too large for exact policy
+    /// iteration (or where it failed) gets a certified lower bound from approximate policy
+    /// iteration. Default 64: by then the sweeps' greedy policy points somewhere everywhere.
+    pub policy_after: u64,
     /// Size limits of one direct solve.
     pub direct: Limits,
     /// Sweep budget per component before giving up with "unknown".
@@ -59,6 +64,7 @@ impl Default for SolveOptions {
             stall_sweeps: 1000,
             exact_after: 32,
             exact_limit: 200_000,
+            policy_after: 64,
             direct: Limits::default(),
             max_sweeps: 200_000,
             max_work: 10_000_000_000,
@@ -113,6 +119,11 @@ pub struct Solution {
     /// An optimal (for the lower bound) choice per state, where one was computed.
     pub policy: Vec<u32>,
 }
+
+/// Relative gain a choice must bring before approximate policy iteration switches to it
+/// ([`Problem::policy_lower`]).
+const SWITCH_GAIN: f64 = 1e-10;
+thread_local! { static T0: std::time::Instant = std::time::Instant::now(); }
 
 fn met(lo: f64, hi: f64, eps: f64) -> bool {
     hi - lo <= eps * (hi + lo) || hi - lo <= 1e-15
@@ -497,6 +508,20 @@ impl Problem<'_> {
                 (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
             }
             let st = packed.sweep(&mut lo, false, None, Some(&mut pol));
+            // Too large for exact policy iteration: a certified approximate policy value
+            // replaces the slow creep of the lower bound, once the sweeps' greedy policy has a
+            // direction everywhere.
+            if maximise && has_upper && sweeps == self.opts.policy_after && (comp.nodes.len() > self.opts.exact_limit || exact_tries > 0) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                if std::env::var_os("SAFESPEC_DEBUG").is_some() { eprintln!("policy_lower start"); }
+                if self.policy_lower(comp, pos, lower, sol) {
+                    let mut order = packed.node_at.clone();
+                    order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
+                    packed = self.pack(comp, pos, &order, lower, upper);
+                    (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
+                    next_guess = sweeps + 1;
+                }
+            }
             // The plain upper iteration is only a fallback (the guesses below usually close the
             // gap much sooner), so it runs on every 8th sweep.
             if has_upper && sweeps.is_multiple_of(8) {
@@ -678,61 +703,141 @@ impl Problem<'_> {
             }
         }
         let groups: Vec<usize> = order.iter().map(|&i| i as usize).filter(|&i| at_usize(&group, i) == i).collect();
-        for round in 0..64 {
-            let mut increased = false;
-            for &g in &groups {
-                let ms = members.get(at_usize(&start, g)..at_usize(&start, g + 1)).unwrap_or(&[]);
-                let old = at(&u, g);
-                // The group's new value: the largest exit value, mass-normalised, over its
-                // members' choices (mass inside the group meets the group's own value).
-                let mut new: f64 = 0.0;
-                for &i in ms {
-                    for &c in self.node_choices(comp, i) {
-                        let (mut out, mut mass) = (0.0f64, 0.0f64);
-                        for (t, p) in self.mdp.dist(c as usize) {
-                            match local(t) {
-                                Some(j) if at_usize(&group, j) == g => {}
-                                Some(j) => {
-                                    out += p * at(&u, j);
-                                    mass += p;
-                                }
-                                None => {
-                                    out += p * at(upper, self.rep(t));
-                                    mass += p;
-                                }
+        // Groups to revisit when a group's value rises: those with a choice exiting into it.
+        let (pred_start, preds) = {
+            let mut edges: Vec<(u32, u32)> = Vec::new();
+            let mut seen: Vec<usize> = Vec::new();
+            for i in 0..k {
+                let g = at_usize(&group, i);
+                seen.clear();
+                for &c in self.node_choices(comp, i) {
+                    for (t, _) in self.mdp.dist(c as usize) {
+                        if let Some(h) = local(t).map(|j| at_usize(&group, j)) {
+                            if h != g && !seen.contains(&h) {
+                                seen.push(h);
+                                edges.push((u32::try_from(h).unwrap_or(u32::MAX), u32::try_from(g).unwrap_or(u32::MAX)));
                             }
-                        }
-                        if mass > 0.0 {
-                            new = new.max(out * (1.0 + 4.0 * f64::EPSILON) / mass);
                         }
                     }
                 }
-                let limit = ms.iter().map(|&i| cap(i)).fold(f64::INFINITY, f64::min);
-                let new = new.min(limit);
-                if new > old && old < limit {
-                    increased = true;
-                }
-                for &i in ms {
-                    put(&mut u, i, new);
+            }
+            edges.sort_unstable();
+            edges.dedup();
+            let mut start = vec![0usize; k + 1];
+            for &(h, _) in &edges {
+                if let Some(x) = start.get_mut(h as usize + 1) {
+                    *x += 1;
                 }
             }
-            // A guess that has risen beyond ε of the lower bound cannot close the gap; the lower
-            // bound is not yet good enough, so stop early and let the caller iterate on.
-            if round >= 4 && increased && (0..k).any(|i| !met(lo(i), at(&u, i), eps)) {
-                return false;
-            }
-            if !increased {
-                let mut all_met = true;
-                for i in 0..k {
-                    let s = node(i);
-                    let h = at(&u, i).min(at(upper, s)).max(at(lower, s));
-                    put(upper, s, h);
-                    all_met &= met(at(lower, s), h, eps);
+            for h in 0..k {
+                let prev = at_usize(&start, h);
+                if let Some(x) = start.get_mut(h + 1) {
+                    *x += prev;
                 }
-                return all_met;
+            }
+            (start, edges.into_iter().map(|(_, g)| g).collect::<Vec<u32>>())
+        };
+        // A worklist in sweep order: every group is checked once, and again whenever an exit
+        // of it rose. When the list runs empty, every group has passed its check against the
+        // current values of its exits, so `T(U) ≤ U` holds everywhere.
+        let mut queue: std::collections::VecDeque<usize> = groups.iter().copied().collect();
+        let mut queued = vec![false; k];
+        for &g in &groups {
+            if let Some(q) = queued.get_mut(g) {
+                *q = true;
             }
         }
-        false
+        let full = groups.len().max(1);
+        let mut visits = 0usize;
+        let mut expansion = Vec::new();
+        while let Some(g) = queue.pop_front() {
+            if let Some(q) = queued.get_mut(g) {
+                *q = false;
+            }
+            visits += 1;
+            let ms = members.get(at_usize(&start, g)..at_usize(&start, g + 1)).unwrap_or(&[]);
+            let old = at(&u, g);
+            // The group's new value: the largest exit value, mass-normalised, over its
+            // members' choices (mass inside the group meets the group's own value), each
+            // rounded up by a bound on its rounding error.
+            let exit_value = |t: usize| -> Option<f64> {
+                match local(t) {
+                    Some(j) if at_usize(&group, j) == g => None,
+                    Some(j) => Some(at(&u, j)),
+                    None => Some(at(upper, self.rep(t))),
+                }
+            };
+            let mut new: f64 = 0.0;
+            let mut rising: Vec<u32> = Vec::new();
+            for &i in ms {
+                for &c in self.node_choices(comp, i) {
+                    let (mut out, mut mass, mut n) = (0.0f64, 0.0f64, 0.0f64);
+                    for (t, p) in self.mdp.dist(c as usize) {
+                        if let Some(v) = exit_value(t) {
+                            out += p * v;
+                            mass += p;
+                            n += 1.0;
+                        }
+                    }
+                    if mass > 0.0 {
+                        let r = out / mass * (1.0 + (2.0 * n + 2.0) * f64::EPSILON);
+                        new = new.max(r);
+                        if r > old {
+                            rising.push(c);
+                        }
+                    }
+                }
+            }
+            // Rounding must not make a stationary value creep up (around a cycle of groups it
+            // would never stop): where the bound exceeds the old value, decide exactly whether
+            // some choice's exits really exceed it.
+            if new > old
+                && rising.iter().all(|&c| {
+                    let terms = self.mdp.dist(c as usize).filter_map(|(t, p)| exit_value(t).map(|v| (p, v)));
+                    exact_sign::weighted_excess_nonpositive(terms, old, &mut expansion)
+                })
+            {
+                new = old;
+            }
+            let limit = ms.iter().map(|&i| cap(i)).fold(f64::INFINITY, f64::min);
+            // A rise is at least a small step, so that rises of a few ulps do not travel
+            // around chains of groups many times before they fade out.
+            if new > old {
+                new = new.max(old * (1.0 + eps / 4096.0));
+            }
+            let new = new.min(limit);
+            if new > old && old < limit {
+                // A guess that has risen beyond ε of the lower bound cannot close the gap; the
+                // lower bound is not yet good enough, so stop and let the caller iterate on.
+                if visits > 4 * full && ms.iter().any(|&i| !met(lo(i), new, eps)) || visits > 256 * full {
+                    return false;
+                }
+                let r = at_usize(&pred_start, g)..at_usize(&pred_start, g + 1);
+                for &h in preds.get(r).unwrap_or(&[]) {
+                    let h = h as usize;
+                    if let Some(q) = queued.get_mut(h) {
+                        if !*q {
+                            *q = true;
+                            queue.push_back(h);
+                        }
+                    }
+                }
+            }
+            for &i in ms {
+                put(&mut u, i, new);
+            }
+        }
+        if std::env::var_os("SAFESPEC_DEBUG").is_some() {
+            eprintln!("group worklist visits {visits} groups {full} t {:.2}", T0.with(|t| t.elapsed().as_secs_f64()));
+        }
+        let mut all_met = true;
+        for i in 0..k {
+            let s = node(i);
+            let h = at(&u, i).min(at(upper, s)).max(at(lower, s));
+            put(upper, s, h);
+            all_met &= met(at(lower, s), h, eps);
+        }
+        all_met
     }
 
     /// Optimistic value iteration (Hartmanns & Kaminski 2020): guess an upper bound just above
@@ -818,6 +923,173 @@ impl Problem<'_> {
         if let Some(e) = sol.exact.get_mut(node) {
             *e = true;
         }
+    }
+
+    /// The linear system of `policy` on the component: `x_i = Σ_{j inside} P x_j + rhs_i` with
+    /// `rhs_i` the choice's cost plus its exits valued by `fixed`, or, with `weights`, just
+    /// `weights_i` (for the expected accumulated weight along the policy's paths).
+    fn policy_system(&self, pos: &[u32], policy: &[u32], fixed: &[f64], weights: Option<&[f64]>, sys: &mut System) {
+        sys.clear();
+        for (i, &c) in policy.iter().enumerate() {
+            let mut rhs = self.cost(c as usize);
+            sys.push_row(0.0);
+            for (t, p) in self.mdp.dist(c as usize) {
+                match self.local(pos, t) {
+                    Some(j) => sys.push_entry(j, p),
+                    None => rhs += p * at(fixed, self.rep(t)),
+                }
+            }
+            if let Some(r) = sys.rhs.last_mut() {
+                *r = weights.map_or(rhs, |w| at(w, i));
+            }
+        }
+        sys.finish();
+    }
+
+    /// A lower bound for a maximised reachability probability from *approximate* policy
+    /// iteration: choices switch only for a relative gain above [`SWITCH_GAIN`], so the
+    /// policies avoid the near-ties (wandering in near-flat regions) whose chains are too
+    /// ill-conditioned to solve, and the last policy's value is within about that gain of the
+    /// optimum. The value is then *certified* (see [`Problem::certify_lower`]) and raises
+    /// `lower` where it is higher. Returns whether a certified value was obtained.
+    fn policy_lower(&self, comp: &Component, pos: &[u32], lower: &mut [f64], sol: &mut Solution) -> bool {
+        let k = comp.nodes.len();
+        let mut policy: Vec<u32> = (0..k)
+            .map(|i| {
+                let node = comp.nodes.get(i).copied().unwrap_or(0) as usize;
+                let cur = sol.policy.get(node).copied().unwrap_or(u32::MAX);
+                if self.node_choices(comp, i).contains(&cur) {
+                    cur
+                } else {
+                    self.update(comp, i, lower).1
+                }
+            })
+            .collect();
+        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let rounds = (self.opts.max_work / 2 / work).clamp(8, 1024);
+        let mut sys = System::with_capacity(k);
+        let mut best: Option<(Vec<f64>, Vec<u32>)> = None;
+        for _round in 0..rounds {
+            self.policy_system(pos, &policy, lower, None, &mut sys);
+            let Some(mut x) = linear::solve(&sys, &self.opts.direct) else { break };
+            // An ill-conditioned intermediate policy (one that wanders) can put a value
+            // slightly outside [0, 1]; clamp it (certification comes later), but give up on
+            // garbage.
+            if x.iter().any(|&v| !(-1e-6..=1.0 + 1e-6).contains(&v)) {
+                break;
+            }
+            for v in &mut x {
+                *v = v.clamp(0.0, 1.0);
+            }
+            // Switches that no longer raise any value are rounding noise between near-ties.
+            if let Some((prev, _)) = &best {
+                if x.iter().zip(prev).all(|(&a, &b)| a <= b * (1.0 + 1e-9)) {
+                    break;
+                }
+            }
+            // Improvement with look-ahead: one Gauss–Seidel pass from the policy's values in
+            // descending order, so a better choice near the target already counts for the
+            // states upstream of it in the same round (plain improvement moves one step per
+            // round, and these models need hundreds).
+            let mut y = x.clone();
+            let mut by_value: Vec<usize> = (0..k).collect();
+            by_value.sort_by(|&a, &b| at(&x, b).total_cmp(&at(&x, a)));
+            let mut next = policy.clone();
+            let mut changed = false;
+            for &i in &by_value {
+                let q = |c: u32, y: &[f64]| -> f64 {
+                    self.mdp
+                        .dist(c as usize)
+                        .map(|(t, p)| {
+                            p * match self.local(pos, t) {
+                                Some(j) => at(y, j),
+                                None => at(lower, self.rep(t)),
+                            }
+                        })
+                        .sum::<f64>()
+                };
+                let Some(pc) = next.get_mut(i) else { continue };
+                let cur = q(*pc, &y);
+                let mut pick = (cur * (1.0 + SWITCH_GAIN), *pc);
+                for &c in self.node_choices(comp, i) {
+                    let v = q(c, &y);
+                    if v > pick.0 {
+                        pick = (v, c);
+                    }
+                }
+                if pick.1 != *pc {
+                    *pc = pick.1;
+                    changed = true;
+                }
+                let v = q(*pc, &y);
+                if let Some(slot) = y.get_mut(i) {
+                    *slot = slot.max(v).min(1.0);
+                }
+            }
+            if std::env::var_os("SAFESPEC_DEBUG").is_some() { let init = self.mdp.initial.first().copied().unwrap_or(0) as usize; let xi = self.local(pos, init).map(|j| at(&x, j)).unwrap_or(-1.0); let sw = next.iter().zip(&policy).filter(|(a, b)| a != b).count(); eprintln!("pi round {_round} switches {sw} x_init {xi:e} t {:.2}", T0.with(|t| t.elapsed().as_secs_f64())); }
+            best = Some((x, std::mem::replace(&mut policy, next)));
+            if !changed {
+                break;
+            }
+        }
+        let Some((x, policy)) = best else { return false };
+        let Some(certified) = self.certify_lower(pos, &policy, &x, lower, &mut sys) else { return false };
+        for (i, &node) in comp.nodes.iter().enumerate() {
+            let s = node as usize;
+            let c = at(&certified, i);
+            if c > at(lower, s) {
+                put(lower, s, c);
+                if let (Some(slot), Some(&ch)) = (sol.policy.get_mut(s), policy.get(i)) {
+                    *slot = ch;
+                }
+            }
+        }
+        true
+    }
+
+    /// Turn a floating-point policy value `x` into a proven lower bound. A vector `y` with
+    /// `y ≤ T_σ(y)` (σ the policy) is below σ's value, hence below the optimum, because the
+    /// component has no end component and σ's fixpoint is unique. The solve's residual
+    /// `r = T_σ(x) − x` can be slightly negative, so `y = x − d` with `d = g + P_σ d` for a
+    /// slack `g ≥ −r`: then `T_σ(y) − y = r + g ≥ 0`. The loss `d` is the slack accumulated
+    /// along σ's paths, tiny where the residuals are rounding. The inequality is checked with
+    /// every sum rounded down; the slack grows until it holds (`None` if it never does).
+    fn certify_lower(&self, pos: &[u32], policy: &[u32], x: &[f64], lower: &[f64], sys: &mut System) -> Option<Vec<f64>> {
+        let apply = |y: &[f64], c: u32| -> (f64, usize) {
+            let mut v = 0.0;
+            let mut n = 0usize;
+            for (t, p) in self.mdp.dist(c as usize) {
+                v += p * match self.local(pos, t) {
+                    Some(j) => at(y, j),
+                    None => at(lower, self.rep(t)),
+                };
+                n += 1;
+            }
+            (v, n)
+        };
+        let deficit: Vec<f64> = policy.iter().enumerate().map(|(i, &c)| (at(x, i) - apply(x, c).0).max(0.0)).collect();
+        let mut scale = 2.0;
+        for _attempt in 0..6 {
+            let g: Vec<f64> = deficit.iter().zip(x).map(|(&d, &xi)| scale * (d + 4.0 * f64::EPSILON * xi)).collect();
+            self.policy_system(pos, policy, lower, Some(&g), sys);
+            let d = linear::solve(sys, &self.opts.direct)?;
+            let y: Vec<f64> = x.iter().zip(&d).map(|(&xi, &di)| (xi - di.max(0.0)).max(0.0)).collect();
+            let ok = policy.iter().enumerate().all(|(i, &c)| {
+                let yi = at(&y, i);
+                let (v, n) = apply(&y, c);
+                yi <= 0.0 || v * (1.0 - (n as f64 + 2.0) * f64::EPSILON) >= yi
+            });
+            if std::env::var_os("SAFESPEC_DEBUG").is_some() {
+                let init = self.mdp.initial.first().copied().unwrap_or(0) as usize;
+                let j = self.local(pos, init);
+                eprintln!("certify scale {scale} ok {ok} x_init {:e} y_init {:e} dmax {:e}", j.map(|j| at(x, j)).unwrap_or(-1.0), j.map(|j| at(&y, j)).unwrap_or(-1.0), d.iter().copied().fold(0.0, f64::max));
+            }
+            if ok {
+                return Some(y);
+            }
+            scale *= 8.0;
+        }
+        None
     }
 
     /// Policy iteration with exact dense solves, once with the successors' lower bounds and

@@ -164,14 +164,15 @@ fn check(m: &Mdp, stay: Option<&[bool]>, target: &[bool], max: bool) -> Result<(
     }
     // Iteration only (no direct solves), so the upper bounds come from the verified guesses
     // (flat-group guesses for Pmax, optimistic ones for Pmin): they must still enclose the truth.
-    for epsilon in [1e-6, 1e-3] {
-        let opts = SolveOptions { epsilon, exact_limit: 0, ..SolveOptions::default() };
+    // With `policy_after: 1` the lower bound comes from a certified approximate policy value.
+    for (epsilon, policy_after) in [(1e-6, 64), (1e-3, 64), (1e-6, 1), (1e-3, 1)] {
+        let opts = SolveOptions { epsilon, exact_limit: 0, policy_after, ..SolveOptions::default() };
         let sol = reach(m, &Preds::new(m), &Reach { stay, target, opt }, &opts);
         for s in 0..n {
             let iv = sol.at(s);
             prop_assert!(
                 iv.lower <= expect[s] + 1e-12 && expect[s] <= iv.upper + 1e-12,
-                "state {s} (eps {epsilon}): {iv:?} vs {}",
+                "state {s} (eps {epsilon}, policy after {policy_after}): {iv:?} vs {}",
                 expect[s]
             );
             if iv.status != Status::Unknown {

@@ -272,10 +272,18 @@ fn gridworld_upper_bound_closes_without_direct_solves() {
     let preds = Preds::new(&m);
     let q = Reach { stay: Some(&stay), target: &goal, opt: OptDir::Max };
     let exact = reach(&m, &preds, &q, &SolveOptions::default()).at_initial(&m);
-    let opts = SolveOptions { exact_limit: 0, ..SolveOptions::default() };
-    let iterated = reach(&m, &preds, &q, &opts).at_initial(&m);
-    assert_eq!(iterated.status, Status::Converged, "{iterated:?}");
-    let tol = 1e-9 * exact.value;
-    assert!(iterated.lower <= exact.upper + tol && exact.lower <= iterated.upper + tol, "{iterated:?} vs {exact:?}");
-    assert!(iterated.upper - iterated.lower <= 2.0 * 1e-6 * iterated.value, "{iterated:?}");
+    // Sweeps only, and sweeps with a certified approximate policy value from the first sweep.
+    for policy_after in [u64::MAX, 1] {
+        let opts = SolveOptions { exact_limit: 0, policy_after, ..SolveOptions::default() };
+        let sol = reach(&m, &preds, &q, &opts);
+        let iterated = sol.at_initial(&m);
+        assert_eq!(iterated.status, Status::Converged, "{iterated:?}");
+        let tol = 1e-9 * exact.value;
+        assert!(iterated.lower <= exact.upper + tol && exact.lower <= iterated.upper + tol, "{iterated:?} vs {exact:?}");
+        assert!(iterated.upper - iterated.lower <= 2.0 * 1e-6 * iterated.value, "{iterated:?}");
+        if policy_after == 1 {
+            // The policy value is certified, so the lower bound is already final: few sweeps.
+            assert!(sol.sweeps < 64, "{} sweeps", sol.sweeps);
+        }
+    }
 }
