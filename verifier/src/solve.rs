@@ -10,6 +10,11 @@
 //! value and their internal choices are dropped); for `Pmin` the Prob0 pre-computation already
 //! removes every end component from the maybe states, so the fixpoint is unique.
 //!
+//! Large maximising components whose lower bound creeps (near-flat regions where a careful
+//! agent loses almost nothing for ~10^11 steps) get it from *approximate* policy iteration
+//! instead: choices switch only for a relative gain above 10^-10, each policy's chain is
+//! solved directly, and the last value is certified as a sub-fixpoint before it is used.
+//!
 //! When the bounds stall (the lower bound has settled but the optimistic upper guess does not
 //! verify, as in slow-mixing "hiding" regions and long corridors), a component is solved by
 //! policy iteration from the lower bound's choices: each policy's
@@ -123,7 +128,6 @@ pub struct Solution {
 /// Relative gain a choice must bring before approximate policy iteration switches to it
 /// ([`Problem::policy_lower`]).
 const SWITCH_GAIN: f64 = 1e-10;
-thread_local! { static T0: std::time::Instant = std::time::Instant::now(); }
 
 fn met(lo: f64, hi: f64, eps: f64) -> bool {
     hi - lo <= eps * (hi + lo) || hi - lo <= 1e-15
@@ -513,7 +517,6 @@ impl Problem<'_> {
             // direction everywhere.
             if maximise && has_upper && sweeps == self.opts.policy_after && (comp.nodes.len() > self.opts.exact_limit || exact_tries > 0) {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
-                if std::env::var_os("SAFESPEC_DEBUG").is_some() { eprintln!("policy_lower start"); }
                 if self.policy_lower(comp, pos, lower, sol) {
                     let mut order = packed.node_at.clone();
                     order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
@@ -605,7 +608,7 @@ impl Problem<'_> {
     }
 
     /// Upper bound from a guess that is constant on *flat groups*: states joined (single
-    /// linkage) by transitions between values within `ε/64` relative of each other, whose
+    /// linkage) by transitions between values within `ε/8` relative of each other, whose
     /// lower bounds span at most `ε` relative. Each group is guessed at its largest lower bound
     /// times `1 + ε/2`. The guess `U` is then checked to be a pre-fixpoint of the Bellman
     /// operator, `T(U) ≤ U`, which proves `U ≥` the least fixpoint, i.e. the reachability
@@ -613,7 +616,10 @@ impl Problem<'_> {
     /// mass inside its own group meets the very same number, the check reduces to
     /// `Σ_{t∉g} P(t)·U(t) ≤ (Σ_{t∉g} P(t))·U_g`: choices that wander inside a near-flat region
     /// (where the plain optimistic check fails on rounding, and upper iteration needs ~10^11
-    /// sweeps) pass exactly, and only the moves between groups need slack.
+    /// sweeps) pass exactly, and only the moves between groups need slack. Where a group's
+    /// guess is too low it rises to its exits' value; groups are revisited from a worklist
+    /// when an exit rose, and the check near equality is decided exactly
+    /// ([`exact_sign`]), so stationary values never creep by rounding.
     fn grouped_upper(&self, comp: &Component, pos: &[u32], order: &[u32], lower: &[f64], upper: &mut [f64]) -> bool {
         let eps = self.opts.epsilon;
         let k = comp.nodes.len();
@@ -768,6 +774,7 @@ impl Problem<'_> {
                 }
             };
             let mut new: f64 = 0.0;
+            let mut nearest: f64 = 0.0;
             let mut rising: Vec<u32> = Vec::new();
             for &i in ms {
                 for &c in self.node_choices(comp, i) {
@@ -780,30 +787,45 @@ impl Problem<'_> {
                         }
                     }
                     if mass > 0.0 {
-                        let r = out / mass * (1.0 + (2.0 * n + 2.0) * f64::EPSILON);
+                        let r = out / mass * (1.0 + (2.0 * n + 4.0) * f64::EPSILON);
                         new = new.max(r);
                         if r > old {
                             rising.push(c);
+                            nearest = nearest.max(out / mass);
                         }
                     }
                 }
             }
-            // Rounding must not make a stationary value creep up (around a cycle of groups it
-            // would never stop): where the bound exceeds the old value, decide exactly whether
-            // some choice's exits really exceed it.
-            if new > old
-                && rising.iter().all(|&c| {
-                    let terms = self.mdp.dist(c as usize).filter_map(|(t, p)| exit_value(t).map(|v| (p, v)));
-                    exact_sign::weighted_excess_nonpositive(terms, old, &mut expansion)
+            // Rounding must not make a stationary value creep up: around a cycle of groups
+            // that only exit into each other, any rounded-up value makes the next one rise,
+            // forever. So where the rounded-up bound exceeds the old value, the exact check
+            // decides whether the old value still holds, and otherwise the new value is the
+            // first float above the exact exit value (not the rounded-up bound).
+            let holds = |v: f64, expansion: &mut Vec<f64>| {
+                rising.iter().all(|&c| {
+                    let terms = self.mdp.dist(c as usize).filter_map(|(t, p)| exit_value(t).map(|x| (p, x)));
+                    exact_sign::weighted_excess_nonpositive(terms, v, expansion)
                 })
-            {
-                new = old;
+            };
+            if new > old {
+                if holds(old, &mut expansion) {
+                    new = old;
+                } else {
+                    let mut v = nearest.max(old);
+                    for _ in 0..16 {
+                        if holds(v, &mut expansion) {
+                            new = new.min(v);
+                            break;
+                        }
+                        v = f64::from_bits(v.to_bits() + 1);
+                    }
+                }
             }
             let limit = ms.iter().map(|&i| cap(i)).fold(f64::INFINITY, f64::min);
-            // A rise is at least a small step, so that rises of a few ulps do not travel
-            // around chains of groups many times before they fade out.
-            if new > old {
-                new = new.max(old * (1.0 + eps / 4096.0));
+            // Capping at the members' known upper bound is sound only where every member has
+            // that bound (then `T(U) ≤ T(known) ≤ known = U` there); otherwise give up.
+            if new > limit && ms.iter().any(|&i| cap(i) != limit) {
+                return false;
             }
             let new = new.min(limit);
             if new > old && old < limit {
@@ -826,9 +848,6 @@ impl Problem<'_> {
             for &i in ms {
                 put(&mut u, i, new);
             }
-        }
-        if std::env::var_os("SAFESPEC_DEBUG").is_some() {
-            eprintln!("group worklist visits {visits} groups {full} t {:.2}", T0.with(|t| t.elapsed().as_secs_f64()));
         }
         let mut all_met = true;
         for i in 0..k {
@@ -969,7 +988,7 @@ impl Problem<'_> {
         let rounds = (self.opts.max_work / 2 / work).clamp(8, 1024);
         let mut sys = System::with_capacity(k);
         let mut best: Option<(Vec<f64>, Vec<u32>)> = None;
-        for _round in 0..rounds {
+        for _ in 0..rounds {
             self.policy_system(pos, &policy, lower, None, &mut sys);
             let Some(mut x) = linear::solve(&sys, &self.opts.direct) else { break };
             // An ill-conditioned intermediate policy (one that wanders) can put a value
@@ -1026,7 +1045,6 @@ impl Problem<'_> {
                     *slot = slot.max(v).min(1.0);
                 }
             }
-            if std::env::var_os("SAFESPEC_DEBUG").is_some() { let init = self.mdp.initial.first().copied().unwrap_or(0) as usize; let xi = self.local(pos, init).map(|j| at(&x, j)).unwrap_or(-1.0); let sw = next.iter().zip(&policy).filter(|(a, b)| a != b).count(); eprintln!("pi round {_round} switches {sw} x_init {xi:e} t {:.2}", T0.with(|t| t.elapsed().as_secs_f64())); }
             best = Some((x, std::mem::replace(&mut policy, next)));
             if !changed {
                 break;
@@ -1079,11 +1097,6 @@ impl Problem<'_> {
                 let (v, n) = apply(&y, c);
                 yi <= 0.0 || v * (1.0 - (n as f64 + 2.0) * f64::EPSILON) >= yi
             });
-            if std::env::var_os("SAFESPEC_DEBUG").is_some() {
-                let init = self.mdp.initial.first().copied().unwrap_or(0) as usize;
-                let j = self.local(pos, init);
-                eprintln!("certify scale {scale} ok {ok} x_init {:e} y_init {:e} dmax {:e}", j.map(|j| at(x, j)).unwrap_or(-1.0), j.map(|j| at(&y, j)).unwrap_or(-1.0), d.iter().copied().fold(0.0, f64::max));
-            }
             if ok {
                 return Some(y);
             }
@@ -1151,7 +1164,7 @@ impl Problem<'_> {
         // Each round costs a direct solve: bound the rounds by the work budget.
         let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
         let rounds = (self.opts.max_work / 10 / work).clamp(8, 64);
-        for _round in 0..rounds {
+        for _ in 0..rounds {
             sys.clear();
             for &c in &policy {
                 let mut rhs = self.cost(c as usize);
