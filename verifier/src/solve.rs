@@ -517,13 +517,14 @@ impl Problem<'_> {
             // direction everywhere.
             if maximise && has_upper && sweeps == self.opts.policy_after && (comp.nodes.len() > self.opts.exact_limit || exact_tries > 0) {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                // The packed copy is rebuilt afterwards: free it while the solves run.
+                let mut order = std::mem::take(&mut packed).node_at;
                 if self.policy_lower(comp, pos, lower, sol) {
-                    let mut order = packed.node_at.clone();
                     order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
-                    packed = self.pack(comp, pos, &order, lower, upper);
-                    (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
                     next_guess = sweeps + 1;
                 }
+                packed = self.pack(comp, pos, &order, lower, upper);
+                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
             }
             // The plain upper iteration is only a fallback (the guesses below usually close the
             // gap much sooner), so it runs on every 8th sweep.
@@ -754,6 +755,20 @@ impl Problem<'_> {
             }
         }
         let full = groups.len().max(1);
+        let orig = group.clone();
+        let mut dissolved = vec![false; k];
+        let preds_of =
+            |g: usize| preds.get(at_usize(&pred_start, g)..at_usize(&pred_start, g + 1)).unwrap_or(&[]).iter().map(|&h| h as usize);
+        let requeue = |queue: &mut std::collections::VecDeque<usize>, queued: &mut [bool], gs: &mut dyn Iterator<Item = usize>| {
+            for h in gs {
+                if let Some(q) = queued.get_mut(h) {
+                    if !*q {
+                        *q = true;
+                        queue.push_back(h);
+                    }
+                }
+            }
+        };
         let mut visits = 0usize;
         let mut expansion = Vec::new();
         while let Some(g) = queue.pop_front() {
@@ -761,7 +776,10 @@ impl Problem<'_> {
                 *q = false;
             }
             visits += 1;
-            let ms = members.get(at_usize(&start, g)..at_usize(&start, g + 1)).unwrap_or(&[]);
+            // A dissolved group's members are singletons now (named by themselves).
+            let og = at_usize(&orig, g);
+            let all = members.get(at_usize(&start, og)..at_usize(&start, og + 1)).unwrap_or(&[]);
+            let ms: &[usize] = if get(&dissolved, og) { std::slice::from_ref(&g) } else { all };
             let old = at(&u, g);
             // The group's new value: the largest exit value, mass-normalised, over its
             // members' choices (mass inside the group meets the group's own value), each
@@ -823,9 +841,20 @@ impl Problem<'_> {
             }
             let limit = ms.iter().map(|&i| cap(i)).fold(f64::INFINITY, f64::min);
             // Capping at the members' known upper bound is sound only where every member has
-            // that bound (then `T(U) ≤ T(known) ≤ known = U` there); otherwise give up.
+            // that bound (then `T(U) ≤ T(known) ≤ known = U` there); otherwise the group is
+            // dissolved into singletons, each capped by its own bound.
             if new > limit && ms.iter().any(|&i| cap(i) != limit) {
-                return false;
+                if let Some(d) = dissolved.get_mut(og) {
+                    *d = true;
+                }
+                for &i in all {
+                    if let Some(x) = group.get_mut(i) {
+                        *x = i;
+                    }
+                    put(&mut u, i, new.min(cap(i)));
+                }
+                requeue(&mut queue, &mut queued, &mut all.iter().copied().chain(preds_of(og)));
+                continue;
             }
             let new = new.min(limit);
             if new > old && old < limit {
@@ -834,16 +863,8 @@ impl Problem<'_> {
                 if visits > 4 * full && ms.iter().any(|&i| !met(lo(i), new, eps)) || visits > 256 * full {
                     return false;
                 }
-                let r = at_usize(&pred_start, g)..at_usize(&pred_start, g + 1);
-                for &h in preds.get(r).unwrap_or(&[]) {
-                    let h = h as usize;
-                    if let Some(q) = queued.get_mut(h) {
-                        if !*q {
-                            *q = true;
-                            queue.push_back(h);
-                        }
-                    }
-                }
+                let siblings = if get(&dissolved, og) { all } else { &[] };
+                requeue(&mut queue, &mut queued, &mut siblings.iter().copied().chain(preds_of(og)));
             }
             for &i in ms {
                 put(&mut u, i, new);

@@ -9,6 +9,7 @@
 //! reads its arrays front to back and only the value vectors are accessed at random.
 
 /// One component in sweep order.
+#[derive(Default)]
 pub struct Packed {
     /// Node index (into the component's node list) at each position.
     pub node_at: Vec<u32>,
