@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release -p safespec-verifier --example reach_bench -- MODEL.prism UNSAFE GOAL
 //! [N=3,K=2]` prints states, transitions, import, build and check seconds and the bounds at the
-//! initial state.
+//! initial state. `EXACT_LIMIT=N` in the environment overrides `SolveOptions::exact_limit` (the
+//! largest component solved by exact policy iteration), to compare the solver's paths.
 
 use safespec_compiler::mdp::{self, BuildOptions, Objective, OptDir};
 use safespec_verifier::check;
