@@ -189,6 +189,36 @@ fn at_usize(v: &[usize], i: usize) -> usize {
     v.get(i).copied().unwrap_or(i)
 }
 
+/// Compressed-row offsets for `k` rows from the row of each entry: row `r` owns
+/// `offsets[r]..offsets[r + 1]`.
+fn offsets(k: usize, rows: impl Iterator<Item = usize>) -> Vec<usize> {
+    let mut start = vec![0usize; k + 1];
+    for r in rows {
+        if let Some(x) = start.get_mut(r + 1) {
+            *x += 1;
+        }
+    }
+    for r in 0..k {
+        let prev = at_usize(&start, r);
+        if let Some(x) = start.get_mut(r + 1) {
+            *x += prev;
+        }
+    }
+    start
+}
+
+/// Append to `queue` each of `items` not yet `queued`.
+fn enqueue(queue: &mut std::collections::VecDeque<usize>, queued: &mut [bool], items: impl IntoIterator<Item = usize>) {
+    for h in items {
+        if let Some(q) = queued.get_mut(h) {
+            if !*q {
+                *q = true;
+                queue.push_back(h);
+            }
+        }
+    }
+}
+
 fn put(v: &mut [f64], i: usize, x: f64) {
     if let Some(e) = v.get_mut(i) {
         *e = x;
@@ -390,6 +420,27 @@ impl Problem<'_> {
         self.cost.map_or(0.0, |k| at(k, c))
     }
 
+    /// Transitions of the component's usable choices (the cost of one sweep), at least 1.
+    fn work(&self, comp: &Component) -> u64 {
+        comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1)
+    }
+
+    /// The value of choice `c`: its cost plus its successors at `inside` (by position in the
+    /// component being solved, `pos`) or, for exits, at `outside` (by state).
+    fn choice_value(&self, pos: &[u32], c: u32, inside: &[f64], outside: &[f64]) -> f64 {
+        self.cost(c as usize)
+            + self
+                .mdp
+                .dist(c as usize)
+                .map(|(t, p)| {
+                    p * match self.local(pos, t) {
+                        Some(j) => at(inside, j),
+                        None => at(outside, self.rep(t)),
+                    }
+                })
+                .sum::<f64>()
+    }
+
     fn better(&self, a: f64, b: f64) -> bool {
         match self.opt {
             OptDir::Max => a > b,
@@ -485,12 +536,21 @@ impl Problem<'_> {
         let mut next_guess = 8u64;
         let mut exact_tries = 0u32;
         let mut ovi_failed = false;
-        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let work = self.work(comp);
         let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
         let node = |i: u32| comp.nodes.get(i as usize).copied().unwrap_or(0) as usize;
         let identity: Vec<u32> = (0..comp.nodes.len()).map(|i| u32::try_from(i).unwrap_or(u32::MAX)).collect();
-        let mut packed = self.pack(comp, pos, &identity, lower, upper);
-        let (mut lo, mut hi, mut pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
+        // Pack in `order` and load the bounds and choices in that order.
+        let repack = |order: &[u32], lower: &[f64], upper: &[f64], policy: &[u32]| {
+            let p = self.pack(comp, pos, order, lower, upper);
+            let (lo, hi, pol) = (p.gather(lower), p.gather(upper), p.gather(policy));
+            (p, lo, hi, pol)
+        };
+        // Probabilities flow from high values (near the target) to low ones, so a sweep in
+        // descending order of the lower bound carries new information down the whole value
+        // landscape instead of one state per sweep.
+        let by_lower_desc = |order: &mut [u32], lower: &[f64]| order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
+        let (mut packed, mut lo, mut hi, mut pol) = repack(&identity, lower, upper, &sol.policy);
         // Copy the packed values back into the per-state arrays.
         let store = |packed: &Packed, lo: &[f64], hi: &[f64], pol: &[u32], lower: &mut [f64], upper: &mut [f64], policy: &mut [u32]| {
             packed.scatter(lo, lower);
@@ -502,14 +562,10 @@ impl Problem<'_> {
             // (From sweep 64 on: the first policy-iteration try, at `exact_after`, starts from
             // the greedy policy of the distance-ordered sweeps, which is the better start.)
             if has_upper && (sweeps.is_power_of_two() && sweeps >= 64 || sweeps.is_multiple_of(512)) {
-                // Re-sort by descending lower bound: probabilities flow from high values (near
-                // the target) to low ones, so a sweep in this order carries new information
-                // down the whole value landscape instead of one state per sweep.
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
-                let mut order = packed.node_at.clone();
-                order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
-                packed = self.pack(comp, pos, &order, lower, upper);
-                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
+                let mut order = std::mem::take(&mut packed).node_at;
+                by_lower_desc(&mut order, lower);
+                (packed, lo, hi, pol) = repack(&order, lower, upper, &sol.policy);
             }
             let st = packed.sweep(&mut lo, false, None, Some(&mut pol));
             // Too large for exact policy iteration: a certified approximate policy value
@@ -520,11 +576,10 @@ impl Problem<'_> {
                 // The packed copy is rebuilt afterwards: free it while the solves run.
                 let mut order = std::mem::take(&mut packed).node_at;
                 if self.policy_lower(comp, pos, lower, sol) {
-                    order.sort_by(|&a, &b| at(lower, node(b)).total_cmp(&at(lower, node(a))));
+                    by_lower_desc(&mut order, lower);
                     next_guess = sweeps + 1;
                 }
-                packed = self.pack(comp, pos, &order, lower, upper);
-                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
+                (packed, lo, hi, pol) = repack(&order, lower, upper, &sol.policy);
             }
             // The plain upper iteration is only a fallback (the guesses below usually close the
             // gap much sooner), so it runs on every 8th sweep.
@@ -685,18 +740,7 @@ impl Problem<'_> {
             }
         }
         // Members per group (groups are named by a member), in sweep order.
-        let mut start = vec![0usize; k + 1];
-        for i in 0..k {
-            if let Some(x) = start.get_mut(at_usize(&group, i) + 1) {
-                *x += 1;
-            }
-        }
-        for g in 0..k {
-            let prev = at_usize(&start, g);
-            if let Some(x) = start.get_mut(g + 1) {
-                *x += prev;
-            }
-        }
+        let start = offsets(k, (0..k).map(|i| at_usize(&group, i)));
         let mut fill = start.clone();
         let mut members = vec![0usize; k];
         for &i in order {
@@ -730,47 +774,22 @@ impl Problem<'_> {
             }
             edges.sort_unstable();
             edges.dedup();
-            let mut start = vec![0usize; k + 1];
-            for &(h, _) in &edges {
-                if let Some(x) = start.get_mut(h as usize + 1) {
-                    *x += 1;
-                }
-            }
-            for h in 0..k {
-                let prev = at_usize(&start, h);
-                if let Some(x) = start.get_mut(h + 1) {
-                    *x += prev;
-                }
-            }
-            (start, edges.into_iter().map(|(_, g)| g).collect::<Vec<u32>>())
+            (offsets(k, edges.iter().map(|&(h, _)| h as usize)), edges.into_iter().map(|(_, g)| g).collect::<Vec<u32>>())
         };
         // A worklist in sweep order: every group is checked once, and again whenever an exit
         // of it rose. When the list runs empty, every group has passed its check against the
         // current values of its exits, so `T(U) ≤ U` holds everywhere.
-        let mut queue: std::collections::VecDeque<usize> = groups.iter().copied().collect();
+        let mut queue = std::collections::VecDeque::with_capacity(groups.len());
         let mut queued = vec![false; k];
-        for &g in &groups {
-            if let Some(q) = queued.get_mut(g) {
-                *q = true;
-            }
-        }
+        enqueue(&mut queue, &mut queued, groups.iter().copied());
         let full = groups.len().max(1);
         let orig = group.clone();
         let mut dissolved = vec![false; k];
         let preds_of =
             |g: usize| preds.get(at_usize(&pred_start, g)..at_usize(&pred_start, g + 1)).unwrap_or(&[]).iter().map(|&h| h as usize);
-        let requeue = |queue: &mut std::collections::VecDeque<usize>, queued: &mut [bool], gs: &mut dyn Iterator<Item = usize>| {
-            for h in gs {
-                if let Some(q) = queued.get_mut(h) {
-                    if !*q {
-                        *q = true;
-                        queue.push_back(h);
-                    }
-                }
-            }
-        };
         let mut visits = 0usize;
         let mut expansion = Vec::new();
+        let mut rising: Vec<u32> = Vec::new();
         while let Some(g) = queue.pop_front() {
             if let Some(q) = queued.get_mut(g) {
                 *q = false;
@@ -793,7 +812,7 @@ impl Problem<'_> {
             };
             let mut new: f64 = 0.0;
             let mut nearest: f64 = 0.0;
-            let mut rising: Vec<u32> = Vec::new();
+            rising.clear();
             for &i in ms {
                 for &c in self.node_choices(comp, i) {
                     let (mut out, mut mass, mut n) = (0.0f64, 0.0f64, 0.0f64);
@@ -829,7 +848,8 @@ impl Problem<'_> {
                 if holds(old, &mut expansion) {
                     new = old;
                 } else {
-                    let mut v = nearest.max(old);
+                    // (`old` itself just failed.)
+                    let mut v = if nearest > old { nearest } else { f64::from_bits(old.to_bits() + 1) };
                     for _ in 0..16 {
                         if holds(v, &mut expansion) {
                             new = new.min(v);
@@ -853,7 +873,7 @@ impl Problem<'_> {
                     }
                     put(&mut u, i, new.min(cap(i)));
                 }
-                requeue(&mut queue, &mut queued, &mut all.iter().copied().chain(preds_of(og)));
+                enqueue(&mut queue, &mut queued, all.iter().copied().chain(preds_of(og)));
                 continue;
             }
             let new = new.min(limit);
@@ -864,7 +884,7 @@ impl Problem<'_> {
                     return false;
                 }
                 let siblings = if get(&dissolved, og) { all } else { &[] };
-                requeue(&mut queue, &mut queued, &mut siblings.iter().copied().chain(preds_of(og)));
+                enqueue(&mut queue, &mut queued, siblings.iter().copied().chain(preds_of(og)));
             }
             for &i in ms {
                 put(&mut u, i, new);
@@ -1005,7 +1025,7 @@ impl Problem<'_> {
                 }
             })
             .collect();
-        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let work = self.work(comp);
         let rounds = (self.opts.max_work / 2 / work).clamp(8, 1024);
         let mut sys = System::with_capacity(k);
         let mut best: Option<(Vec<f64>, Vec<u32>)> = None;
@@ -1036,18 +1056,8 @@ impl Problem<'_> {
             by_value.sort_by(|&a, &b| at(&x, b).total_cmp(&at(&x, a)));
             let mut next = policy.clone();
             let mut changed = false;
+            let q = |c: u32, y: &[f64]| self.choice_value(pos, c, y, lower);
             for &i in &by_value {
-                let q = |c: u32, y: &[f64]| -> f64 {
-                    self.mdp
-                        .dist(c as usize)
-                        .map(|(t, p)| {
-                            p * match self.local(pos, t) {
-                                Some(j) => at(y, j),
-                                None => at(lower, self.rep(t)),
-                            }
-                        })
-                        .sum::<f64>()
-                };
                 let Some(pc) = next.get_mut(i) else { continue };
                 let cur = q(*pc, &y);
                 let mut pick = (cur * (1.0 + SWITCH_GAIN), *pc);
@@ -1094,19 +1104,8 @@ impl Problem<'_> {
     /// along σ's paths, tiny where the residuals are rounding. The inequality is checked with
     /// every sum rounded down; the slack grows until it holds (`None` if it never does).
     fn certify_lower(&self, pos: &[u32], policy: &[u32], x: &[f64], lower: &[f64], sys: &mut System) -> Option<Vec<f64>> {
-        let apply = |y: &[f64], c: u32| -> (f64, usize) {
-            let mut v = 0.0;
-            let mut n = 0usize;
-            for (t, p) in self.mdp.dist(c as usize) {
-                v += p * match self.local(pos, t) {
-                    Some(j) => at(y, j),
-                    None => at(lower, self.rep(t)),
-                };
-                n += 1;
-            }
-            (v, n)
-        };
-        let deficit: Vec<f64> = policy.iter().enumerate().map(|(i, &c)| (at(x, i) - apply(x, c).0).max(0.0)).collect();
+        let apply = |y: &[f64], c: u32| self.choice_value(pos, c, y, lower);
+        let deficit: Vec<f64> = policy.iter().enumerate().map(|(i, &c)| (at(x, i) - apply(x, c)).max(0.0)).collect();
         let mut scale = 2.0;
         for _attempt in 0..6 {
             let g: Vec<f64> = deficit.iter().zip(x).map(|(&d, &xi)| scale * (d + 4.0 * f64::EPSILON * xi)).collect();
@@ -1115,8 +1114,8 @@ impl Problem<'_> {
             let y: Vec<f64> = x.iter().zip(&d).map(|(&xi, &di)| (xi - di.max(0.0)).max(0.0)).collect();
             let ok = policy.iter().enumerate().all(|(i, &c)| {
                 let yi = at(&y, i);
-                let (v, n) = apply(&y, c);
-                yi <= 0.0 || v * (1.0 - (n as f64 + 2.0) * f64::EPSILON) >= yi
+                let n = self.mdp.transitions(c as usize).len() as f64;
+                yi <= 0.0 || apply(&y, c) * (1.0 - (n + 2.0) * f64::EPSILON) >= yi
             });
             if ok {
                 return Some(y);
@@ -1175,47 +1174,26 @@ impl Problem<'_> {
     /// choices that are optimal for `fixed`). Returns the values and the final policy.
     fn policy_iteration(&self, comp: &Component, pos: &[u32], fixed: &[f64], init: Option<&[u32]>) -> Option<(Vec<f64>, Vec<u32>)> {
         let k = comp.nodes.len();
-        let local = |t: usize| self.local(pos, t);
         let mut policy: Vec<u32> = match init {
             Some(p) if p.len() == k => p.to_vec(),
             _ => (0..k).map(|i| self.update(comp, i, fixed).1).collect(),
         };
-        let mut x = vec![0.0; k];
         let mut sys = System::with_capacity(k);
         // Each round costs a direct solve: bound the rounds by the work budget.
-        let work: u64 = comp.choices.iter().map(|&c| self.mdp.transitions(c as usize).len() as u64).sum::<u64>().max(1);
+        let work = self.work(comp);
         let rounds = (self.opts.max_work / 10 / work).clamp(8, 64);
         for _ in 0..rounds {
-            sys.clear();
-            for &c in &policy {
-                let mut rhs = self.cost(c as usize);
-                let at_row = sys.col.len();
-                for (t, p) in self.mdp.dist(c as usize) {
-                    match local(t) {
-                        Some(j) => sys.push_entry(j, p),
-                        None => rhs += p * at(fixed, self.rep(t)),
-                    }
-                }
-                sys.row_start.push(at_row);
-                sys.rhs.push(rhs);
-            }
-            sys.finish();
-            x = linear::solve(&sys, &self.opts.direct)?;
+            self.policy_system(pos, &policy, fixed, None, &mut sys);
+            let x = linear::solve(&sys, &self.opts.direct)?;
             // A value outside [0, cap] can only come from an ill-conditioned chain (a policy
             // that almost never leaves a region): give up on policy iteration.
             let cap = if self.cost.is_none() { 1.0 + 1e-9 } else { f64::INFINITY };
             if x.iter().any(|&v| !(v >= -1e-12 && v <= cap)) {
                 return None;
             }
-            let val = |t: usize| -> f64 {
-                match local(t) {
-                    Some(j) => at(&x, j),
-                    None => at(fixed, self.rep(t)),
-                }
-            };
+            let q = |c: u32| self.choice_value(pos, c, &x, fixed);
             let mut changed = false;
             for (i, pc) in policy.iter_mut().enumerate() {
-                let q = |c: u32| -> f64 { self.cost(c as usize) + self.mdp.dist(c as usize).map(|(t, p)| p * val(t)).sum::<f64>() };
                 let cur = q(*pc);
                 let mut best = (cur, *pc);
                 for &c in self.node_choices(comp, i) {
@@ -1239,7 +1217,6 @@ impl Problem<'_> {
                 return Some((x, policy));
             }
         }
-        let _ = x;
         None
     }
 }
