@@ -124,7 +124,7 @@ if [ "$quick" = 0 ]; then
   rec "run-json.step_descent" "$bin" run specs/step_descent.safe --format json --learn-iterations 1 --gate-grid 4
   rec "learn.step_descent" "$bin" learn specs/step_descent.safe --real specs/step_descent_operator.csv --iterations 1 --format json
   rec "train.traversability" "$bin" train specs/traversability.safe --episodes 20 --shield on --seed 3 --format json
-  rec "bench.search_seeds" bench/search_seeds.sh
-  rec "bench.traversability" bash -c "bench/traversability.sh 60 3 | sed -E 's/ +[0-9]+\.[0-9]  / TIME  /'"
+  rec "bench.search_seeds" env SAFESPEC_BIN="$bin" bench/search_seeds.sh
+  rec "bench.traversability" env SAFESPEC_BIN="$bin" bash -c "bench/traversability.sh 60 3 | sed -E 's/ +[0-9]+\.[0-9]  / TIME  /'"
 fi
 echo "recorded $(ls "$out" | wc -l) outputs in $out"

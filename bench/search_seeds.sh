@@ -6,13 +6,14 @@
 # observation file; pruning at the default confidence 0.999): unsafe executions and rewards.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p safespec
+bin=${SAFESPEC_BIN:-target/release/safespec}
+[ -n "${SAFESPEC_BIN:-}" ] || cargo build --release -q -p safespec
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 for s in $(seq 0 99); do
-  ./target/release/safespec sample-observations specs/egg_curling.safe --count 5 --seed "$s" --noise 0.01 --out "$tmp/o_$s.csv" >/dev/null 2>&1
-  ./target/release/safespec search specs/egg_curling.safe --observations "$tmp/o_$s.csv" --noise 0.01 --seed "$s" --format json >"$tmp/r_$s.json"
-  ./target/release/safespec search specs/egg_curling.safe --noise-sigma 0.02 --seed "$s" --format json >"$tmp/g_$s.json" || true
+  "$bin" sample-observations specs/egg_curling.safe --count 5 --seed "$s" --noise 0.01 --out "$tmp/o_$s.csv" >/dev/null 2>&1
+  "$bin" search specs/egg_curling.safe --observations "$tmp/o_$s.csv" --noise 0.01 --seed "$s" --format json >"$tmp/r_$s.json"
+  "$bin" search specs/egg_curling.safe --noise-sigma 0.02 --seed "$s" --format json >"$tmp/g_$s.json" || true
 done
 python3 - "$tmp" <<'PY'
 import json, math, sys

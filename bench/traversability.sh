@@ -7,7 +7,8 @@
 # Usage: bench/traversability.sh [EPISODES] [SEEDS...]   (default: 60, seeds 1 2 3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p safespec
+bin=${SAFESPEC_BIN:-target/release/safespec}
+[ -n "${SAFESPEC_BIN:-}" ] || cargo build --release -q -p safespec
 episodes=${1:-60}
 shift || true
 seeds=${*:-1 2 3}
@@ -16,7 +17,7 @@ trap 'rm -rf "$tmp"' EXIT
 for s in $seeds; do
   for sh in off on; do
     start=$(date +%s.%N)
-    ./target/release/safespec train specs/traversability.safe --episodes "$episodes" --shield "$sh" --seed "$s" --format json >"$tmp/$sh-$s.json" || true
+    "$bin" train specs/traversability.safe --episodes "$episodes" --shield "$sh" --seed "$s" --format json >"$tmp/$sh-$s.json" || true
     end=$(date +%s.%N)
     echo "$end - $start" | bc >"$tmp/$sh-$s.time"
   done

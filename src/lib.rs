@@ -7,7 +7,10 @@
 
 pub use safespec_compiler as compiler;
 pub use safespec_lang as lang;
+pub use safespec_learn as learn;
+pub use safespec_pipeline as pipeline;
 pub use safespec_runtime as runtime;
+pub use safespec_search as search;
 pub use safespec_verifier as verifier;
 
 pub mod exit;

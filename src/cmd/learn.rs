@@ -1,11 +1,11 @@
 //! `safespec learn SPEC --real trajectories.csv`: the seed's Algorithm 1 — learn the safety
 //! function from real drives plus cautious-ensemble simulations, with per-iteration held-out
-//! figures. The loop lives in `safespec_compiler::learn::algorithm`; this is the shell.
+//! figures. The loop lives in `safespec_learn::algorithm`; this is the shell.
 
 use super::cautious::{self, Failure};
 use super::io;
-use safespec::compiler::learn::algorithm::{Learner, LoopReport, Settings};
-use safespec::compiler::learn::{real, svg, LearnError};
+use safespec::learn::algorithm::{Learner, LoopReport, Settings};
+use safespec::learn::{real, svg, LearnError};
 use safespec::exit;
 use serde_json::{json, Value};
 use std::path::PathBuf;
@@ -132,7 +132,7 @@ fn go(a: &Args) -> Result<u8, Failure> {
         settings.train.scaling = None;
     }
     if let Some(g) = a.gamma {
-        settings.train.kernel = safespec::compiler::learn::KernelChoice::Rbf(Some(g));
+        settings.train.kernel = safespec::learn::KernelChoice::Rbf(Some(g));
     }
     if let Some(c) = a.calibration {
         settings.train.calibration = c;
@@ -143,7 +143,7 @@ fn go(a: &Args) -> Result<u8, Failure> {
     if let Some(f) = a.margin_factor {
         settings.train.margin.factor = f;
     }
-    let names = safespec::compiler::learn::algorithm::feature_names(&model);
+    let names = safespec::learn::algorithm::feature_names(&model);
     for item in a.radius.iter().flat_map(|r| r.split(',')) {
         let (n, v) = item.split_once('=').ok_or_else(|| Failure::invalid(format!("--radius `{item}`: expected NAME=VALUE")))?;
         let k = names

@@ -10,7 +10,6 @@ pub mod import;
 pub mod io;
 pub mod learn;
 pub mod map;
-pub mod plot;
 pub mod prune;
 pub mod run;
 pub mod safe_actions;

@@ -10,9 +10,9 @@ use super::io;
 use safespec::compiler::analytic::AnalyticSim;
 use safespec::compiler::mdp::{self, BuildOptions, Mdp, VarKind};
 use safespec::compiler::observe::NoiseModel;
-use safespec::compiler::search::analytic::{run, RunSettings};
-use safespec::compiler::search::tabular::{self, TabularSettings};
-use safespec::compiler::search::{sampled, StateActions};
+use safespec::search::analytic::{run, RunSettings};
+use safespec::search::tabular::{self, TabularSettings};
+use safespec::search::{sampled, StateActions};
 use safespec::exit;
 use safespec::lang::model::{Dynamics, Model, ModelKind};
 use safespec::runtime::svm::Svm;
@@ -281,10 +281,10 @@ fn go_scene(args: &Args, model: &Model) -> Result<u8, Failure> {
 }
 
 /// Discrete specs: safe policy-improvement steps on a deterministic table (see
-/// `safespec_compiler::search::tabular`), starting inside the recommended shield, each step
+/// `safespec_search::tabular`), starting inside the recommended shield, each step
 /// checked exactly by the verifier (`Pmax(F unsafe) <= bound` on the model the table induces).
 fn go_tabular(args: &Args) -> Result<u8, Failure> {
-    let (_src, model) = super::verify::load_model(&args.spec).map_err(|code| Failure { message: String::new(), code })?;
+    let model = super::cautious::load(&args.spec)?.model;
     if args.observations.is_some() || args.classifier.is_some() || args.noise_sigma.is_some() {
         return Err(Failure::invalid("--observations, --classifier and --noise-sigma apply to continuous specs only"));
     }
@@ -315,7 +315,7 @@ fn go_tabular(args: &Args) -> Result<u8, Failure> {
         m.restrict(&keep).0
     };
     let mut checks = 0usize;
-    let mut check = |t: &[usize]| -> Result<bool, safespec::compiler::search::SearchError> {
+    let mut check = |t: &[usize]| -> Result<bool, safespec::search::SearchError> {
         checks += 1;
         Ok(check_induced(&induce(t), 0, &unsafe_set, bound, &opts).holds == Some(true))
     };

@@ -3,18 +3,12 @@
 //! Dispatches on the model kind: discrete specs (and PRISM imports) are built into an
 //! explicit MDP and checked exactly; continuous specs take a separate branch.
 
+use super::cautious::{self, Failure};
 use super::io;
-use safespec::compiler::mdp::{self, BuildOptions, Mdp, Objective, OptDir};
 use safespec::exit;
-use safespec::lang;
-use safespec::lang::model::{Model, ModelKind};
-use safespec::verifier::check::{self, PropertyResult};
-use safespec::verifier::classes;
-use safespec::verifier::graph::Preds;
-use safespec::verifier::policy::{self, PolicyReport};
-use safespec::verifier::solve::{Interval, SolveOptions};
-use serde::Serialize;
-use std::time::Instant;
+use safespec_pipeline::discrete::{self, PolicyInput, PrismReport, VerifyReport};
+use safespec_pipeline::Spec;
+use safespec_verifier::solve::SolveOptions;
 
 /// Output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -99,46 +93,7 @@ pub struct Args {
 }
 
 fn fail(msg: &str) -> u8 {
-    io::stderr(&format!("error: {msg}\n"));
-    exit::INVALID
-}
-
-/// Parse and check a spec file; diagnostics are printed.
-pub fn load_model(file: &str) -> Result<(String, Model), u8> {
-    let src = io::read_text(file).map_err(|m| fail(&m))?;
-    let checked = lang::check_source(&src);
-    if !checked.diagnostics.is_empty() {
-        io::stderr(&safespec::render::render(&checked.diagnostics, file, &src, safespec::render::ErrorFormat::Human, io::stderr_is_tty()));
-    }
-    match checked.model {
-        Some(m) if !checked.has_errors() => Ok((src, m)),
-        _ => Err(exit::INVALID),
-    }
-}
-
-/// Build the explicit MDP, printing a located error on failure.
-pub fn build_mdp(file: &str, src: &str, model: &Model) -> Result<Mdp, u8> {
-    mdp::build(model, &BuildOptions::default()).map_err(|e| {
-        let at = e.span().map_or(String::new(), |sp| {
-            let (l, c) = lang::diagnostics::line_col(src, sp.start);
-            format!(":{l}:{c}")
-        });
-        io::stderr(&format!("{file}{at}: error: {e}\n"));
-        exit::INVALID
-    })
-}
-
-#[derive(Serialize)]
-struct SpecReport<'a> {
-    spec: &'a str,
-    states: usize,
-    choices: usize,
-    transitions: usize,
-    deadlocks: usize,
-    properties: &'a [PropertyResult],
-    holds: Option<bool>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    policy: Option<PolicyReport>,
+    Failure::invalid(msg).report()
 }
 
 /// Run `verify`.
@@ -154,108 +109,46 @@ pub fn run(args: &Args) -> u8 {
         return run_prism(args, p, &opts);
     }
     let Some(file) = &args.spec else { return fail("no spec given") };
-    let (src, model) = match load_model(file) {
+    let spec = match cautious::load(file) {
         Ok(x) => x,
-        Err(c) => return c,
+        Err(f) => return f.report(),
     };
     if let Some(artifact) = &args.artifact {
-        return super::verify_artifact::run(args, artifact, file, &src, &model);
+        return super::verify_artifact::run(args, artifact, &spec);
     }
-    match model.kind {
-        ModelKind::Discrete => run_discrete(args, file, &src, &model, &opts),
-        ModelKind::Continuous => {
-            fail(&format!("{file}: verify is not yet supported for continuous specs (only discrete models are model-checked)"))
-        }
+    if !spec.is_discrete() {
+        return fail(&format!("{file}: verify is not yet supported for continuous specs (only discrete models are model-checked)"));
     }
+    Failure::exit_code(run_discrete(args, &spec, &opts))
 }
 
-fn run_discrete(args: &Args, file: &str, src: &str, model: &Model, opts: &SolveOptions) -> u8 {
-    let t0 = Instant::now();
-    let m = match build_mdp(file, src, model) {
-        Ok(m) => m,
-        Err(c) => return c,
-    };
-    let props = match mdp::lower_properties(model, &m) {
-        Ok(p) => p,
-        Err(e) => return fail(&format!("{file}: {e}")),
-    };
-    let build_millis = t0.elapsed().as_secs_f64() * 1e3;
-    let mut results = check::check_properties(&m, &props, opts);
-    let policy = match &args.policy {
+fn run_discrete(args: &Args, spec: &Spec, opts: &SolveOptions) -> Result<u8, Failure> {
+    let t0 = std::time::Instant::now();
+    let text;
+    let policy = match args.policy.as_deref() {
         None => None,
-        Some(which) => match check_policy(file, which, model, &m, &props, opts) {
-            Ok((r, induced)) => {
-                let (unsafe_set, _) = classes::unsafe_and_goal(&m);
-                check::check_policy_safe(&mut results, &props, &induced, &unsafe_set, model.delta, opts);
-                Some(r)
-            }
-            Err(c) => return c,
-        },
+        Some("shield") => Some(PolicyInput::Shield),
+        Some(path) => {
+            text = safespec_pipeline::io::read_text(path)?;
+            Some(PolicyInput::Table { path, text: &text })
+        }
     };
-    let policy_bad = policy.as_ref().is_some_and(|r| r.holds != Some(true));
-    let violated = results.iter().any(|r| r.holds == Some(false)) || policy.as_ref().is_some_and(|r| r.holds == Some(false));
-    let undecided = results.iter().any(|r| r.holds.is_none()) || policy_bad;
-    let holds = if violated {
-        Some(false)
-    } else if undecided {
-        None
-    } else {
-        Some(true)
-    };
-    let report = SpecReport {
-        spec: &model.name,
-        states: m.num_states(),
-        choices: m.num_choices(),
-        transitions: m.num_transitions(),
-        deadlocks: m.deadlocks,
-        properties: &results,
-        holds,
-        policy,
-    };
+    let report = discrete::verify(spec, policy, opts)?;
     match args.format {
         VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
         VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&text_report(&report)),
     }
     // Timing goes to stderr with --stats, never into the report: same input, same bytes.
     if args.stats {
-        io::stderr(&format!("build: {build_millis:.1} ms\n"));
-        for r in &results {
+        io::stderr(&format!("build and check: {:.1} ms\n", t0.elapsed().as_secs_f64() * 1e3));
+        for r in &report.properties {
             io::stderr(&format!("property {}: {:.1} ms\n", r.name, r.millis));
         }
     }
-    if violated || undecided {
-        exit::VIOLATED
-    } else {
-        exit::OK
-    }
+    Ok(if report.holds == Some(true) { exit::OK } else { exit::VIOLATED })
 }
 
-/// Check `--policy`: a JSON or CSV table, or `shield`. Returns the report and the induced model.
-fn check_policy(
-    file: &str,
-    which: &str,
-    model: &Model,
-    m: &Mdp,
-    props: &[mdp::PropertyIr],
-    opts: &SolveOptions,
-) -> Result<(PolicyReport, Mdp), u8> {
-    let (unsafe_set, goal) = classes::unsafe_and_goal(m);
-    let bound = classes::unsafe_bound(props, &unsafe_set).unwrap_or(model.delta);
-    if which == "shield" {
-        let c = classes::classify(m, &unsafe_set, goal.as_deref(), model.delta, bound, opts);
-        let Some(best) = classes::recommended(&c) else {
-            return Err(fail(&format!("{file}: no shield meets the bound {bound}; there is no shield policy to check")));
-        };
-        let (sub, stranded) = m.restrict(&best.allowed);
-        return Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub));
-    }
-    let text = io::read_text(which).map_err(|e| fail(&e))?;
-    let (table, _) = policy::parse(&text, m).map_err(|e| fail(&format!("{which}: {e}")))?;
-    let (induced, open) = policy::induce(m, &table).map_err(|e| fail(&format!("{which}: {e}")))?;
-    Ok((policy::check_induced(&induced, open, &unsafe_set, bound, opts), induced))
-}
-
-fn text_report(r: &SpecReport<'_>) -> String {
+fn text_report(r: &VerifyReport) -> String {
     let mut out = format!(
         "spec {}: {} states, {} choices, {} transitions{}\n",
         r.spec,
@@ -264,7 +157,7 @@ fn text_report(r: &SpecReport<'_>) -> String {
         r.transitions,
         if r.deadlocks > 0 { format!(" ({} deadlock states given self-loops)", r.deadlocks) } else { String::new() }
     );
-    for p in r.properties {
+    for p in &r.properties {
         let verdict = match p.holds {
             Some(true) => "holds",
             Some(false) => "VIOLATED",
@@ -305,86 +198,27 @@ fn text_report(r: &SpecReport<'_>) -> String {
     out
 }
 
-#[derive(Serialize)]
-struct Bounds {
-    value: f64,
-    lower: f64,
-    upper: f64,
-}
-
-impl From<Interval> for Bounds {
-    fn from(i: Interval) -> Self {
-        Bounds { value: i.value, lower: i.lower, upper: i.upper }
-    }
-}
-
-#[derive(Serialize)]
-struct PrismReport {
-    states: usize,
-    choices: usize,
-    transitions: usize,
-    pmax: Option<Bounds>,
-    pmin: Option<Bounds>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    reach_avoid_max: Option<Bounds>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    reach_avoid_min: Option<Bounds>,
-}
-
 fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
-    let t0 = Instant::now();
+    let t0 = std::time::Instant::now();
     let (text, _imported, model) = match super::import::import_file(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
         Ok(x) => x,
         Err(c) => return c,
     };
-    let m = match build_mdp(file, &text, &model) {
+    let spec = Spec { file: file.to_string(), source: text, model, warnings: Vec::new() };
+    let m = match discrete::build_mdp(&spec) {
         Ok(m) => m,
-        Err(c) => return c,
+        Err(e) => return Failure::from(e).report(),
     };
     let t_build = t0.elapsed().as_secs_f64();
-    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_default();
-    let preds = Preds::new(&m);
-    let solve = |opt: OptDir, obj: &Objective| {
-        let t = Instant::now();
-        let sol = check::solve_objective(&m, &preds, opt, obj, opts);
-        if args.stats {
+    let (report, stats): (PrismReport, _) = discrete::check_prism(&m, args.goal.is_some(), args.reach_avoid_only, opts);
+    if args.stats {
+        for s in &stats {
             io::stderr(&format!(
-                "objective {opt:?}: {:.3} s, maybe {} states, {} sweeps, {} exact / {} unknown components\n",
-                t.elapsed().as_secs_f64(),
-                sol.maybe_states,
-                sol.sweeps,
-                sol.exact_components,
-                sol.unknown_components
+                "objective {:?}: {:.3} s, maybe {} states, {} sweeps, {} exact / {} unknown components\n",
+                s.direction, s.seconds, s.maybe_states, s.sweeps, s.exact_components, s.unknown_components
             ));
         }
-        sol.at_initial(&m)
-    };
-    let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
-    let only = args.reach_avoid_only;
-    let pmax = (!only).then(|| solve(OptDir::Max, &f));
-    let pmin = (!only).then(|| solve(OptDir::Min, &f));
-    let (mut ra_max, mut ra_min) = (None, None);
-    if let Some(g) = &args.goal {
-        let _ = g;
-        let goal = m.label("goal").map(<[bool]>::to_vec).unwrap_or_default();
-        let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
-        let ra = Objective::Reach { stay: Some(stay), target: goal, steps: None };
-        ra_max = Some(solve(OptDir::Max, &ra).into());
-        if !only {
-            ra_min = Some(solve(OptDir::Min, &ra).into());
-        }
-    }
-    let t_check = t0.elapsed().as_secs_f64() - t_build;
-    let report = PrismReport {
-        states: m.num_states(),
-        choices: m.num_choices(),
-        transitions: m.num_transitions(),
-        pmax: pmax.map(Into::into),
-        pmin: pmin.map(Into::into),
-        reach_avoid_max: ra_max,
-        reach_avoid_min: ra_min,
-    };
-    if args.stats {
+        let t_check = t0.elapsed().as_secs_f64() - t_build;
         io::stderr(&format!("build_seconds {t_build:.3}\ncheck_seconds {t_check:.3}\nmdp_bytes {}\n", m.heap_bytes()));
     }
     match args.format {

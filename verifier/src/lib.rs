@@ -4,12 +4,11 @@
 //! pre-computations ([`graph`]), strongly connected and end components ([`scc`]), sound
 //! numerical solution with interval iteration and exact fallbacks ([`solve`], [`linear`]), the seed's
 //! safety classes and shields with a global guarantee ([`classes`]), policy checks with
-//! counterexamples ([`policy`]), property reports ([`check`]) and checks of compiled artifacts
-//! against the simulators ([`artifact`]).
+//! counterexamples ([`policy`]) and property reports ([`check`]). It reads only
+//! the MDP IR and the runtime's artifact types; continuous artifact checks live in the pipeline.
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
-pub mod artifact;
 pub mod check;
 pub mod classes;
 pub mod exact_sign;

@@ -8,7 +8,6 @@
 
 pub mod actions;
 pub mod perturb;
-pub mod rng;
 pub mod sampling;
 pub mod sound;
 

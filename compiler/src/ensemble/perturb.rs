@@ -2,7 +2,7 @@
 //! the simulated data of the safety-function learner come only from a small neighbourhood of
 //! states actually visited, because far simulations are less trustworthy.
 
-use super::rng::SplitMix64;
+use crate::rng::SplitMix64;
 use super::{Ensemble, EnsembleError};
 use crate::expr::Interval;
 

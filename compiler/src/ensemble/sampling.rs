@@ -8,7 +8,7 @@
 //! Everything is deterministic for a seed: Latin designs draw from [`SplitMix64`], Sobol points
 //! get a seeded digital shift (which keeps their stratification).
 
-use super::rng::SplitMix64;
+use crate::rng::SplitMix64;
 use crate::expr::Interval;
 use safespec_lang::model::Sampling;
 

@@ -8,7 +8,7 @@
 //! simulator cannot step (an evaluation error) is redrawn. Deterministic for a seed.
 
 use super::{next_column, Observation};
-use crate::ensemble::rng::SplitMix64;
+use crate::rng::SplitMix64;
 use crate::sim::Simulator;
 use safespec_lang::model::{Action, Domain, Model};
 use std::fmt::Write as _;

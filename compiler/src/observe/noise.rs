@@ -146,7 +146,7 @@ mod tests {
     use super::*;
     use crate::analytic::AnalyticSim;
     use crate::ensemble::model_bounds;
-    use crate::ensemble::rng::SplitMix64;
+    use crate::rng::SplitMix64;
     use crate::observe::prune::{consistent_gaussian, prune_with};
     use crate::observe::Observation;
     use crate::sim::Simulator;

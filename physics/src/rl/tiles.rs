@@ -11,7 +11,7 @@
 //! 1/[`TILINGS`] cell along the diagonal; a state activates one cell per (pair, tiling).
 //! The current configuration enters as its own one-hot tiling (staying versus switching).
 
-use safespec_compiler::learn::rng::SplitMix;
+use safespec_compiler::rng::SplitMix64;
 
 /// Scalar inputs of the approximator, each scaled to [0, 1] (see [`inputs`]).
 pub const INPUTS: usize = 6;
@@ -108,12 +108,12 @@ impl QFunction {
 /// A small deterministic generator (the project's SplitMix64, seeded apart from the learner's
 /// streams): exploration and course draws.
 #[derive(Debug, Clone)]
-pub struct Rng(SplitMix);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Rng(SplitMix::new(seed ^ 0x5DEE_CE66_D1CE_4E5B))
+        Rng(SplitMix64::unmixed(seed ^ 0x5DEE_CE66_D1CE_4E5B))
     }
 
     /// The next 64 random bits.

@@ -10,9 +10,10 @@
 //! [`classifier`] takes the margins from a learned NP-SVM; [`tabular`] improves deterministic
 //! tables of discrete specs by safe policy-improvement steps.
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
+
 pub mod analytic;
 pub mod classifier;
-pub mod policy;
 pub mod qp;
 pub mod sampled;
 pub mod tabular;
@@ -38,6 +39,15 @@ pub enum SearchError {
     /// The QP data were invalid or the solver failed.
     #[error(transparent)]
     Qp(QpError),
+}
+
+impl From<safespec_compiler::policy::PolicyError> for SearchError {
+    fn from(e: safespec_compiler::policy::PolicyError) -> Self {
+        match e {
+            safespec_compiler::policy::PolicyError::Unsupported(m) => SearchError::Unsupported(m),
+            safespec_compiler::policy::PolicyError::Eval(m) => SearchError::Eval(m),
+        }
+    }
 }
 
 /// What a policy-search problem provides. Objectives are *maximised*.

@@ -7,7 +7,8 @@
 
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, reason = "development sweep, not library code")]
 
-use safespec_compiler::learn::{self, rng::SplitMix, Labelled, MarginRule, TrainConfig};
+use safespec_compiler::rng::SplitMix64;
+use safespec_learn::{self as learn, Labelled, MarginRule, TrainConfig};
 
 fn boundary(kind: usize, x: f64, y: f64) -> bool {
     match kind {
@@ -18,7 +19,7 @@ fn boundary(kind: usize, x: f64, y: f64) -> bool {
 }
 
 fn data(kind: usize, n: usize, seed: u64) -> Labelled {
-    let mut rng = SplitMix::new(seed);
+    let mut rng = SplitMix64::unmixed(seed);
     let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
     let mut d = Labelled { features: vec!["x".into(), "y".into()], ..Labelled::default() };
     for _ in 0..n {

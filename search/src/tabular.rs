@@ -13,7 +13,7 @@
 //! is never taken.
 
 use super::SearchError;
-use crate::mdp::Mdp;
+use safespec_compiler::mdp::Mdp;
 
 /// Settings of a tabular search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,7 +163,7 @@ pub fn search(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mdp::{build, BuildOptions};
+    use safespec_compiler::mdp::{build, BuildOptions};
 
     /// Three transient cells; `step` is slow and a little risky, `jump` fast and riskier, `quit`
     /// gives up safely (an absorbing non-goal state).

@@ -5,7 +5,7 @@ use super::*;
 use proptest::prelude::*;
 
 fn smooth(n: usize, seed: u64) -> Labelled {
-    let mut rng = SplitMix::new(seed);
+    let mut rng = SplitMix64::unmixed(seed);
     let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
     let mut d = Labelled { features: vec!["x".into(), "y".into()], ..Labelled::default() };
     for _ in 0..n {

@@ -1,6 +1,6 @@
 //! The training set of seed Algorithm 1 (Table 1): `X_real` (visited states — safe by
 //! definition), `X_sim_safe` and `X_sim_unsafe` (ensemble-labelled perturbations of visited
-//! states, e.g. from [`crate::ensemble::perturb::label`]), pruned so that no simulated point lies
+//! states, e.g. from [`safespec_compiler::ensemble::perturb::label`]), pruned so that no simulated point lies
 //! within the exclusion radius `r` of a real point (real data has priority; a simulated point
 //! that coincides with a real one is always dropped). Distances are Euclidean on standardised
 //! features `(x − offset) / scale`, the same standardisation the classifier uses.
@@ -93,7 +93,7 @@ pub fn build(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::rng::SplitMix;
+    use safespec_compiler::rng::SplitMix64;
     use proptest::prelude::*;
 
     proptest! {
@@ -128,7 +128,7 @@ mod tests {
     fn real_point_wins_over_a_coinciding_unsafe_simulation_and_the_set_trains() {
         let real = vec![vec![0.0, 0.0]];
         let mut sim = vec![(vec![0.0, 0.0], true)];
-        let mut rng = SplitMix::new(4);
+        let mut rng = SplitMix64::unmixed(4);
         for _ in 0..200 {
             let x = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0;
             let y = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0;
@@ -136,7 +136,7 @@ mod tests {
         }
         let t = build(vec!["x".into(), "y".into()], &real, &sim, &[1.0, 1.0], 0.0).unwrap();
         assert_eq!(t.sizes.pruned_unsafe, 1);
-        let trained = crate::learn::train(&t.data, &crate::learn::TrainConfig::default()).unwrap();
+        let trained = crate::train(&t.data, &crate::TrainConfig::default()).unwrap();
         assert!(trained.model.is_safe(&[-1.5, -1.5]));
         assert!(t.data.x.iter().zip(&t.data.unsafe_).all(|(x, u)| !u || !trained.model.is_safe(x)));
         assert!(build(vec!["x".into()], &real, &sim, &[1.0, 1.0], 0.0).is_err());

@@ -53,10 +53,10 @@
 use super::dataset::{self, Sizes};
 use super::real::RealData;
 use super::{evaluate, train, Evaluation, Labelled, LearnError, TrainConfig};
-use crate::ensemble::rng::SplitMix64;
-use crate::ensemble::{model_bounds, Ensemble, EnsembleError};
-use crate::search::policy::PolicyPrograms;
-use crate::sim::Simulator;
+use safespec_compiler::rng::SplitMix64;
+use safespec_compiler::ensemble::{model_bounds, Ensemble, EnsembleError};
+use safespec_compiler::policy::PolicyPrograms;
+use safespec_compiler::sim::Simulator;
 use rayon::prelude::*;
 use safespec_lang::ast::Sense;
 use safespec_lang::eval::{eval, Env};
@@ -358,7 +358,7 @@ impl<'a> Learner<'a> {
         let nominal: Vec<Vec<f64>> = ens.instances.iter().step_by(step).cloned().collect();
         let mode = if matches!(model.dynamics, Dynamics::Scene(_)) { DriveMode::Sweep } else { DriveMode::Rollout };
         let n_state = model.states.len();
-        let mut starts = crate::search::analytic::start_states(model).map_err(|e| LoopError::Unsupported(e.to_string()))?;
+        let mut starts = safespec_compiler::policy::start_states(model).map_err(|e| LoopError::Unsupported(e.to_string()))?;
         if mode == DriveMode::Rollout {
             for k in 0..extra_starts {
                 let t = (k as f64 + 1.0) / (extra_starts as f64 + 1.0);
@@ -873,7 +873,7 @@ impl<'a> Learner<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analytic::AnalyticSim;
+    use safespec_compiler::analytic::AnalyticSim;
 
     fn egg() -> Model {
         safespec_lang::check_source(include_str!("../../../specs/egg_curling.safe")).model.unwrap()

@@ -4,10 +4,10 @@
 //! the CLI turns them into reports and exit codes.
 
 use safespec_compiler::analytic::AnalyticSim;
-use safespec_compiler::ensemble::rng::SplitMix64;
+use safespec_compiler::rng::SplitMix64;
 use safespec_compiler::ensemble::{Ensemble, Judgement};
 use safespec_compiler::expr::Interval;
-use safespec_compiler::search::analytic::AnalyticProblem;
+use safespec_search::analytic::AnalyticProblem;
 use safespec_compiler::sim::Simulator;
 use safespec_runtime::query::{QueryError, Runtime, SafeSet};
 

@@ -1,10 +1,21 @@
 //! The spec's parameterised policy compiled for evaluation: `u = expr(state, θ)`, clipped to the
-//! action ranges; also the θ names and initial values, and the closed-form objective if any.
+//! action ranges; also the θ names and initial values, the closed-form objective if any, and the
+//! spec's start states. Learning and policy search both run it.
 
-use super::SearchError;
 use crate::expr::scalar::{Dual, Scalar};
 use crate::expr::{Layout, Program, StateRef};
 use safespec_lang::model::{Action, Expr, Model, ObjectiveKind, Policy};
+
+/// Why a policy cannot be compiled or evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolicyError {
+    /// The spec lacks what the policy needs.
+    #[error("{0}")]
+    Unsupported(String),
+    /// Evaluating the policy failed.
+    #[error("evaluation failed: {0}")]
+    Eval(String),
+}
 
 /// At most this many policy parameters (the width of the dual numbers used for gradients).
 pub const MAX_THETA: usize = 8;
@@ -39,18 +50,18 @@ pub struct PolicyPrograms {
     pub scratch: usize,
 }
 
-fn compile_err(what: &str, e: impl std::fmt::Display) -> SearchError {
-    SearchError::Unsupported(format!("cannot compile the {what}: {e}"))
+fn compile_err(what: &str, e: impl std::fmt::Display) -> PolicyError {
+    PolicyError::Unsupported(format!("cannot compile the {what}: {e}"))
 }
 
 impl PolicyPrograms {
     /// Compile the policy and closed-form objective of `model`.
-    pub fn new(model: &Model) -> Result<PolicyPrograms, SearchError> {
+    pub fn new(model: &Model) -> Result<PolicyPrograms, PolicyError> {
         let Some(Policy::Expr { theta, actions, .. }) = &model.policy else {
-            return Err(SearchError::Unsupported("the spec declares no parameterised policy: add `policy { theta …; u = … }`".into()));
+            return Err(PolicyError::Unsupported("the spec declares no parameterised policy: add `policy { theta …; u = … }`".into()));
         };
         if theta.is_empty() || theta.len() > MAX_THETA {
-            return Err(SearchError::Unsupported(format!("the policy needs 1 to {MAX_THETA} θ parameters, it has {}", theta.len())));
+            return Err(PolicyError::Unsupported(format!("the policy needs 1 to {MAX_THETA} θ parameters, it has {}", theta.len())));
         }
         let layout = Layout { states: model.states.len(), actions: model.actions.len(), params: model.params.len(), thetas: theta.len() };
         let mut out = Vec::new();
@@ -80,7 +91,7 @@ impl PolicyPrograms {
 
     /// The (clipped) action in `state` and its Jacobian `∂a_i/∂θ_k` (dual numbers through the
     /// policy; zero rows where the action is clipped). Needs `θ.len() ≤ MAX_THETA`.
-    pub fn action_jacobian(&self, state: &[f64], theta: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f64>>), SearchError> {
+    pub fn action_jacobian(&self, state: &[f64], theta: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f64>>), PolicyError> {
         type D = Dual<MAX_THETA>;
         let l = self.layout;
         let n = theta.len();
@@ -99,7 +110,7 @@ impl PolicyPrograms {
         let mut a = vec![0.0; l.actions];
         let mut jac = vec![vec![0.0; n]; l.actions];
         for p in &self.actions {
-            let u = p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?;
+            let u = p.program.eval(&inp, &mut regs).map_err(|e| PolicyError::Eval(e.to_string()))?;
             let v = u.value();
             let clipped = v < p.lo || v > p.hi;
             if let (Some(slot), Some(row)) = (a.get_mut(p.action), jac.get_mut(p.action)) {
@@ -132,23 +143,43 @@ impl PolicyPrograms {
     }
 
     /// The unclipped mean of one action expression in `state`.
-    pub fn action_mean(&self, p: &ActionProgram, state: &[f64], theta: &[f64]) -> Result<f64, SearchError> {
+    pub fn action_mean(&self, p: &ActionProgram, state: &[f64], theta: &[f64]) -> Result<f64, PolicyError> {
         let inp = self.inputs(state, theta);
         let mut regs = vec![0.0; self.scratch];
-        p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))
+        p.program.eval(&inp, &mut regs).map_err(|e| PolicyError::Eval(e.to_string()))
     }
 
     /// The (clipped) action the policy takes in `state`.
-    pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
+    pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, PolicyError> {
         let inp = self.inputs(state, theta);
         let mut regs = vec![0.0; self.scratch];
         let mut a = vec![0.0; self.layout.actions];
         for p in &self.actions {
-            let u = p.program.eval(&inp, &mut regs).map_err(|e| SearchError::Eval(e.to_string()))?.clamp(p.lo, p.hi);
+            let u = p.program.eval(&inp, &mut regs).map_err(|e| PolicyError::Eval(e.to_string()))?.clamp(p.lo, p.hi);
             if let Some(slot) = a.get_mut(p.action) {
                 *slot = u;
             }
         }
         Ok(a)
     }
+}
+
+/// The start states of the spec (`start { … }`, missing variables from `init`).
+pub fn start_states(model: &Model) -> Result<Vec<Vec<f64>>, PolicyError> {
+    let base: Vec<Option<f64>> = model.states.iter().map(|s| s.init.and_then(|v| v.as_f64())).collect();
+    let mut out = Vec::new();
+    let lists: Vec<Vec<(usize, f64)>> = if model.starts.is_empty() { vec![Vec::new()] } else { model.starts.clone() };
+    for l in lists {
+        let mut s = base.clone();
+        for (i, v) in l {
+            if let Some(slot) = s.get_mut(i) {
+                *slot = Some(v);
+            }
+        }
+        let full: Option<Vec<f64>> = s.into_iter().collect();
+        out.push(full.ok_or_else(|| {
+            PolicyError::Unsupported("a start state leaves a variable without a value: add `init` or list it in `start { … }`".into())
+        })?);
+    }
+    Ok(out)
 }

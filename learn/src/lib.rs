@@ -38,6 +38,8 @@
 //! structure (C+ on unsafe, C− on safe points), smooth objective, and the NP threshold step
 //! sits on top of either.
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
+
 pub mod algorithm;
 pub mod data;
 pub mod dataset;
@@ -45,7 +47,6 @@ pub mod error;
 pub mod newton;
 pub mod nystrom;
 pub mod real;
-pub mod rng;
 pub mod svg;
 pub mod threshold;
 
@@ -56,7 +57,7 @@ pub use data::Labelled;
 pub use error::LearnError;
 pub use threshold::MarginRule;
 
-use rng::SplitMix;
+use safespec_compiler::rng::SplitMix64;
 use safespec_runtime::svm::{self, Calibration, Scaling, Svm, SvmFile, Training};
 use serde::Serialize;
 
@@ -332,11 +333,11 @@ fn auto_gamma(z: &[Vec<f64>], d: usize) -> f64 {
 /// for training. Returns `(training, calibration)` indices, both sorted. [`train`] uses exactly
 /// this split.
 pub fn split(data: &Labelled, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
-    let mut rng = SplitMix::new(seed);
+    let mut rng = SplitMix64::unmixed(seed);
     let (mut train, mut cal) = (Vec::new(), Vec::new());
     for class in [true, false] {
         let mut idx: Vec<usize> = (0..data.len()).filter(|&i| data.unsafe_.get(i).copied() == Some(class)).collect();
-        rng.shuffle(&mut idx);
+        rng.shuffle_by_index(&mut idx);
         let k = ((idx.len() as f64 * fraction).round() as usize).min(idx.len().saturating_sub(1));
         let (c, t) = idx.split_at(k);
         cal.extend_from_slice(c);

@@ -6,13 +6,13 @@
 //! This check is only as strong as the ensemble: unlike [`super::analytic`], it is *not* sound
 //! for parameter values between the instances. Reports say so.
 
-use super::policy::{PolicyPrograms, MAX_THETA};
+use safespec_compiler::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, StepSettings};
 use super::{SearchError, SearchProblem};
-use crate::ensemble::{model_bounds, sampling};
-use crate::expr::scalar::{Dual, Scalar};
-use crate::sim::Simulator;
+use safespec_compiler::ensemble::{model_bounds, sampling};
+use safespec_compiler::expr::scalar::{Dual, Scalar};
+use safespec_compiler::sim::Simulator;
 use rayon::prelude::*;
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Model, Verdict};
@@ -152,7 +152,7 @@ impl super::classifier::PolicyStates for SampledProblem<'_> {
     }
 
     fn policy_action(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
-        self.policy.action_at(state, theta)
+        Ok(self.policy.action_at(state, theta)?)
     }
 }
 
@@ -332,7 +332,7 @@ pub fn run_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analytic::AnalyticSim;
+    use safespec_compiler::analytic::AnalyticSim;
 
     #[test]
     fn sampled_search_on_egg_curling_stays_safe_for_every_instance() {

@@ -3,7 +3,7 @@
 //! simulator at the parameters' `true` values) and the policy's action over the state (magenta).
 //! A handful of SVG primitives, written directly.
 
-use safespec::runtime::artifact::{Artifact, Safety};
+use safespec_runtime::artifact::{Artifact, Safety};
 use std::fmt::Write;
 
 const W: f64 = 560.0;
@@ -34,7 +34,7 @@ pub fn table_svg(art: &Artifact, truth: &[(f64, f64, bool)], policy: &[(f64, f64
     let _ = writeln!(o, r#"<rect x="{LEFT}" y="{TOP}" width="{W}" height="{H}" fill="white" stroke="black"/>"#);
     for (k, cell) in t.cells.iter().enumerate() {
         let kk = u32::try_from(k).unwrap_or(0);
-        let (x0, x1) = safespec::runtime::query::cell_bounds(s.lo, s.hi, *n, kk);
+        let (x0, x1) = safespec_runtime::query::cell_bounds(s.lo, s.hi, *n, kk);
         for [lo, hi] in cell {
             let _ = writeln!(
                 o,

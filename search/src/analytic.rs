@@ -21,19 +21,20 @@
 //!   them, so later steps may be bolder — never bolder than the box allows.
 
 use super::classifier::{ClassifierProblem, PolicyStates};
-use super::policy::{PolicyPrograms, MAX_THETA};
+pub use safespec_compiler::policy::start_states;
+use safespec_compiler::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, SearchError, SearchProblem, StateActions, StepSettings};
-use crate::analytic::AnalyticSim;
-use crate::ensemble::rng::SplitMix64;
-use crate::ensemble::{actions, model_bounds};
-use crate::expr::interval::{self, IVal, IntervalEnv};
-use crate::expr::scalar::{Dual, Scalar};
-use crate::expr::{Interval, Layout, Program, StateRef};
-use crate::observe::noise::{GaussianNoise, NoiseModel};
-use crate::observe::prune::prune_with;
-use crate::observe::Observation;
-use crate::sim::{BoxSafety, IntervalSimulator, Simulator};
+use safespec_compiler::analytic::AnalyticSim;
+use safespec_compiler::rng::SplitMix64;
+use safespec_compiler::ensemble::{actions, model_bounds};
+use safespec_compiler::expr::interval::{self, IVal, IntervalEnv};
+use safespec_compiler::expr::scalar::{Dual, Scalar};
+use safespec_compiler::expr::{Interval, Layout, Program, StateRef};
+use safespec_compiler::observe::noise::{GaussianNoise, NoiseModel};
+use safespec_compiler::observe::prune::prune_with;
+use safespec_compiler::observe::Observation;
+use safespec_compiler::sim::{BoxSafety, IntervalSimulator, Simulator};
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Action, Model, ObjectiveKind, Policy};
 
@@ -80,27 +81,7 @@ fn quadrature_nodes() -> Vec<f64> {
     #[expect(clippy::cast_precision_loss, reason = "small counts")]
     let m = NODES as f64;
     #[expect(clippy::cast_precision_loss, reason = "small counts")]
-    (0..NODES).map(|j| crate::observe::noise::normal_quantile(TAIL + (j as f64 + 0.5) / m * (1.0 - 2.0 * TAIL))).collect()
-}
-
-/// The start states of the spec (`start { … }`, missing variables from `init`).
-pub fn start_states(model: &Model) -> Result<Vec<Vec<f64>>, SearchError> {
-    let base: Vec<Option<f64>> = model.states.iter().map(|s| s.init.and_then(|v| v.as_f64())).collect();
-    let mut out = Vec::new();
-    let lists: Vec<Vec<(usize, f64)>> = if model.starts.is_empty() { vec![Vec::new()] } else { model.starts.clone() };
-    for l in lists {
-        let mut s = base.clone();
-        for (i, v) in l {
-            if let Some(slot) = s.get_mut(i) {
-                *slot = Some(v);
-            }
-        }
-        let full: Option<Vec<f64>> = s.into_iter().collect();
-        out.push(full.ok_or_else(|| {
-            SearchError::Unsupported("a start state leaves a variable without a value: add `init` or list it in `start { … }`".into())
-        })?);
-    }
-    Ok(out)
+    (0..NODES).map(|j| safespec_compiler::observe::noise::normal_quantile(TAIL + (j as f64 + 0.5) / m * (1.0 - 2.0 * TAIL))).collect()
 }
 
 impl<'m> Compiled<'m> {
@@ -267,7 +248,7 @@ impl<'m> AnalyticProblem<'m> {
 
     /// The (clipped) action the policy takes in `state`.
     pub fn action_at(&self, state: &[f64], theta: &[f64]) -> Result<Vec<f64>, SearchError> {
-        self.c.policy.action_at(state, theta)
+        Ok(self.c.policy.action_at(state, theta)?)
     }
 
     /// A Gaussian policy's action in `state`: mean + σ·ε per action, ε standard normal
@@ -528,7 +509,7 @@ pub struct RunSettings {
     pub real_noise: f64,
     /// Gaussian observation noise σ: when set, the real system's observations get `N(0, σ²)`
     /// noise (instead of `real_noise`) and pruning uses the Gaussian tests of
-    /// [`crate::observe::noise`] at `confidence`, union-bounded over every observation of the
+    /// [`safespec_compiler::observe::noise`] at `confidence`, union-bounded over every observation of the
     /// run (the given ones plus one per start state, step and iteration).
     pub noise_sigma: Option<f64>,
     /// Confidence 1 − δ of Gaussian pruning. Default: 0.999.

@@ -144,9 +144,9 @@ impl SearchProblem for ClassifierProblem<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analytic::AnalyticSim;
-    use crate::learn::{train, Labelled, TrainConfig};
-    use crate::search::analytic::{run, AnalyticProblem, RunSettings};
+    use safespec_compiler::analytic::AnalyticSim;
+    use safespec_learn::{train, Labelled, TrainConfig};
+    use safespec_compiler::analytic::{run, AnalyticProblem, RunSettings};
 
     fn egg() -> safespec_lang::model::Model {
         let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();
@@ -194,7 +194,7 @@ mod tests {
     fn feature_mismatch_is_reported() {
         let model = egg();
         let sim = AnalyticSim::new(&model).unwrap();
-        let p = AnalyticProblem::new(&model, &sim, crate::ensemble::model_bounds(&model), Vec::new()).unwrap();
+        let p = AnalyticProblem::new(&model, &sim, safespec_compiler::ensemble::model_bounds(&model), Vec::new()).unwrap();
         let svm = classifier();
         let wrong = vec!["u".to_string(), "x".to_string()];
         assert!(matches!(ClassifierProblem::new(&p, &p, &svm, &wrong, true), Err(SearchError::Unsupported(_))));

@@ -1,0 +1,215 @@
+//! `compile`: the artifact a robot runtime loads — the spec's hash, the plausible parameter
+//! set, the safety function (sound action table, NP-SVM classifier or discrete shield), the
+//! policy parameters and provenance — content-hashed and versioned.
+
+use crate::discrete::Analysis;
+use crate::ensemble::plausible;
+use crate::error::{Error, Result};
+use crate::names::{box_text, VarNames};
+use crate::simulator::simulator_for;
+use crate::spec::Spec;
+use safespec_compiler::artifact::{self as build, TableSettings};
+use safespec_lang::model::{Model, ModelKind, Policy as PolicyDecl};
+use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, Provenance, Safety};
+use safespec_runtime::svm::{Svm, SvmFile};
+use safespec_verifier::solve::SolveOptions;
+use serde_json::Value;
+
+/// A sealed artifact: the value, its canonical JSON text and a one-line summary.
+#[derive(Debug, Clone)]
+pub struct Compiled {
+    /// The artifact.
+    pub artifact: Artifact,
+    /// Its sealed JSON text (what is written and hashed).
+    pub text: String,
+    /// What it holds, in one line.
+    pub summary: String,
+}
+
+/// What `compile` produced.
+#[derive(Debug, Clone)]
+pub enum Compilation {
+    /// An artifact.
+    Sealed(Compiled),
+    /// A discrete spec where no shield meets the bound: nothing safe to ship.
+    NoShield {
+        /// The bound no shield met.
+        bound: f64,
+    },
+}
+
+/// What to build an artifact from, besides the spec.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Observation file narrowing the plausible set.
+    pub observations: Option<String>,
+    /// Already narrowed plausible box (e.g. by `run`'s real executions); wins over
+    /// `observations` for the box, while the file is still recorded.
+    pub plausible: Option<Vec<safespec_compiler::expr::Interval>>,
+    /// NP-SVM model file to ship as the safety function.
+    pub classifier: Option<String>,
+    /// An NP-SVM model already in memory (wins over `classifier`; e.g. just learned by `run`).
+    pub classifier_model: Option<SvmFile>,
+    /// Policy file (`{"theta": {...}}`).
+    pub policy_file: Option<String>,
+    /// Policy parameters (wins over `policy_file`).
+    pub theta: Option<Vec<f64>>,
+    /// Action-table cells per state axis.
+    pub cells: u32,
+}
+
+/// Build and seal the artifact of `spec`: [`Compilation::NoShield`] when a discrete spec has no
+/// shield meeting its bound.
+pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
+    let (file, src, model) = (spec.file.as_str(), spec.source.as_str(), &spec.model);
+    let mut data = Vec::new();
+    let (mut art, summary) = match model.kind {
+        ModelKind::Discrete => {
+            if opts.classifier.is_some() || opts.observations.is_some() {
+                return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
+            }
+            match discrete(spec)? {
+                Ok(x) => x,
+                Err(bound) => return Ok(Compilation::NoShield { bound }),
+            }
+        }
+        ModelKind::Continuous => continuous(file, model, opts, &mut data)?,
+    };
+    art.spec = build::spec_ref(model, src);
+    art.policy = policy(file, model, opts, &mut data)?;
+    art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
+    let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
+    Ok(Compilation::Sealed(Compiled { artifact: art, text, summary }))
+}
+
+fn empty(vars: safespec_runtime::artifact::Variables, safety: Safety, plausible: Vec<safespec_runtime::artifact::Range>) -> Artifact {
+    Artifact {
+        format: String::new(),
+        schema_version: 0,
+        spec: safespec_runtime::artifact::SpecRef { name: String::new(), kind: String::new(), canonical_sha256: String::new() },
+        variables: vars,
+        plausible,
+        safety,
+        policy: None,
+        provenance: Provenance { tool: String::new(), seed: 0, data: Vec::new() },
+        content_sha256: String::new(),
+    }
+}
+
+fn file_ref(role: &str, path: &str) -> Result<(DataRef, String)> {
+    let text = crate::io::read_text(path)?;
+    Ok((DataRef { role: role.into(), file: path.into(), sha256: sha256_hex(text.as_bytes()) }, text))
+}
+
+fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String)> {
+    let sim = simulator_for(model)?;
+    let ens = match &opts.plausible {
+        Some(b) => {
+            safespec_compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(Error::eval)?
+        }
+        None => plausible(sim.as_ref(), model, opts.observations.as_deref())?.0,
+    };
+    if let Some(obs) = &opts.observations {
+        data.push(file_ref("observations", obs)?.0);
+    }
+    let vars = build::variables(model);
+    let params = VarNames::of(model).params;
+    let plausible = build::ranges(&params, &ens.bounds);
+    let loaded = match (&opts.classifier_model, &opts.classifier) {
+        (Some(f), _) => Some(("the learned model".to_string(), Svm::from_file(f.clone()).map_err(Error::eval)?)),
+        (None, Some(path)) => {
+            let (r, text) = file_ref("classifier", path)?;
+            data.push(r);
+            Some((path.clone(), Svm::from_json(&text).map_err(|e| Error::input(format!("{path}: {e}")))?))
+        }
+        (None, None) => None,
+    };
+    let (safety, what) = match loaded {
+        Some((path, svm)) => {
+            let want: Vec<&str> = vars.states.iter().chain(&vars.actions).map(|r| r.name.as_str()).collect();
+            let got: Vec<&str> = svm.file().features.iter().map(String::as_str).collect();
+            if want != got {
+                return Err(Error::input(format!(
+                    "{path}: the classifier's features are ({}), the spec's state and action variables are ({})",
+                    got.join(", "),
+                    want.join(", ")
+                )));
+            }
+            (
+                Safety::Classifier { model: Box::new(svm.file().clone()) },
+                format!("NP-SVM classifier with {} centres", svm.file().centres.len()),
+            )
+        }
+        None => {
+            let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
+            let table = build::action_table(&ens, &vars, &settings).map_err(|e| Error::input(format!("{file}: {e}")))?;
+            let nonempty = table.cells.iter().filter(|c| !c.is_empty()).count();
+            let what =
+                format!("sound action table, {} cells ({} with a safe action), verdict {}", table.cells.len(), nonempty, table.verdict);
+            (Safety::Table(table), what)
+        }
+    };
+    Ok((empty(vars, safety, plausible), format!("{what}; plausible {}", box_text(&params, &ens.bounds))))
+}
+
+/// The discrete artifact: the recommended shield, or `Err(bound)` when none meets the bound.
+fn discrete(spec: &Spec) -> Result<Result<(Artifact, String), f64>> {
+    let a = Analysis::new(spec, None, &SolveOptions::default())?;
+    let bound = a.bound;
+    let Some(best) = a.recommended() else {
+        return Ok(Err(bound));
+    };
+    let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, bound, best.worst_pmax_unsafe.upper);
+    let summary = format!(
+        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {:.6} ≤ {bound})",
+        shield.name,
+        shield.states.len(),
+        shield.worst_pmax_unsafe
+    );
+    let mut vars = build::variables(&spec.model);
+    vars.actions.clear();
+    Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary)))
+}
+
+/// The policy parameters: from `--policy` (every θ named, nothing else) or the spec's initial θ.
+fn policy(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<Option<Policy>> {
+    let Some(PolicyDecl::Expr { theta, .. }) = &model.policy else {
+        return match &opts.policy_file {
+            Some(_) => Err(Error::input(format!("{file}: the spec declares no parametric policy for `--policy`"))),
+            None => Ok(None),
+        };
+    };
+    let theta_names: Vec<String> = theta.iter().map(|(n, _)| n.clone()).collect();
+    let mut values: Vec<f64> = theta.iter().map(|(_, v)| *v).collect();
+    if let Some(path) = &opts.policy_file {
+        let (r, text) = file_ref("policy", path)?;
+        data.push(r);
+        values = policy_values(path, &text, &theta_names)?;
+    }
+    if let Some(t) = &opts.theta {
+        if t.len() != theta_names.len() {
+            return Err(Error::input(format!("{file}: {} policy parameters given, the spec has {}", t.len(), theta_names.len())));
+        }
+        values.clone_from(t);
+    }
+    Ok(Some(Policy { theta_names, theta: values }))
+}
+
+/// Read `{"theta": {"name": value, ...}}` naming exactly the spec's θ.
+pub fn policy_values(path: &str, text: &str, names: &[String]) -> Result<Vec<f64>> {
+    let v: Value =
+        serde_json::from_str(text).map_err(|e| Error::input(format!("{path}:{}:{}: not JSON: {e}", e.line(), e.column())))?;
+    let Some(obj) = v.get("theta").and_then(Value::as_object) else {
+        return Err(Error::input(format!("{path}: expected an object `{{\"theta\": {{\"name\": value, ...}}}}`")));
+    };
+    if let Some(extra) = obj.keys().find(|k| !names.contains(k)) {
+        return Err(Error::input(format!("{path}: `{extra}` is not a policy parameter of the spec (θ: {})", names.join(", "))));
+    }
+    names
+        .iter()
+        .map(|n| match obj.get(n).and_then(Value::as_f64) {
+            Some(x) if x.is_finite() => Ok(x),
+            _ => Err(Error::input(format!("{path}: policy parameter `{n}` is missing or not a finite number"))),
+        })
+        .collect()
+}

@@ -1,0 +1,371 @@
+//! Discrete analysis, written once: build the explicit MDP, lower and check the properties,
+//! derive the safety classes and the shields, pick the recommended shield, and check a policy.
+//! `verify`, `classes`, `compile`, `run` and the gate all call [`Analysis::new`].
+
+use crate::error::{Error, Result};
+use crate::spec::Spec;
+use safespec_compiler::mdp::{self, BuildOptions, Mdp, Objective, OptDir, PropertyIr, VarKind};
+use safespec_verifier::check::{self, PropertyResult};
+use safespec_verifier::classes::{self, Class, Classification, ShieldReport};
+use safespec_verifier::graph::Preds;
+use safespec_verifier::policy::{self, PolicyReport};
+use safespec_verifier::solve::{Interval, SolveOptions};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Build the explicit MDP of a discrete spec; a failure names the spec's line and column.
+pub fn build_mdp(spec: &Spec) -> Result<Mdp> {
+    mdp::build(&spec.model, &BuildOptions::default()).map_err(|source| Error::Build {
+        file: spec.file.clone(),
+        line_col: source.span().map(|sp| spec.line_col(sp.start)),
+        source,
+    })
+}
+
+/// Lower the spec's properties onto its MDP.
+pub fn properties(spec: &Spec, m: &Mdp) -> Result<Vec<PropertyIr>> {
+    mdp::lower_properties(&spec.model, m).map_err(|e| Error::input(format!("{}: {e}", spec.file)))
+}
+
+/// A discrete spec's MDP, properties, unsafe and goal sets, the shield bound and the
+/// classification: what every discrete command starts from.
+pub struct Analysis {
+    /// The explicit MDP.
+    pub mdp: Mdp,
+    /// The lowered properties.
+    pub properties: Vec<PropertyIr>,
+    /// States labelled unsafe.
+    pub unsafe_set: Vec<bool>,
+    /// States labelled goal, if any.
+    pub goal: Option<Vec<bool>>,
+    /// The shield bound on the worst-case `Pmax(F unsafe)`: given, else the spec's
+    /// `Pmax(F unsafe) <= b`, else δ.
+    pub bound: f64,
+    /// Classes per state and the candidate shields.
+    pub classification: Classification,
+}
+
+impl Analysis {
+    /// Build, lower and classify `spec` (discrete) with the shield bound `bound` if given.
+    pub fn new(spec: &Spec, bound: Option<f64>, opts: &SolveOptions) -> Result<Analysis> {
+        let m = build_mdp(spec)?;
+        let props = properties(spec, &m)?;
+        let (unsafe_set, goal) = classes::unsafe_and_goal(&m);
+        let bound = bound.or_else(|| classes::unsafe_bound(&props, &unsafe_set)).unwrap_or(spec.model.delta);
+        let classification = classes::classify(&m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
+        Ok(Analysis { mdp: m, properties: props, unsafe_set, goal, bound, classification })
+    }
+
+    /// The recommended shield: the one meeting the bound with the best reach-avoid value, then
+    /// the most allowed choices; `None` when no shield meets the bound.
+    pub fn recommended(&self) -> Option<&ShieldReport> {
+        classes::recommended(&self.classification)
+    }
+
+    /// How many states are in class `k`.
+    pub fn count(&self, k: Class) -> usize {
+        self.classification.classes.iter().filter(|x| **x == k).count()
+    }
+}
+
+/// `verify SPEC` on a discrete spec: the properties (and a policy's check, if asked).
+#[derive(Debug, Serialize)]
+pub struct VerifyReport {
+    /// The spec's name.
+    pub spec: String,
+    /// Reachable states.
+    pub states: usize,
+    /// Choices (state, action pairs).
+    pub choices: usize,
+    /// Transitions.
+    pub transitions: usize,
+    /// States without a choice (given self-loops).
+    pub deadlocks: usize,
+    /// One result per property.
+    pub properties: Vec<PropertyResult>,
+    /// All hold (`true`), one is violated (`false`), else undecided (`null`).
+    pub holds: Option<bool>,
+    /// The policy's check, with `--policy`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PolicyReport>,
+}
+
+/// A policy to check against a discrete spec.
+pub enum PolicyInput<'a> {
+    /// The worst case over every policy the recommended shield allows.
+    Shield,
+    /// A policy table (JSON or CSV text) read from `path`.
+    Table {
+        /// Where it was read from (for messages).
+        path: &'a str,
+        /// Its text.
+        text: &'a str,
+    },
+}
+
+/// Model-check a discrete spec's properties, and `policy` if given.
+pub fn verify(spec: &Spec, policy: Option<PolicyInput<'_>>, opts: &SolveOptions) -> Result<VerifyReport> {
+    let m = build_mdp(spec)?;
+    let props = properties(spec, &m)?;
+    let mut results = check::check_properties(&m, &props, opts);
+    let policy = match policy {
+        None => None,
+        Some(which) => {
+            let (r, induced) = check_policy(spec, which, &m, &props, opts)?;
+            let (unsafe_set, _) = classes::unsafe_and_goal(&m);
+            check::check_policy_safe(&mut results, &props, &induced, &unsafe_set, spec.model.delta, opts);
+            Some(r)
+        }
+    };
+    let policy_bad = policy.as_ref().is_some_and(|r| r.holds != Some(true));
+    let violated = results.iter().any(|r| r.holds == Some(false)) || policy.as_ref().is_some_and(|r| r.holds == Some(false));
+    let undecided = results.iter().any(|r| r.holds.is_none()) || policy_bad;
+    let holds = if violated {
+        Some(false)
+    } else if undecided {
+        None
+    } else {
+        Some(true)
+    };
+    Ok(VerifyReport {
+        spec: spec.model.name.clone(),
+        states: m.num_states(),
+        choices: m.num_choices(),
+        transitions: m.num_transitions(),
+        deadlocks: m.deadlocks,
+        properties: results,
+        holds,
+        policy,
+    })
+}
+
+/// Check a policy table or the recommended shield; returns the report and the induced model.
+fn check_policy(spec: &Spec, which: PolicyInput<'_>, m: &Mdp, props: &[PropertyIr], opts: &SolveOptions) -> Result<(PolicyReport, Mdp)> {
+    let (unsafe_set, goal) = classes::unsafe_and_goal(m);
+    let bound = classes::unsafe_bound(props, &unsafe_set).unwrap_or(spec.model.delta);
+    match which {
+        PolicyInput::Shield => {
+            let c = classes::classify(m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
+            let Some(best) = classes::recommended(&c) else {
+                return Err(Error::input(format!(
+                    "{}: no shield meets the bound {bound}; there is no shield policy to check",
+                    spec.file
+                )));
+            };
+            let (sub, stranded) = m.restrict(&best.allowed);
+            Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub))
+        }
+        PolicyInput::Table { path, text } => {
+            let (table, _) = policy::parse(text, m).map_err(|e| Error::input(format!("{path}: {e}")))?;
+            let (induced, open) = policy::induce(m, &table).map_err(|e| Error::input(format!("{path}: {e}")))?;
+            Ok((policy::check_induced(&induced, open, &unsafe_set, bound, opts), induced))
+        }
+    }
+}
+
+/// One state of the `classes` report.
+#[derive(Debug, Serialize)]
+pub struct StateRow {
+    /// The state's variables.
+    pub state: BTreeMap<String, serde_json::Value>,
+    /// Its class.
+    pub class: Class,
+    /// `Pmin(F unsafe)` from it.
+    pub pmin_unsafe: f64,
+    /// Actions whose one-step risk is at most δ.
+    pub safe_actions: Vec<String>,
+    /// Actions the recommended shield allows.
+    pub shield_actions: Vec<String>,
+}
+
+/// `classes SPEC`: the safety classes per state and the shields with their guarantees.
+#[derive(Debug, Serialize)]
+pub struct ClassesReport {
+    /// The spec's name.
+    pub spec: String,
+    /// Reachable states.
+    pub states: usize,
+    /// The negligible-effect threshold δ.
+    pub delta: f64,
+    /// The shield bound.
+    pub bound: f64,
+    /// States per class.
+    pub summary: BTreeMap<&'static str, usize>,
+    /// The unshielded model's figures.
+    pub unshielded: ShieldReport,
+    /// The candidate shields.
+    pub shields: Vec<ShieldReport>,
+    /// The recommended shield's name, if one meets the bound.
+    pub recommended_shield: Option<String>,
+    /// Per state.
+    pub per_state: Vec<StateRow>,
+}
+
+/// A state's variables as JSON values (integers, booleans, enum labels).
+pub fn state_map(m: &Mdp, s: usize) -> BTreeMap<String, serde_json::Value> {
+    let vals = m.values(s);
+    m.layout
+        .vars
+        .iter()
+        .enumerate()
+        .zip(vals)
+        .map(|((i, slot), v)| {
+            let j = match slot.kind {
+                VarKind::Int => serde_json::Value::from(v),
+                VarKind::Bool => serde_json::Value::Bool(v != 0),
+                VarKind::Enum(_) => serde_json::Value::String(m.layout.show_value(i, v)),
+            };
+            (slot.name.clone(), j)
+        })
+        .collect()
+}
+
+fn actions(m: &Mdp, s: usize, allowed: impl Fn(usize) -> bool) -> Vec<String> {
+    let mut v: Vec<String> = m.choices(s).filter(|&c| allowed(c)).map(|c| m.action_name(c).to_string()).collect();
+    v.dedup();
+    v
+}
+
+/// The safety classes and shields of a discrete spec, with the shield bound `bound` if given.
+pub fn classes(spec: &Spec, bound: Option<f64>) -> Result<ClassesReport> {
+    if !spec.is_discrete() {
+        return Err(Error::input(format!("{}: classes are not yet supported for continuous specs", spec.file)));
+    }
+    let a = Analysis::new(spec, bound, &SolveOptions::default())?;
+    let c = &a.classification;
+    let m = &a.mdp;
+    let recommended = a.recommended();
+    let mut summary = BTreeMap::new();
+    for k in &c.classes {
+        *summary.entry(class_name(*k)).or_insert(0) += 1;
+    }
+    let delta = spec.model.delta;
+    let per_state: Vec<StateRow> = (0..m.num_states())
+        .map(|s| StateRow {
+            state: state_map(m, s),
+            class: c.classes.get(s).copied().unwrap_or(Class::Unsafe),
+            pmin_unsafe: c.pmin.at(s).value,
+            safe_actions: actions(m, s, |ch| c.one_step_risk.get(ch).copied().unwrap_or(1.0) <= delta),
+            shield_actions: recommended.map_or_else(Vec::new, |r| actions(m, s, |ch| r.allowed.get(ch).copied().unwrap_or(false))),
+        })
+        .collect();
+    Ok(ClassesReport {
+        spec: spec.model.name.clone(),
+        states: m.num_states(),
+        delta,
+        bound: a.bound,
+        summary,
+        unshielded: c.unshielded.clone(),
+        shields: c.shields.clone(),
+        recommended_shield: recommended.map(|r| r.name.clone()),
+        per_state,
+    })
+}
+
+/// A class's name as reported.
+pub fn class_name(k: Class) -> &'static str {
+    match k {
+        Class::Unsafe => "unsafe",
+        Class::Critical => "critical",
+        Class::Safe => "safe",
+    }
+}
+
+/// Probability bounds at the initial state.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Bounds {
+    /// Best estimate.
+    pub value: f64,
+    /// Proven lower bound.
+    pub lower: f64,
+    /// Proven upper bound.
+    pub upper: f64,
+}
+
+impl From<Interval> for Bounds {
+    fn from(i: Interval) -> Self {
+        Bounds { value: i.value, lower: i.lower, upper: i.upper }
+    }
+}
+
+/// `verify --prism`: reachability of the unsafe label (and reach-avoid of the goal).
+#[derive(Debug, Serialize)]
+pub struct PrismReport {
+    /// Reachable states.
+    pub states: usize,
+    /// Choices.
+    pub choices: usize,
+    /// Transitions.
+    pub transitions: usize,
+    /// `Pmax(F unsafe)`.
+    pub pmax: Option<Bounds>,
+    /// `Pmin(F unsafe)`.
+    pub pmin: Option<Bounds>,
+    /// `Pmax(!unsafe U goal)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reach_avoid_max: Option<Bounds>,
+    /// `Pmin(!unsafe U goal)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reach_avoid_min: Option<Bounds>,
+}
+
+/// Solver statistics of one objective (for `--stats`).
+#[derive(Debug, Clone)]
+pub struct ObjectiveStats {
+    /// Max or min.
+    pub direction: OptDir,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// States left after graph pre-computation.
+    pub maybe_states: usize,
+    /// Value-iteration sweeps.
+    pub sweeps: u64,
+    /// Components solved exactly.
+    pub exact_components: usize,
+    /// Components left unknown.
+    pub unknown_components: usize,
+}
+
+/// Check an imported PRISM model's MDP: `Pmax`/`Pmin(F unsafe)` and, with a goal label,
+/// reach-avoid. `reach_avoid_only` computes only `Pmax(!unsafe U goal)`.
+pub fn check_prism(m: &Mdp, with_goal: bool, reach_avoid_only: bool, opts: &SolveOptions) -> (PrismReport, Vec<ObjectiveStats>) {
+    let unsafe_set = m.label("unsafe").map(<[bool]>::to_vec).unwrap_or_default();
+    let preds = Preds::new(m);
+    let mut stats = Vec::new();
+    let mut solve = |opt: OptDir, obj: &Objective| {
+        let t = std::time::Instant::now();
+        let sol = check::solve_objective(m, &preds, opt, obj, opts);
+        stats.push(ObjectiveStats {
+            direction: opt,
+            seconds: t.elapsed().as_secs_f64(),
+            maybe_states: sol.maybe_states,
+            sweeps: sol.sweeps,
+            exact_components: sol.exact_components,
+            unknown_components: sol.unknown_components,
+        });
+        sol.at_initial(m)
+    };
+    let f = Objective::Reach { stay: None, target: unsafe_set.clone(), steps: None };
+    let pmax = (!reach_avoid_only).then(|| solve(OptDir::Max, &f));
+    let pmin = (!reach_avoid_only).then(|| solve(OptDir::Min, &f));
+    let (mut ra_max, mut ra_min) = (None, None);
+    if with_goal {
+        let goal = m.label("goal").map(<[bool]>::to_vec).unwrap_or_default();
+        let stay: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+        let ra = Objective::Reach { stay: Some(stay), target: goal, steps: None };
+        ra_max = Some(solve(OptDir::Max, &ra).into());
+        if !reach_avoid_only {
+            ra_min = Some(solve(OptDir::Min, &ra).into());
+        }
+    }
+    let report = PrismReport {
+        states: m.num_states(),
+        choices: m.num_choices(),
+        transitions: m.num_transitions(),
+        pmax: pmax.map(Into::into),
+        pmin: pmin.map(Into::into),
+        reach_avoid_max: ra_max,
+        reach_avoid_min: ra_min,
+    };
+    (report, stats)
+}

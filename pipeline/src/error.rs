@@ -1,0 +1,113 @@
+//! The pipeline's one error type: every way a pipeline call can fail on its input (as opposed to
+//! finding a violation, which is an outcome in a report). Each kind has a stable code; errors
+//! with a place in a spec carry its file, line and column.
+
+use safespec_lang::diagnostics::Diagnostic as SpecDiagnostic;
+
+/// A spec that did not check: its diagnostics (rendered by the caller) and its source.
+#[derive(Debug, Clone)]
+pub struct SpecErrors {
+    /// The file name the spec was read from.
+    pub file: String,
+    /// The spec's text.
+    pub source: String,
+    /// Every diagnostic of the file (errors and warnings).
+    pub diagnostics: Vec<SpecDiagnostic>,
+}
+
+/// Why a pipeline call could not be carried out.
+#[derive(Debug, thiserror::Error, miette::Diagnostic)]
+pub enum Error {
+    /// A file could not be read or is not UTF-8 text.
+    #[error("{message}")]
+    #[diagnostic(code(safespec::E0501), help("check the path and that the file is UTF-8 text"))]
+    Read {
+        /// The path (`-` for standard input).
+        path: String,
+        /// What went wrong, with the path.
+        message: String,
+    },
+    /// An output file could not be written (nothing is left behind).
+    #[error("cannot write `{path}`: {source}")]
+    #[diagnostic(code(safespec::E0502), help("check that the directory exists and is writable"))]
+    Write {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The spec has errors; its diagnostics say where.
+    #[error("{}: the spec has errors", .0.file)]
+    #[diagnostic(code(safespec::E0503), help("fix the diagnostics printed above"))]
+    Spec(Box<SpecErrors>),
+    /// The explicit MDP could not be built (an expression failed in a reachable state, a
+    /// probability is out of range, the state space is too large).
+    #[error("{}: error: {source}", located(file, *line_col))]
+    #[diagnostic(code(safespec::E0504), help("the message names the state; check the guard and update there"))]
+    Build {
+        /// The spec file.
+        file: String,
+        /// Line and column of the offending expression, when known.
+        line_col: Option<(usize, usize)>,
+        /// The builder's error.
+        #[source]
+        source: safespec_compiler::mdp::BuildError,
+    },
+    /// A compiled artifact was refused by the runtime's loader (format, version, hash, shape).
+    #[error("{path}: {code}: {message}\n  help: {help}")]
+    #[diagnostic(code(safespec::E0505))]
+    Artifact {
+        /// The artifact file.
+        path: String,
+        /// The runtime's stable code (`safespec::A0005` …).
+        code: &'static str,
+        /// The runtime's message.
+        message: String,
+        /// How to fix it.
+        help: &'static str,
+    },
+    /// A simulator, ensemble or evaluation failed on the spec's own expressions.
+    #[error("{0}")]
+    #[diagnostic(code(safespec::E0506))]
+    Evaluation(String),
+    /// Any other invalid input or usage: a bad option value, a data file that does not match
+    /// the spec, a spec kind the command does not take.
+    #[error("{0}")]
+    #[diagnostic(code(safespec::E0507))]
+    Input(String),
+}
+
+/// `file:line:col` or `file`.
+fn located(file: &str, line_col: Option<(usize, usize)>) -> String {
+    match line_col {
+        Some((l, c)) => format!("{file}:{l}:{c}"),
+        None => file.to_string(),
+    }
+}
+
+impl Error {
+    /// An invalid-input error with a message.
+    pub fn input(message: impl Into<String>) -> Self {
+        Error::Input(message.into())
+    }
+
+    /// An evaluation error from anything displayable.
+    pub fn eval(e: impl std::fmt::Display) -> Self {
+        Error::Evaluation(e.to_string())
+    }
+
+    /// The same error with `prefix: ` in front of its message (the file it concerns); errors
+    /// that already name their place are returned unchanged.
+    #[must_use]
+    pub fn context(self, prefix: &str) -> Self {
+        match self {
+            Error::Input(m) => Error::Input(format!("{prefix}: {m}")),
+            Error::Evaluation(m) => Error::Evaluation(format!("{prefix}: {m}")),
+            other => other,
+        }
+    }
+}
+
+/// The pipeline's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,601 @@
+//! The CI gate (`verify SPEC --artifact A`): checks a compiled artifact against its spec.
+//! (a) its safety function has no false negatives on held-out states labelled by the
+//! true-parameter simulator (or a labelled CSV); (b) its policy stays safe from the start states
+//! under every plausible parameter (an interval proof, else a replayed counterexample);
+//! (c) for discrete specs, the spec's properties and the artifact's shield re-verified on the
+//! model it induces. The outcome is a typed [`GateReport`]; holds / violated / unknown are kept
+//! apart from input errors.
+
+use crate::checks;
+use crate::discrete::{build_mdp, properties};
+use crate::error::{Error, Result};
+use crate::names::{named, verdict_name, Named, VarNames};
+use crate::simulator::simulator_for;
+use crate::spec::Spec;
+use safespec_compiler::analytic::AnalyticSim;
+use safespec_compiler::artifact as build;
+use safespec_compiler::ensemble::Ensemble;
+use safespec_compiler::expr::Interval;
+use safespec_compiler::sim::Simulator;
+use safespec_lang::ast::Cmp;
+use safespec_lang::model::{Dynamics, ModelKind, PropertyKind};
+use safespec_learn::data::Labelled;
+use safespec_runtime::artifact::{Artifact, Safety};
+use safespec_runtime::query::Runtime;
+use safespec_search::analytic::{start_states, AnalyticProblem};
+use safespec_search::sampled::SampledProblem;
+use safespec_search::SearchProblem;
+use safespec_verifier::check::check_properties;
+use safespec_verifier::classes::unsafe_and_goal;
+use safespec_verifier::policy::{check_induced, PathStep};
+use safespec_verifier::solve::{Interval as Bounds, SolveOptions};
+use serde::Serialize;
+
+/// Held-out grid points per axis when neither the property nor the settings say.
+pub const DEFAULT_GRID: u32 = 20;
+/// At most this many held-out grid points in all.
+pub const MAX_GRID_POINTS: usize = 1_000_000;
+
+/// What the checks need besides the spec and the artifact.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Labelled held-out CSV (instead of the simulator-labelled grid).
+    pub heldout: Option<String>,
+    /// Held-out grid points per axis (default: the property's `grid`, else [`DEFAULT_GRID`]).
+    pub heldout_grid: Option<u32>,
+    /// Relative precision of the discrete solver (default 1e-6).
+    pub epsilon: f64,
+    /// Falsification budget (ensemble judgements); 0 (the default) = none.
+    pub falsify: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings { heldout: None, heldout_grid: None, epsilon: 1e-6, falsify: 0 }
+    }
+}
+
+/// What a gate outcome checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutcomeKind {
+    /// Held-out false negatives of the safety function.
+    Heldout,
+    /// The policy from every start state under every plausible parameter.
+    PolicySafe,
+    /// A discrete property of the spec.
+    Probability,
+    /// The artifact's shield on the model it induces.
+    Shield,
+    /// Active search for counterexamples to the safety function.
+    Falsify,
+}
+
+impl OutcomeKind {
+    /// The kind as printed (`heldout`, `policy_safe`, …).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OutcomeKind::Heldout => "heldout",
+            OutcomeKind::PolicySafe => "policy_safe",
+            OutcomeKind::Probability => "probability",
+            OutcomeKind::Shield => "shield",
+            OutcomeKind::Falsify => "falsify",
+        }
+    }
+}
+
+/// The figures of an outcome, by kind (flattened into the outcome's JSON object).
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Figures {
+    /// Nothing was measured (no data, no policy).
+    None {},
+    /// Confusion counts (positive = unsafe).
+    Heldout {
+        /// Unsafe points the artifact calls safe.
+        #[serde(rename = "fn")]
+        false_negatives: usize,
+        /// Safe points the artifact calls unsafe.
+        #[serde(rename = "fp")]
+        false_positives: usize,
+        /// Unsafe points called unsafe.
+        #[serde(rename = "tp")]
+        true_positives: usize,
+        /// Safe points called safe.
+        #[serde(rename = "tn")]
+        true_negatives: usize,
+        /// (TP + TN) / all, undefined without points.
+        accuracy: Option<f64>,
+        /// TP / (TP + FP), undefined without positives.
+        precision: Option<f64>,
+    },
+    /// A discrete property's value and proven bounds.
+    Probability {
+        /// The formula.
+        formula: String,
+        /// Best estimate.
+        value: Option<f64>,
+        /// Proven lower bound.
+        lower: Option<f64>,
+        /// Proven upper bound.
+        upper: Option<f64>,
+    },
+    /// The shield's worst case.
+    Shield {
+        /// The shield's name.
+        shield: String,
+        /// The bound it promises.
+        bound: f64,
+        /// Worst-case `Pmax(F unsafe)` under the shield.
+        pmax_unsafe: Bounds,
+    },
+    /// Falsification counts.
+    Falsify {
+        /// Points judged.
+        judged: usize,
+        /// Counterexamples found.
+        found: usize,
+    },
+    /// The policy parameters checked (and, for physics scenes, the instances).
+    Policy {
+        /// θ by name.
+        theta: Named,
+        /// Ensemble instances (physics scenes only).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        instances: Option<usize>,
+    },
+}
+
+/// One step of a policy rollout.
+#[derive(Debug, Clone, Serialize)]
+pub struct RolloutStep {
+    /// The state.
+    pub state: Named,
+    /// The action the policy took.
+    pub action: Named,
+}
+
+/// A counterexample, replayed before it is reported.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Counterexample {
+    /// A held-out point the artifact calls safe that the true system calls unsafe.
+    Heldout {
+        /// The state.
+        state: Named,
+        /// The action.
+        action: Named,
+        /// Always `safe`.
+        artifact_says: &'static str,
+        /// Always `unsafe`.
+        true_outcome: &'static str,
+        /// The replayed outcome on the true system (the violation's name), if it could run.
+        replayed: Option<String>,
+    },
+    /// A point the artifact calls safe that the cautious ensemble calls unsafe.
+    Falsified {
+        /// The state.
+        state: Named,
+        /// The action.
+        action: Named,
+        /// Always `safe`.
+        artifact_says: &'static str,
+        /// Instances that judged it safe.
+        ensemble_safe_instances: usize,
+        /// Instances in all.
+        ensemble_instances: usize,
+        /// Whether a second, independent judgement agreed.
+        replays: bool,
+    },
+    /// An unsafe policy rollout under a plausible parameter.
+    Rollout {
+        /// The parameter.
+        params: Named,
+        /// The steps up to the unsafe state.
+        steps: Vec<RolloutStep>,
+        /// Whether a replay (a fresh simulator) reproduced it.
+        replays: bool,
+    },
+    /// The most probable path to an unsafe state under the shield.
+    Path {
+        /// The path.
+        path: Vec<PathStep>,
+        /// Its probability.
+        probability: Option<f64>,
+        /// Its probability when replayed on the model.
+        replayed_probability: Option<f64>,
+    },
+}
+
+/// The outcome of one property.
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    /// Property name.
+    pub name: String,
+    /// What it checks.
+    pub kind: OutcomeKind,
+    /// Holds, violated, or undecided (`None`, never "safe").
+    pub holds: Option<bool>,
+    /// Figures (counts, rates, probability bounds).
+    #[serde(flatten)]
+    pub figures: Figures,
+    /// A replayed counterexample, where one exists.
+    pub counterexample: Option<Counterexample>,
+    /// How it was decided.
+    pub note: String,
+}
+
+impl Outcome {
+    fn new(name: &str, kind: OutcomeKind) -> Outcome {
+        Outcome { name: name.into(), kind, holds: None, figures: Figures::None {}, counterexample: None, note: String::new() }
+    }
+
+    /// `holds`, `VIOLATED` or `unknown`, as the summaries print it.
+    pub fn status(&self) -> &'static str {
+        match self.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        }
+    }
+}
+
+/// The gate's overall verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Every property holds.
+    Holds,
+    /// Some property is violated.
+    Violated,
+    /// None is violated, but some is undecided.
+    Unknown,
+}
+
+impl Verdict {
+    /// `holds`, `violated` or `unknown`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::Violated => "violated",
+            Verdict::Unknown => "unknown",
+        }
+    }
+}
+
+/// `holds` when every property holds, `violated` when one is violated, else `unknown`.
+pub fn verdict(outcomes: &[Outcome]) -> Verdict {
+    if outcomes.iter().any(|o| o.holds == Some(false)) {
+        Verdict::Violated
+    } else if outcomes.iter().all(|o| o.holds == Some(true)) {
+        Verdict::Holds
+    } else {
+        Verdict::Unknown
+    }
+}
+
+/// What `verify --artifact` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct GateReport {
+    /// The spec's name.
+    pub spec: String,
+    /// The artifact's path.
+    pub artifact: String,
+    /// The artifact's content hash.
+    pub content_sha256: String,
+    /// The overall verdict.
+    pub verdict: Verdict,
+    /// One outcome per property.
+    pub properties: Vec<Outcome>,
+}
+
+/// Load the artifact text from `path` through the runtime's loader (integrity checks).
+pub fn load_artifact(path: &str, text: &str) -> Result<Runtime> {
+    Runtime::from_json(text).map_err(|e| Error::Artifact { path: path.into(), code: e.code(), message: e.to_string(), help: e.help() })
+}
+
+/// Gate the artifact at `path` (text `text`) against `spec`.
+pub fn gate(spec: &Spec, path: &str, text: &str, settings: &Settings) -> Result<GateReport> {
+    let rt = load_artifact(path, text)?;
+    let art = rt.artifact();
+    let want = build::spec_ref(&spec.model, &spec.source);
+    if art.spec.canonical_sha256 != want.canonical_sha256 {
+        return Err(Error::input(format!(
+            "{path}: compiled from a different spec (spec `{}` hash {}, {} hashes to {})\n  help: recompile with `safespec compile {}`",
+            art.spec.name, art.spec.canonical_sha256, spec.file, want.canonical_sha256, spec.file
+        )));
+    }
+    let properties = check(settings, spec, &rt)?;
+    Ok(GateReport {
+        spec: spec.model.name.clone(),
+        artifact: path.into(),
+        content_sha256: art.content_sha256.clone(),
+        verdict: verdict(&properties),
+        properties,
+    })
+}
+
+/// Every check of a loaded artifact against its spec (the spec hash is the caller's check).
+pub fn check(settings: &Settings, spec: &Spec, rt: &Runtime) -> Result<Vec<Outcome>> {
+    match spec.model.kind {
+        ModelKind::Discrete => discrete(settings, spec, rt.artifact()),
+        ModelKind::Continuous => continuous(settings, spec, rt),
+    }
+}
+
+fn discrete(settings: &Settings, spec: &Spec, art: &Artifact) -> Result<Vec<Outcome>> {
+    let m = build_mdp(spec)?;
+    let props = properties(spec, &m)?;
+    let opts = SolveOptions { epsilon: settings.epsilon, ..SolveOptions::default() };
+    let mut out: Vec<Outcome> = check_properties(&m, &props, &opts)
+        .into_iter()
+        .map(|r| {
+            let mut o = Outcome::new(&r.name, OutcomeKind::Probability);
+            o.holds = r.holds;
+            o.figures = Figures::Probability { formula: r.formula, value: r.value, lower: r.lower, upper: r.upper };
+            o.note = r.note.unwrap_or_default();
+            o
+        })
+        .collect();
+    let Safety::Shield(shield) = &art.safety else {
+        return Err(Error::input(format!("{}: a discrete spec needs an artifact with a shield", spec.file)));
+    };
+    let keep = build::shield_choices(&m, shield);
+    let (restricted, open) = m.restrict(&keep);
+    let (unsafe_set, _) = unsafe_and_goal(&m);
+    let rep = check_induced(&restricted, open, &unsafe_set, shield.bound, &opts);
+    let mut o = Outcome::new("artifact_shield", OutcomeKind::Shield);
+    o.holds = rep.holds;
+    o.figures = Figures::Shield { shield: shield.name.clone(), bound: shield.bound, pmax_unsafe: rep.pmax_unsafe };
+    o.counterexample = rep.counterexample.map(|path| Counterexample::Path {
+        path,
+        probability: rep.counterexample_probability,
+        replayed_probability: rep.replayed_probability,
+    });
+    o.note = format!("worst case over every policy the artifact's shield allows ({open} states keep all actions)");
+    out.push(o);
+    Ok(out)
+}
+
+fn continuous(settings: &Settings, spec: &Spec, rt: &Runtime) -> Result<Vec<Outcome>> {
+    let model = &spec.model;
+    let sim = simulator_for(model)?;
+    let mut asked: Vec<(String, &PropertyKind)> = model
+        .properties
+        .iter()
+        .filter(|p| matches!(p.kind, PropertyKind::Heldout { .. } | PropertyKind::PolicySafe { .. }))
+        .map(|p| (p.name.clone(), &p.kind))
+        .collect();
+    let default_heldout = PropertyKind::Heldout { cmp: Cmp::Eq, bound: 0.0, grid: None };
+    let default_policy = PropertyKind::PolicySafe { horizon: None };
+    if asked.is_empty() {
+        asked.push(("no_false_negatives".into(), &default_heldout));
+        if rt.artifact().policy.is_some() {
+            asked.push(("policy_safe".into(), &default_policy));
+        }
+    }
+    let mut out: Vec<Outcome> = asked
+        .into_iter()
+        .map(|(name, kind)| match kind {
+            PropertyKind::Heldout { cmp, bound, grid } => {
+                heldout(settings, spec, sim.as_ref(), rt, &name, HeldoutRule { cmp: *cmp, bound: *bound, grid: *grid })
+            }
+            _ => policy_safe(spec, rt, &name),
+        })
+        .collect::<Result<_>>()?;
+    if settings.falsify > 0 {
+        out.push(falsify(spec, sim.as_ref(), rt, settings.falsify)?);
+    }
+    Ok(out)
+}
+
+/// Falsification (see [`checks::falsify`]) as a property: holds when the ensemble finds no
+/// counterexample among `budget` points the artifact calls safe.
+fn falsify(spec: &Spec, sim: &dyn Simulator, rt: &Runtime, budget: usize) -> Result<Outcome> {
+    let model = &spec.model;
+    let mut o = Outcome::new("falsification", OutcomeKind::Falsify);
+    let art = rt.artifact();
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let ens = Ensemble::new(sim, model, bounds).map_err(Error::eval)?;
+    let f = checks::falsify(rt, &ens, budget, art.provenance.seed).map_err(Error::eval)?;
+    let names = VarNames::of(model);
+    if let Some((x, j, replays)) = &f.first {
+        let (s, a) = x.split_at(names.states.len().min(x.len()));
+        o.counterexample = Some(Counterexample::Falsified {
+            state: named(&names.states, s),
+            action: named(&names.actions, a),
+            artifact_says: "safe",
+            ensemble_safe_instances: j.safe_instances,
+            ensemble_instances: j.instances,
+            replays: *replays,
+        });
+    }
+    o.figures = Figures::Falsify { judged: f.judged, found: f.found };
+    o.holds = Some(f.found == 0);
+    o.note = format!(
+        "{} points the artifact calls safe judged by the ensemble ({} instances, verdict {})",
+        f.judged,
+        ens.instances.len(),
+        verdict_name(ens.verdict)
+    );
+    Ok(o)
+}
+
+fn true_params(spec: &Spec) -> Option<Vec<f64>> {
+    spec.model.params.iter().map(|p| p.true_value).collect()
+}
+
+/// A `heldout fn <cmp> <bound> [grid N]` property.
+#[derive(Debug, Clone, Copy)]
+struct HeldoutRule {
+    cmp: Cmp,
+    bound: f64,
+    grid: Option<u32>,
+}
+
+fn heldout(settings: &Settings, spec: &Spec, sim: &dyn Simulator, rt: &Runtime, name: &str, rule: HeldoutRule) -> Result<Outcome> {
+    let mut o = Outcome::new(name, OutcomeKind::Heldout);
+    let vars = &rt.artifact().variables;
+    let ds = vars.states.len();
+    let names: Vec<String> = vars.states.iter().chain(&vars.actions).map(|r| r.name.clone()).collect();
+    let truth = true_params(spec);
+    let (points, labels): (Vec<Vec<f64>>, Option<Vec<bool>>) = match &settings.heldout {
+        Some(path) => {
+            let text = crate::io::read_text(path)?;
+            let data = Labelled::from_csv(&text).map_err(|e| Error::input(format!("{path}: {e}")))?;
+            if data.features != names {
+                return Err(Error::input(format!(
+                    "{path}: columns ({}) must be the spec's state then action variables ({}) and `label`",
+                    data.features.join(", "),
+                    names.join(", ")
+                )));
+            }
+            o.note = format!("{} labelled rows from {path}", data.len());
+            (data.x, Some(data.unsafe_))
+        }
+        None => {
+            let n = settings.heldout_grid.or(rule.grid).unwrap_or(DEFAULT_GRID).max(2);
+            let ranges: Vec<(f64, f64)> = vars.states.iter().chain(&vars.actions).map(|r| (r.lo, r.hi)).collect();
+            o.note = "grid over states × actions, labelled by the true-parameter simulator".into();
+            (checks::grid_points(&ranges, n, MAX_GRID_POINTS), None)
+        }
+    };
+    let labels = match labels {
+        Some(l) => l,
+        None => {
+            let Some(p) = &truth else {
+                o.note = "no held-out data: give `--heldout FILE` or `true` values for every parameter".into();
+                return Ok(o);
+            };
+            points
+                .iter()
+                .map(|x| {
+                    let (s, a) = x.split_at(ds);
+                    sim.step(s, a, p).map_or(true, |out| !out.is_safe())
+                })
+                .collect()
+        }
+    };
+    let c = checks::confusion(rt, &points, &labels, ds).map_err(Error::eval)?;
+    o.figures = Figures::Heldout {
+        false_negatives: c.fn_,
+        false_positives: c.fp,
+        true_positives: c.tp,
+        true_negatives: c.tn,
+        accuracy: c.accuracy(),
+        precision: c.precision(),
+    };
+    #[expect(clippy::cast_precision_loss, reason = "counts")]
+    let count = c.fn_ as f64;
+    o.holds = Some(match rule.cmp {
+        Cmp::Eq => count == rule.bound,
+        Cmp::Le => count <= rule.bound,
+        Cmp::Lt => count < rule.bound,
+        Cmp::Ge => count >= rule.bound,
+        Cmp::Gt => count > rule.bound,
+    });
+    if let Some(x) = c.first_fn {
+        let (s, a) = x.split_at(ds);
+        let (state_names, action_names) = names.split_at(ds);
+        let replay = truth.as_ref().and_then(|p| sim.step(s, a, p).ok()).map(|out| out.violation.unwrap_or_else(|| "safe".into()));
+        o.counterexample = Some(Counterexample::Heldout {
+            state: named(state_names, s),
+            action: named(action_names, a),
+            artifact_says: "safe",
+            true_outcome: "unsafe",
+            replayed: replay,
+        });
+    }
+    Ok(o)
+}
+
+fn policy_safe(spec: &Spec, rt: &Runtime, name: &str) -> Result<Outcome> {
+    let model = &spec.model;
+    let mut o = Outcome::new(name, OutcomeKind::PolicySafe);
+    let art = rt.artifact();
+    let Some(pol) = &art.policy else {
+        o.note = "the artifact has no policy".into();
+        return Ok(o);
+    };
+    if matches!(model.dynamics, Dynamics::Scene(_)) {
+        return scene_policy(spec, art, o);
+    }
+    let asim = AnalyticSim::new(model).map_err(Error::eval)?;
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let instances = checks::probe_params(&bounds);
+    let problem = AnalyticProblem::new(model, &asim, bounds.clone(), instances.clone()).map_err(Error::eval)?;
+    o.figures = Figures::Policy { theta: named(&pol.theta_names, &pol.theta), instances: None };
+    if problem.is_safe(&pol.theta).map_err(Error::eval)? {
+        o.holds = Some(true);
+        o.note = "interval proof over the whole plausible box".into();
+        return Ok(o);
+    }
+    // Not proven: look for a concrete unsafe rollout, and replay it on a freshly compiled
+    // simulator before reporting it.
+    let names = VarNames::of(model);
+    let starts = start_states(model).map_err(Error::eval)?;
+    let horizon = problem.horizon();
+    let fresh = AnalyticSim::new(model).map_err(Error::eval)?;
+    for s0 in &starts {
+        for p in &instances {
+            let Some(trace) = checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, horizon).map_err(Error::eval)? else {
+                continue;
+            };
+            let replay = checks::unsafe_rollout(&fresh, &problem, s0, p, &pol.theta, horizon).map_err(Error::eval)?;
+            let steps: Vec<RolloutStep> = trace
+                .iter()
+                .map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) })
+                .collect();
+            o.holds = Some(false);
+            o.counterexample = Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
+            o.note = "an unsafe rollout under a plausible parameter".into();
+            return Ok(o);
+        }
+    }
+    o.note = "not proven safe, and no unsafe rollout found at the probed parameters".into();
+    Ok(o)
+}
+
+/// Physics scenes: one episode per start state and ensemble instance drawn in the artifact's
+/// plausible box, judged by the spec's verdict rule. Not a proof between instances; the note says
+/// so, and an unsafe instance is reported as a counterexample only with its replay on a freshly
+/// built simulator.
+fn scene_policy(spec: &Spec, art: &Artifact, mut o: Outcome) -> Result<Outcome> {
+    let model = &spec.model;
+    let Some(pol) = &art.policy else { return Ok(o) };
+    let sim = simulator_for(model)?;
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let ens = Ensemble::new(sim.as_ref(), model, bounds).map_err(Error::eval)?;
+    let n = ens.instances.len();
+    let problem = SampledProblem::new(sim.as_ref(), model, ens.instances.clone()).map_err(Error::eval)?;
+    o.figures = Figures::Policy { theta: named(&pol.theta_names, &pol.theta), instances: Some(n) };
+    let safe = problem.is_safe(&pol.theta).map_err(Error::eval)?;
+    let names = VarNames::of(model);
+    for s0 in problem.starts() {
+        let a = problem.policy().action_at(s0, &pol.theta).map_err(Error::eval)?;
+        for p in &ens.instances {
+            let unsafe_on = |sim: &dyn Simulator| sim.step(s0, &a, p).map_or(true, |out| !out.is_safe());
+            if unsafe_on(sim.as_ref()) && !safe {
+                let fresh = simulator_for(model)?;
+                o.holds = Some(false);
+                o.counterexample = Some(Counterexample::Rollout {
+                    params: named(&names.params, p),
+                    steps: vec![RolloutStep { state: named(&names.states, s0), action: named(&names.actions, &a) }],
+                    replays: unsafe_on(fresh.as_ref()),
+                });
+                o.note = format!("an unsafe episode under a plausible instance (verdict {})", verdict_name(ens.verdict));
+                return Ok(o);
+            }
+        }
+    }
+    if safe {
+        o.holds = Some(true);
+        o.note = format!(
+            "safe on {n} ensemble instances under verdict {} (physics scene: checked on instances, not proven between them)",
+            verdict_name(ens.verdict)
+        );
+    } else {
+        o.note = "not safe under the ensemble verdict, and no single unsafe episode replayed".into();
+    }
+    Ok(o)
+}

@@ -1,0 +1,66 @@
+//! Naming vectors for reports: `{name: value}` maps and `{name: [lo, hi]}` boxes (serialised as
+//! JSON objects with sorted keys), and their one-line text forms.
+
+use safespec_compiler::expr::Interval;
+use safespec_lang::model::{Model, Verdict};
+use std::collections::BTreeMap;
+
+/// `{name: value}` for parallel name and value lists.
+pub type Named = BTreeMap<String, f64>;
+
+/// `{name: [lo, hi]}` for a box.
+pub type NamedBox = BTreeMap<String, [f64; 2]>;
+
+/// `{name: value}` for parallel name and value lists.
+pub fn named(names: &[String], values: &[f64]) -> Named {
+    names.iter().zip(values).map(|(n, v)| (n.clone(), *v)).collect()
+}
+
+/// `{name: [lo, hi]}` for a box.
+pub fn named_box(names: &[String], b: &[Interval]) -> NamedBox {
+    names.iter().zip(b).map(|(n, i)| (n.clone(), [i.lo, i.hi])).collect()
+}
+
+/// `name=value, …` for humans.
+pub fn named_text(names: &[String], values: &[f64]) -> String {
+    names.iter().zip(values).map(|(n, v)| format!("{n}={v}")).collect::<Vec<_>>().join(", ")
+}
+
+/// `name in [lo, hi], …` for humans.
+pub fn box_text(names: &[String], b: &[Interval]) -> String {
+    if names.is_empty() {
+        return "(no parameters)".into();
+    }
+    names.iter().zip(b).map(|(n, i)| format!("{n} in [{}, {}]", i.lo, i.hi)).collect::<Vec<_>>().join(", ")
+}
+
+/// The verdict rule as printed: `all`, `fraction >= S`, `sound`.
+pub fn verdict_name(v: Verdict) -> String {
+    match v {
+        Verdict::All => "all".into(),
+        Verdict::Fraction(s) => format!("fraction >= {s}"),
+        Verdict::Sound => "sound".into(),
+    }
+}
+
+/// The names of a model's variables, in model order.
+#[derive(Debug, Clone, Default)]
+pub struct VarNames {
+    /// State variables.
+    pub states: Vec<String>,
+    /// Action variables (or labels).
+    pub actions: Vec<String>,
+    /// Parameters.
+    pub params: Vec<String>,
+}
+
+impl VarNames {
+    /// The model's state, action and parameter names.
+    pub fn of(model: &Model) -> VarNames {
+        VarNames {
+            states: model.states.iter().map(|s| s.name.clone()).collect(),
+            actions: model.actions.iter().map(|a| a.name().to_string()).collect(),
+            params: model.params.iter().map(|p| p.name.clone()).collect(),
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! The SVG pictures the pipeline writes.
+
+pub mod table;
