@@ -1,0 +1,179 @@
+//! Discrete behaviour: guarded commands with probabilistic branches, and the updates `x' = e`.
+//!
+//! [`Checker::updates`] is shared with continuous `dynamics`, which are updates of every state
+//! variable; guards and updates of discrete models may not use the unknown parameters.
+
+use super::{lit, type_name, Checker, Ctx, Sym};
+use crate::ast::{self, Span};
+use crate::diagnostics::{Code, Diagnostic};
+use crate::model::*;
+use crate::suggest::suggest_or;
+use std::collections::HashMap;
+
+impl<'a> Checker<'a> {
+    /// One guarded command `[a] guard -> p1: updates + …`: the label, the guard, the branch probabilities (constant ones in [0, 1] summing to 1) and the updates.
+    pub(super) fn command(&mut self, cmd: &ast::Command) -> Option<Command> {
+        let discrete = self.kind == ModelKind::Discrete;
+        let action = match &cmd.action {
+            None => None,
+            Some(a) => match self.symbols.get(&a.name).copied() {
+                Some((Sym::ActionLabel(i), _)) => {
+                    self.used.insert(a.name.clone());
+                    Some(i)
+                }
+                Some((sym, _)) => {
+                    self.error(
+                        Code::WrongKind,
+                        a.span,
+                        format!("`{}` is {}, not an action label", a.name, sym.describe()),
+                        "not an action label",
+                        format!("declare it with `action {}`", a.name),
+                    );
+                    None
+                }
+                None => {
+                    let labels: Vec<String> =
+                        self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
+                    let help = suggest_or(&a.name, labels.iter().map(String::as_str), || format!("declare it with `action {}`", a.name));
+                    self.error(Code::Undefined, a.span, format!("action `{}` is not declared", a.name), "unknown action", help);
+                    None
+                }
+            },
+        };
+        let mut guard_ctx = Ctx::new("a command guard").state();
+        guard_ctx.discrete_params = discrete;
+        let guard = self.expr(&cmd.guard, guard_ctx).filter(|g| self.expect_ty(g, Type::Bool, "a guard"));
+        let mut branches = Vec::new();
+        let mut const_sum = Some(0.0);
+        let mut ok = guard.is_some();
+        for b in &cmd.branches {
+            let prob = match &b.prob {
+                None => Some(lit(Value::Real(1.0), b.span)),
+                Some(p) => self.expr(p, Ctx::new("a branch probability").state().param()).filter(|p| self.expect_num(p, "a probability")),
+            };
+            match prob.as_ref().map(|p| &p.kind) {
+                Some(ExprKind::Lit(v)) => {
+                    let x = v.as_f64().unwrap_or(f64::NAN);
+                    if !(0.0..=1.0).contains(&x) {
+                        let span = b.prob.as_ref().map(|p| p.span).unwrap_or(b.span);
+                        self.error(
+                            Code::ProbabilityRange,
+                            span,
+                            format!("probability {x} is outside [0, 1]"),
+                            "not a probability",
+                            "branch probabilities must lie between 0 and 1",
+                        );
+                        ok = false;
+                    }
+                    const_sum = const_sum.map(|s| s + x);
+                }
+                Some(_) => const_sum = None,
+                None => ok = false,
+            }
+            let mut update_ctx = Ctx::new("an update").state();
+            update_ctx.discrete_params = discrete;
+            let updates = self.updates(&b.updates, update_ctx);
+            ok &= updates.is_some();
+            if let (Some(prob), Some(updates)) = (prob, updates) {
+                branches.push(Branch { prob, updates, span: b.span });
+            }
+        }
+        if let Some(s) = const_sum {
+            if (s - 1.0).abs() > 1e-9 && ok {
+                let span =
+                    cmd.branches.first().map(|b| b.span).unwrap_or(cmd.span).join(cmd.branches.last().map(|b| b.span).unwrap_or(cmd.span));
+                self.error(
+                    Code::ProbabilitySum,
+                    span,
+                    format!("branch probabilities sum to {s}, not 1"),
+                    format!("sum = {s}"),
+                    "adjust the probabilities so they add up to 1 (e.g. write the last one as `1 - p`)",
+                );
+                ok = false;
+            }
+        }
+        if !ok {
+            return None;
+        }
+        Some(Command { action, guard: guard?, branches, span: cmd.span })
+    }
+
+    /// Check assignments `x' = e`: targets are state variables, assigned once, types fit.
+    pub(super) fn updates(&mut self, assigns: &[ast::Assignment], ctx: Ctx) -> Option<Vec<(usize, Expr)>> {
+        let mut out: Vec<(usize, Expr)> = Vec::new();
+        let mut seen: HashMap<usize, Span> = HashMap::new();
+        let mut ok = true;
+        for a in assigns {
+            let value = self.expr(&a.value, ctx);
+            let target = match self.symbols.get(&a.target.name).copied() {
+                Some((Sym::State(i), _)) => {
+                    self.used.insert(a.target.name.clone());
+                    Some(i)
+                }
+                Some((sym, _)) => {
+                    self.error(
+                        Code::PrimeNonState,
+                        a.target.span,
+                        format!("`{}` is {} and cannot be assigned", a.target.name, sym.describe()),
+                        "only state variables have next values",
+                        "assign to a state variable (declared with `state`)",
+                    );
+                    None
+                }
+                None => {
+                    self.undefined(&a.target.name, a.target.span, "assigned here");
+                    None
+                }
+            };
+            let (Some(i), Some(value)) = (target, value) else {
+                ok = false;
+                continue;
+            };
+            if let Some(prev) = seen.get(&i) {
+                self.diags.push(
+                    Diagnostic::new(
+                        Code::DoubleAssignment,
+                        a.span,
+                        format!("`{}'` is assigned twice", a.target.name),
+                        "assigned again here",
+                        "assign each variable at most once",
+                    )
+                    .with_related(*prev, "first assigned here"),
+                );
+                ok = false;
+                continue;
+            }
+            seen.insert(i, a.span);
+            let Some(state) = self.states.get(i).cloned() else { continue };
+            let fits = match (state.ty, value.ty) {
+                (Type::Real, Type::Int | Type::Real) => true,
+                (t, v) => t == v,
+            };
+            if !fits {
+                let (wanted, found) = (type_name(state.ty, &self.enums), type_name(value.ty, &self.enums));
+                let help = if state.ty == Type::Int && value.ty == Type::Real {
+                    "integer variables need integer values: round with floor() or ceil()".to_string()
+                } else {
+                    format!("give `{}` a value of type {wanted}", state.name)
+                };
+                self.error(
+                    Code::TypeMismatch,
+                    value.span,
+                    format!("`{}` is {wanted} but is assigned {found}", state.name),
+                    format!("this is {found}"),
+                    help,
+                );
+                ok = false;
+                continue;
+            }
+            if let (ExprKind::Lit(v), Domain::Int { .. } | Domain::Real { .. }) = (&value.kind, &state.domain) {
+                if self.fit_domain(*v, &state.domain, state.ty, value.span, &state.name, "assigned value").is_none() {
+                    ok = false;
+                    continue;
+                }
+            }
+            out.push((i, value));
+        }
+        ok.then_some(out)
+    }
+}
