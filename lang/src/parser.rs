@@ -1,4 +1,4 @@
-//! Parsing: source text → [`ast::Spec`]. Syntax errors become `E0001` diagnostics.
+//! Parsing: source text → [`ast::Spec`](crate::ast::Spec). Syntax errors become `E0001` diagnostics.
 
 use crate::ast::*;
 use crate::diagnostics::{Code, Diagnostic};

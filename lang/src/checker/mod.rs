@@ -1,4 +1,4 @@
-//! The checker: [`ast::Spec`] → [`model::Model`], collecting *every* semantic error.
+//! The checker: [`ast::Spec`] → [`model::Model`](crate::model::Model), collecting *every* semantic error.
 //!
 //! Work proceeds in passes: declare names, type and fold expressions, then check per-item rules.
 //! On an error the offending sub-expression is dropped (`None`) so that one mistake does not
