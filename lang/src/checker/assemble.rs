@@ -12,7 +12,7 @@ use crate::model::*;
 use std::collections::BTreeMap;
 
 impl<'a> Checker<'a> {
-    /// Pass 2: check every item in source order and assemble the model (`None` only if a block fails hard).
+    /// Pass 2: check every item in source order, then the whole-model rules, and assemble the model.
     pub(super) fn build(&mut self, spec: &'a ast::Spec) -> Option<Model> {
         let kind = self.kind;
         let discrete = kind == ModelKind::Discrete;

@@ -44,6 +44,7 @@ pub fn check(spec: &ast::Spec) -> (Option<Model>, Vec<Diagnostic>) {
     (if ok { model } else { None }, diags)
 }
 
+/// What a declared name stands for, with its index in the matching `Checker` list.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Sym {
     Const(usize),
@@ -57,6 +58,7 @@ enum Sym {
     Theta(usize),
 }
 
+/// The three kinds of state predicate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum PredKind {
     Unsafe,
@@ -141,12 +143,15 @@ impl Ctx {
     }
 }
 
+/// A lazily evaluated value: not started, being evaluated (a cycle if reached again), or done.
 enum Lazy<T> {
     Todo,
     Busy,
     Done(Option<T>),
 }
 
+/// The checker's shared state: the symbol table, the declarations collected in pass 1, and the
+/// diagnostics so far. Each pass lives in its own module as an `impl Checker` block.
 struct Checker<'a> {
     spec: &'a ast::Spec,
     diags: Vec<Diagnostic>,
@@ -167,6 +172,7 @@ struct Checker<'a> {
     kind_known: bool,
 }
 
+/// A type as named in messages (`real`, enum `mode`).
 fn type_name(t: Type, enums: &[EnumType]) -> String {
     match t {
         Type::Bool => "bool".into(),
@@ -176,10 +182,12 @@ fn type_name(t: Type, enums: &[EnumType]) -> String {
     }
 }
 
+/// Int or real.
 fn is_num(t: Type) -> bool {
     matches!(t, Type::Int | Type::Real)
 }
 
+/// A literal expression node.
 fn lit(v: Value, span: Span) -> Expr {
     Expr { kind: ExprKind::Lit(v), ty: v.ty(), span }
 }
