@@ -29,7 +29,7 @@ normalise() {
   sed -E \
     -e 's/\(([0-9]+\.[0-9]+) s\)$/(TIME s)/' \
     -e 's/^(build|property [^:]*): [0-9.]+ ms$/\1: TIME ms/' \
-    -e 's/"(time_s|mean_time_s|fit_seconds|wall_s)": [0-9.eE+-]+/"\1": TIME/g' \
+    -e 's/"(fit_seconds|wall_s)": [0-9.eE+-]+/"\1": TIME/g' \
     -e 's/learn \[ *[0-9.]+ s\]/learn [TIME s]/' \
     -e 's/done in [0-9.]+ s/done in TIME s/' \
     -e "s#$tmp#TMP#g"

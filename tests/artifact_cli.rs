@@ -28,8 +28,10 @@ fn compile(spec: &str, extra: &[&str], name: &str) -> String {
 
 fn verify_json(spec: &str, artifact: &str) -> (i32, Value) {
     let (code, out, err) = safespec(&["verify", spec, "--artifact", artifact, "--format", "json"]);
-    assert!(code == 0 || code == 1, "exit {code}: {err}");
-    (code, serde_json::from_str(&out).unwrap())
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let want = if v["verdict"] == "holds" { 0 } else { 1 };
+    assert_eq!(code, want, "exit {code} for verdict {}: {err}", v["verdict"]);
+    (code, v)
 }
 
 #[test]

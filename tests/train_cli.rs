@@ -37,7 +37,10 @@ fn train(spec: &str, shield: &str, seed: &str, extra: &[&str]) -> (i32, String) 
     let mut args = vec!["train", spec, "--episodes", "4", "--shield", shield, "--seed", seed, "--format", "json"];
     args.extend_from_slice(extra);
     let (code, out, err) = safespec(&args);
-    assert!(code == 0 || code == 1, "exit {code}: {err}");
+    let v: Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("exit {code}, not JSON ({e}): {err}"));
+    let unsafe_seen = v["unsafe_events"].as_u64().unwrap() > 0 || v["comparison"]["learned"]["unsafe"].as_u64().unwrap() > 0;
+    let want = i32::from(shield == "on" && unsafe_seen);
+    assert_eq!(code, want, "exit {code}: shield {shield}, unsafe seen {unsafe_seen}: {err}");
     (code, out)
 }
 

@@ -57,8 +57,9 @@ fn violated_property_exits_1() {
 #[test]
 fn cliff_grid_reach_avoid() {
     let (code, out, err) = run(&["verify", "specs/cliff_grid.safe", "--format", "json"]);
-    assert!(code == 0 || code == 1, "{err}");
     let j = json(&out);
+    assert_eq!(j["holds"], true, "{err}");
+    assert_eq!(code, 0, "every cliff_grid property holds, so the exit code is 0: {err}");
     assert_eq!(j["states"], 24);
     let p = j["properties"].as_array().unwrap().iter().find(|p| p["name"] == "reach_safely").unwrap();
     let (lo, hi) = (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap());
@@ -131,10 +132,7 @@ fn prism_check(q: &Path, file: &str, consts: &str, label: &str) -> serde_json::V
 
 #[test]
 fn qvbs_small_instances_match_references() {
-    let Some(q) = qvbs() else {
-        eprintln!("skipping: ../shared/benchmarks/qvbs not found");
-        return;
-    };
+    let q = qvbs().expect("the QVBS corpus must be at ../shared/benchmarks/qvbs");
     // pacman MAXSTEPS=5: 498 states, crash = Pmin(F "Crash") = 0.5511.
     let j = prism_check(&q, "pacman/pacman.nm", "MAXSTEPS=5", "Crash");
     assert_eq!(j["states"], 498);

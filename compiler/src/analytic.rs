@@ -71,7 +71,7 @@ pub fn margin_expr(e: &Expr) -> Option<Expr> {
 }
 
 fn run_error(what: &str, e: RunError) -> SimError {
-    SimError::Eval(format!("{what}: {e} (source bytes {}..{})", e.span.start, e.span.end))
+    SimError::Expression { what: what.to_string(), message: e.to_string(), span: e.span }
 }
 
 impl AnalyticSim {

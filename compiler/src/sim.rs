@@ -41,9 +41,29 @@ pub enum SimError {
     /// An expression could not be evaluated (division by zero, NaN, …).
     #[error("evaluation failed: {0}")]
     Eval(String),
+    /// A spec expression could not be evaluated, with the place in the spec.
+    #[error("evaluation failed: {what}: {message}")]
+    Expression {
+        /// Which expression (`x'`, `reward`, an unsafe predicate's name).
+        what: String,
+        /// What went wrong (division by zero, NaN, …).
+        message: String,
+        /// The sub-expression where it happened.
+        span: safespec_lang::ast::Span,
+    },
     /// The physics engine failed or produced a non-finite state.
     #[error("physics simulation failed: {0}")]
     Physics(String),
+}
+
+impl SimError {
+    /// Where in the spec the failure happened, when it is a spec expression's.
+    pub fn span(&self) -> Option<safespec_lang::ast::Span> {
+        match self {
+            SimError::Expression { span, .. } => Some(*span),
+            _ => None,
+        }
+    }
 }
 
 /// A (possibly cautious) simulator of the system.

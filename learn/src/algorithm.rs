@@ -876,7 +876,7 @@ mod tests {
     use safespec_compiler::analytic::AnalyticSim;
 
     fn egg() -> Model {
-        safespec_lang::check_source(include_str!("../../../specs/egg_curling.safe")).model.unwrap()
+        safespec_lang::check_source(include_str!("../../specs/egg_curling.safe")).model.unwrap()
     }
 
     #[test]
@@ -922,7 +922,7 @@ mod tests {
 
     #[test]
     fn specs_without_true_values_are_refused() {
-        let src = include_str!("../../../specs/egg_curling.safe").replace("true 2", "");
+        let src = include_str!("../../specs/egg_curling.safe").replace("true 2", "");
         let model = safespec_lang::check_source(&src).model.unwrap();
         let sim = AnalyticSim::new(&model).unwrap();
         assert!(matches!(Learner::new(&model, &sim, 0), Err(LoopError::Unsupported(_))));

@@ -30,7 +30,7 @@ pub struct Compiled {
 #[derive(Debug, Clone)]
 pub enum Compilation {
     /// An artifact.
-    Sealed(Compiled),
+    Sealed(Box<Compiled>),
     /// A discrete spec where no shield meets the bound: nothing safe to ship.
     NoShield {
         /// The bound no shield met.
@@ -79,7 +79,7 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     art.policy = policy(file, model, opts, &mut data)?;
     art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
     let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
-    Ok(Compilation::Sealed(Compiled { artifact: art, text, summary }))
+    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary })))
 }
 
 fn empty(vars: safespec_runtime::artifact::Variables, safety: Safety, plausible: Vec<safespec_runtime::artifact::Range>) -> Artifact {

@@ -18,7 +18,7 @@ pub fn build_mdp(spec: &Spec) -> Result<Mdp> {
     mdp::build(&spec.model, &BuildOptions::default()).map_err(|source| Error::Build {
         file: spec.file.clone(),
         line_col: source.span().map(|sp| spec.line_col(sp.start)),
-        source,
+        source: Box::new(source),
     })
 }
 

@@ -52,7 +52,7 @@ pub enum Error {
         line_col: Option<(usize, usize)>,
         /// The builder's error.
         #[source]
-        source: safespec_compiler::mdp::BuildError,
+        source: Box<safespec_compiler::mdp::BuildError>,
     },
     /// A compiled artifact was refused by the runtime's loader (format, version, hash, shape).
     #[error("{path}: {code}: {message}\n  help: {help}")]
@@ -67,10 +67,24 @@ pub enum Error {
         /// How to fix it.
         help: &'static str,
     },
-    /// A simulator, ensemble or evaluation failed on the spec's own expressions.
+    /// A simulator, ensemble or evaluation failed.
     #[error("{0}")]
     #[diagnostic(code(safespec::E0506))]
     Evaluation(String),
+    /// A spec expression failed at run time (division by zero, a non-finite value), with its
+    /// place in the spec.
+    #[error("{file}:{line}:{column}: {message}")]
+    #[diagnostic(code(safespec::E0508), help("guard the expression against this input, or narrow the declared ranges"))]
+    EvaluationAt {
+        /// The spec file.
+        file: String,
+        /// Line of the failing sub-expression.
+        line: usize,
+        /// Column of the failing sub-expression.
+        column: usize,
+        /// What failed.
+        message: String,
+    },
     /// Any other invalid input or usage: a bad option value, a data file that does not match
     /// the spec, a spec kind the command does not take.
     #[error("{0}")]
@@ -95,6 +109,17 @@ impl Error {
     /// An evaluation error from anything displayable.
     pub fn eval(e: impl std::fmt::Display) -> Self {
         Error::Evaluation(e.to_string())
+    }
+
+    /// A simulator error located in `spec` when it carries a span.
+    pub fn sim(spec: &crate::Spec, e: &safespec_compiler::sim::SimError) -> Self {
+        match e.span() {
+            Some(span) => {
+                let (line, column) = spec.line_col(span.start);
+                Error::EvaluationAt { file: spec.file.clone(), line, column, message: e.to_string() }
+            }
+            None => Error::eval(e),
+        }
     }
 
     /// The same error with `prefix: ` in front of its message (the file it concerns); errors

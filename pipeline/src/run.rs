@@ -322,6 +322,7 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
             return Ok((None, None));
         }
     };
+    let compiled = *compiled;
     let art = compiled.artifact;
     r.row("compile", true, format!("{}; sha256 {}", compiled.summary, art.content_sha256));
     r.progress("verifying the artifact (as `safespec verify --artifact` does)");

@@ -68,7 +68,10 @@ fn go(args: &Args) -> Result<u8, Failure> {
         cells: args.cells,
     };
     let (art, text, summary) = match build(&spec, &opts)? {
-        Compilation::Sealed(c) => (c.artifact, c.text, c.summary),
+        Compilation::Sealed(c) => {
+            let c = *c;
+            (c.artifact, c.text, c.summary)
+        }
         Compilation::NoShield { bound } => {
             io::stderr(&format!("error: {}: no shield meets Pmax(F unsafe) <= {bound}; nothing safe to compile\n", args.spec));
             return Ok(exit::VIOLATED);

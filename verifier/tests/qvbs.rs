@@ -6,21 +6,23 @@ use safespec_verifier::graph::Preds;
 use safespec_verifier::solve::{expected_reward, reach, Reach, SolveOptions, Status};
 use std::path::PathBuf;
 
-fn load(file: &str, consts: &[(&str, &str)]) -> Option<Mdp> {
+/// Build a QVBS model; the corpus must be present (a missing `../shared` fails the test).
+fn load(file: &str, consts: &[(&str, &str)]) -> Mdp {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/qvbs").join(file);
     let path = if path.exists() { path } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/benchmarks/qvbs").join(file) };
-    let src = std::fs::read_to_string(&path).ok()?;
+    let src = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}: the QVBS corpus must be at ../shared/benchmarks/qvbs", path.display()));
     let consts: Vec<(String, String)> = consts.iter().map(|(a, b)| ((*a).to_string(), (*b).to_string())).collect();
     let imported = safespec_prism::import(&src, &consts, None, None).unwrap();
     let text = safespec_lang::fmt::format_spec(&imported.spec, "");
     let checked = safespec_lang::check_source(&text);
     assert!(!checked.has_errors(), "{:?}", checked.diagnostics);
-    Some(mdp::build(checked.model.as_ref().unwrap(), &BuildOptions::default()).unwrap())
+    mdp::build(checked.model.as_ref().unwrap(), &BuildOptions::default()).unwrap()
 }
 
 #[test]
 fn consensus_2_k2_values() {
-    let Some(m) = load("consensus/consensus.2.prism", &[("K", "2")]) else { return };
+    let m = load("consensus/consensus.2.prism", &[("K", "2")]);
     assert_eq!(m.num_states(), 272);
     let fin = m.label("finished").unwrap().to_vec();
     let ones = m.label("all_coins_equal_1").unwrap();
