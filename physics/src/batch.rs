@@ -26,15 +26,32 @@ pub fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync + Send)
     items.par_iter().map(f).collect()
 }
 
+/// Why a worker pool could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum ThreadsError {
+    /// Zero threads were asked for.
+    #[error("the number of threads must be at least 1")]
+    Zero,
+    /// The operating system refused the threads.
+    #[error("cannot start {threads} threads: {source}")]
+    Start {
+        /// How many were asked for.
+        threads: usize,
+        /// Rayon's error.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+}
+
 /// Run `f` on a rayon pool of `threads` workers (`None`: the global pool, all cores).
-pub fn with_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> R + Send) -> Result<R, String> {
+pub fn with_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> R + Send) -> Result<R, ThreadsError> {
     match threads {
         None => Ok(f()),
-        Some(0) => Err("the number of threads must be at least 1".into()),
+        Some(0) => Err(ThreadsError::Zero),
         Some(t) => rayon::ThreadPoolBuilder::new()
             .num_threads(t)
             .build()
             .map(|pool| pool.install(f))
-            .map_err(|e| format!("cannot start {t} threads: {e}")),
+            .map_err(|source| ThreadsError::Start { threads: t, source }),
     }
 }

@@ -89,7 +89,7 @@ pub fn run(args: &Args) -> u8 {
     let (ns, na) = args.grid;
     let result = match with_threads(args.threads, || map::compute(&model, ns, na, mode)) {
         Ok(r) => r,
-        Err(msg) => return fail(&msg),
+        Err(e) => return fail(&e.to_string()),
     };
     let m = match result {
         Ok(m) => m,
