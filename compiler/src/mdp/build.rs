@@ -90,16 +90,21 @@ enum Index {
 }
 
 impl Index {
+    /// The index of `code`, inserting `next` when it is new. Codes come from
+    /// [`StateLayout::encode`], so they are below `layout.space`, the dense table's length.
+    #[expect(clippy::indexing_slicing, reason = "codes < layout.space = dense table length")]
     fn get_or_insert(&mut self, code: u64, next: u32) -> (u32, bool) {
         match self {
-            Index::Dense(v) => match usize::try_from(code).ok().and_then(|i| v.get_mut(i)) {
-                Some(slot) if *slot == u32::MAX => {
+            Index::Dense(v) => {
+                // `code < space <= DENSE_LIMIT` fits `usize`.
+                let slot = &mut v[code as usize];
+                if *slot == u32::MAX {
                     *slot = next;
                     (next, true)
+                } else {
+                    (*slot, false)
                 }
-                Some(slot) => (*slot, false),
-                None => (u32::MAX, false),
-            },
+            }
             Index::Hash(m) => match m.entry(code) {
                 std::collections::hash_map::Entry::Occupied(o) => (*o.get(), false),
                 std::collections::hash_map::Entry::Vacant(v) => {
@@ -111,6 +116,7 @@ impl Index {
     }
 }
 
+#[expect(clippy::indexing_slicing, reason = "checked models only name declared enum types")]
 fn layout(model: &Model) -> Result<StateLayout, BuildError> {
     let mut vars = Vec::new();
     let mut mult: u64 = 1;
@@ -123,7 +129,7 @@ fn layout(model: &Model) -> Result<StateLayout, BuildError> {
                 (*lo, size, VarKind::Int)
             }
             Domain::Enum(e) => {
-                let variants = model.enums.get(*e).map(|t| t.variants.clone()).unwrap_or_default();
+                let variants = model.enums[*e].variants.clone();
                 (0, variants.len() as u64, VarKind::Enum(variants))
             }
             Domain::Real { .. } => return Err(BuildError::Unsupported { what: format!("real state variable {}", sv.name), span: sv.span }),
@@ -141,11 +147,14 @@ fn stored(v: Value) -> i64 {
     match v {
         Value::Bool(b) => i64::from(b),
         Value::Int(i) => i,
+        // A variant index beyond `i64` cannot be encoded: `i64::MAX` makes `encode` refuse it
+        // (an `OutOfRange` error), so this is not a silent default.
         Value::Enum(_, k) => i64::try_from(k).unwrap_or(i64::MAX),
         Value::Real(r) => r as i64,
     }
 }
 
+#[expect(clippy::indexing_slicing, reason = "checked models only start variables they declare")]
 fn initial_states(model: &Model, layout: &StateLayout) -> Result<Vec<Vec<i64>>, BuildError> {
     let base: Vec<i64> = model.states.iter().zip(&layout.vars).map(|(s, slot)| s.init.map_or(slot.lo, stored)).collect();
     if model.starts.is_empty() {
@@ -158,11 +167,7 @@ fn initial_states(model: &Model, layout: &StateLayout) -> Result<Vec<Vec<i64>>, 
             if v.fract() != 0.0 || !v.is_finite() {
                 return Err(BuildError::TooLarge(format!("start value {v} is not an integer")));
             }
-            if let Some(slot) = s.get_mut(*i) {
-                {
-                    *slot = *v as i64;
-                }
-            }
+            s[*i] = *v as i64;
         }
         out.push(s);
     }
@@ -173,7 +178,12 @@ fn u32_of(n: usize, what: &str) -> Result<u32, BuildError> {
     u32::try_from(n).map_err(|_| BuildError::TooLarge(format!("more than 2^32 {what}")))
 }
 
-/// Explore the reachable state space of a checked discrete model.
+/// Explore the reachable state space of a checked discrete model. The result passes
+/// [`Mdp::validate_with`] (checked here, once).
+#[expect(
+    clippy::indexing_slicing,
+    reason = "conjunct ids index guards.conjuncts = guards.memo (same length); skip has one entry per conjunct; updates name declared variables"
+)]
 pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     if model.kind != ModelKind::Discrete {
         return Err(BuildError::NotDiscrete);
@@ -193,7 +203,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                 let id = match conjunct_ids.get(&key) {
                     Some(&id) => id,
                     None => {
-                        let id = u32::try_from(guards.conjuncts.len()).unwrap_or(u32::MAX);
+                        let id = u32_of(guards.conjuncts.len(), "guard conjuncts")?;
                         guards.conjuncts.push(compile_bool(part)?);
                         conjunct_ids.insert(key, id);
                         id
@@ -202,7 +212,8 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                 conjuncts.push(id);
             }
             Ok(CompiledCommand {
-                action: c.action.map_or(NO_ACTION, |a| u32::try_from(a).unwrap_or(NO_ACTION)),
+                // No action means an unlabelled command.
+                action: c.action.map(|a| u32_of(a, "actions")).transpose()?.unwrap_or(NO_ACTION),
                 conjuncts,
                 skip: Vec::new(),
                 branches: c
@@ -221,26 +232,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         .collect::<Result<Vec<_>, BuildError>>()?;
     guards.memo = vec![(usize::MAX, false); guards.conjuncts.len()];
     // skip[d] of command i: the first j > i whose conjuncts 0..=d differ from i's.
-    let ncmd = commands.len();
-    for i in (0..ncmd).rev() {
-        let next = commands.get(i + 1).map(|c| c.conjuncts.clone());
-        let next_skip = commands.get(i + 1).map(|c| c.skip.clone()).unwrap_or_default();
-        let mine = commands.get(i).map(|c| c.conjuncts.clone()).unwrap_or_default();
-        let skip: Vec<u32> = (0..mine.len())
-            .map(|d| {
-                let same_prefix = next.as_ref().is_some_and(|n| n.len() > d && n.get(..=d) == mine.get(..=d));
-                let j = if same_prefix {
-                    next_skip.get(d).copied().unwrap_or(u32::try_from(i + 1).unwrap_or(u32::MAX))
-                } else {
-                    u32::try_from(i + 1).unwrap_or(u32::MAX)
-                };
-                j
-            })
-            .collect();
-        if let Some(c) = commands.get_mut(i) {
-            c.skip = skip;
-        }
-    }
+    set_skips(&mut commands)?;
     let mut label_defs = vec![("unsafe".to_string(), model.unsafe_expr()), ("goal".to_string(), model.goal_expr())];
     for p in model.unsafe_preds.iter().chain(&model.goals).chain(&model.labels) {
         if !label_defs.iter().any(|(n, _)| *n == p.name) {
@@ -267,7 +259,8 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     }
 
     let mut index = if layout.space <= DENSE_LIMIT {
-        Index::Dense(vec![u32::MAX; usize::try_from(layout.space).unwrap_or(0)])
+        // `space <= DENSE_LIMIT` fits `usize`.
+        Index::Dense(vec![u32::MAX; layout.space as usize])
     } else {
         Index::Hash(FxHashMap::default())
     };
@@ -328,12 +321,11 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         while let Some(cmd) = commands.get(ci) {
             let mut disabled_at = None;
             for (d, &k) in cmd.conjuncts.iter().enumerate() {
-                let Some(memo) = guards.memo.get_mut(k as usize) else { continue };
+                let memo = &mut guards.memo[k as usize];
                 let v = if memo.0 == s {
                     memo.1
                 } else {
-                    let f = guards.conjuncts.get(k as usize).ok_or_else(|| BuildError::TooLarge("conjunct index".into()))?;
-                    let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
+                    let v = guards.conjuncts[k as usize](&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
                     *memo = (s, v);
                     v
                 };
@@ -343,7 +335,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                 }
             }
             if let Some(d) = disabled_at {
-                ci = cmd.skip.get(d).map_or(ci + 1, |&j| (j as usize).max(ci + 1));
+                ci = (cmd.skip[d] as usize).max(ci + 1);
                 continue;
             }
             ci += 1;
@@ -362,9 +354,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                 nxt.copy_from_slice(&cur);
                 for (var, f) in &br.updates {
                     let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
-                    if let Some(slot) = nxt.get_mut(*var) {
-                        *slot = v;
-                    }
+                    nxt[*var] = v;
                 }
                 let code = match mdp.layout.encode(&nxt) {
                     Some(c) => c,
@@ -420,7 +410,29 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         s += 1;
     }
     mdp.choice_start.push(u32_of(mdp.choice_action.len(), "choices")?);
+    // A stored probability is a branch (at most `1 + sum_tolerance`) or a sum of branches to
+    // one successor (at most the command's sum, plus rounding).
+    mdp.validate_with(2.0 * opts.sum_tolerance.max(super::PROB_SLACK))?;
     Ok(mdp)
+}
+
+/// `skip[d]` of command `i`: the first `j > i` whose conjuncts `0..=d` differ from `i`'s.
+#[expect(clippy::indexing_slicing, reason = "d < both commands' conjunct counts; a command's skip has one entry per conjunct")]
+fn set_skips(commands: &mut [CompiledCommand]) -> Result<(), BuildError> {
+    for i in (0..commands.len()).rev() {
+        let after = u32_of(i + 1, "commands")?;
+        let (mine, rest) = commands.split_at_mut(i + 1);
+        let Some(cmd) = mine.last_mut() else { continue };
+        let next = rest.first();
+        cmd.skip = (0..cmd.conjuncts.len())
+            .map(|d| match next {
+                // `next.skip` is already set (the loop runs backwards).
+                Some(n) if n.conjuncts.len() > d && n.conjuncts[..=d] == cmd.conjuncts[..=d] => n.skip[d],
+                _ => after,
+            })
+            .collect();
+    }
+    Ok(())
 }
 
 fn out_of_range(layout: &StateLayout, values: &[i64]) -> (String, i64) {

@@ -10,9 +10,11 @@
 mod build;
 pub mod expr;
 mod props;
+mod validate;
 
 pub use build::{build, BuildOptions};
 pub use props::{lower_properties, state_set, Objective, OptDir, PropertyIr, PropertyKindIr, Relation};
+pub use validate::{MdpError, PROB_SLACK};
 
 use safespec_lang::ast::Span;
 use safespec_lang::eval::EvalError;
@@ -85,6 +87,9 @@ pub enum BuildError {
     /// The product of variable ranges does not fit a 64-bit state code, or indices overflow.
     #[error("state space too large to index: {0}")]
     TooLarge(String),
+    /// The built MDP breaks a structural invariant (a builder bug, never the model's fault).
+    #[error("internal error: the built MDP is malformed: {0}")]
+    Malformed(#[from] MdpError),
 }
 
 impl BuildError {
@@ -152,9 +157,13 @@ impl StateLayout {
 
     /// Unpack a code into stored values (`out` must have one entry per variable).
     pub fn decode_into(&self, code: u64, out: &mut [i64]) {
+        debug_assert_eq!(out.len(), self.vars.len());
         for (slot, o) in self.vars.iter().zip(out.iter_mut()) {
             let off = (code / slot.mult) % slot.size.max(1);
-            *o = slot.lo + i64::try_from(off).unwrap_or(0);
+            // `off < slot.size <= space < 2^63` (the builder's layout refuses larger spaces),
+            // so the conversion is exact.
+            debug_assert!(off < 1 << 63);
+            *o = slot.lo + off as i64;
         }
     }
 
@@ -169,6 +178,7 @@ impl StateLayout {
     pub fn show_value(&self, i: usize, v: i64) -> String {
         match self.vars.get(i).map(|s| &s.kind) {
             Some(VarKind::Bool) => (v != 0).to_string(),
+            // Display only: a value outside the variant list is shown as its number.
             Some(VarKind::Enum(names)) => usize::try_from(v).ok().and_then(|k| names.get(k)).cloned().unwrap_or_else(|| v.to_string()),
             _ => v.to_string(),
         }
@@ -250,25 +260,22 @@ impl Mdp {
     }
 
     /// Choice indices of state `s`.
+    #[expect(clippy::indexing_slicing, reason = "offsets validated by Mdp::validate at construction; s < num_states")]
     pub fn choices(&self, s: usize) -> std::ops::Range<usize> {
-        let a = self.choice_start.get(s).copied().unwrap_or(0) as usize;
-        let b = self.choice_start.get(s + 1).copied().unwrap_or(0) as usize;
-        a..b.max(a)
+        self.choice_start[s] as usize..self.choice_start[s + 1] as usize
     }
 
     /// Transition indices of choice `c`.
+    #[expect(clippy::indexing_slicing, reason = "offsets validated by Mdp::validate at construction; c < num_choices")]
     pub fn transitions(&self, c: usize) -> std::ops::Range<usize> {
-        let a = self.trans_start.get(c).copied().unwrap_or(0) as usize;
-        let b = self.trans_start.get(c + 1).copied().unwrap_or(0) as usize;
-        a..b.max(a)
+        self.trans_start[c] as usize..self.trans_start[c + 1] as usize
     }
 
     /// `(successor, probability)` pairs of choice `c`.
+    #[expect(clippy::indexing_slicing, reason = "offsets validated by Mdp::validate at construction; c < num_choices")]
     pub fn dist(&self, c: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let r = self.transitions(c);
-        let succ = self.succ.get(r.clone()).unwrap_or(&[]);
-        let prob = self.prob.get(r).unwrap_or(&[]);
-        succ.iter().zip(prob).map(|(&t, &p)| (t as usize, p))
+        self.succ[r.clone()].iter().zip(&self.prob[r]).map(|(&t, &p)| (t as usize, p))
     }
 
     /// The state set of a label by name.
@@ -277,8 +284,9 @@ impl Mdp {
     }
 
     /// Stored variable values of state `s`.
+    #[expect(clippy::indexing_slicing, reason = "one code per state (Mdp::validate); s < num_states")]
     pub fn values(&self, s: usize) -> Vec<i64> {
-        self.layout.decode(self.codes.get(s).copied().unwrap_or(0))
+        self.layout.decode(self.codes[s])
     }
 
     /// State `s` shown as `x=1, y=2`.
@@ -287,9 +295,10 @@ impl Mdp {
     }
 
     /// The action name of choice `c` (`""` when unlabelled).
+    #[expect(clippy::indexing_slicing, reason = "one action per choice (Mdp::validate); c < num_choices")]
     pub fn action_name(&self, c: usize) -> &str {
-        let a = self.choice_action.get(c).copied().unwrap_or(NO_ACTION);
-        self.actions.get(a as usize).map_or("", String::as_str)
+        // Absent means unlabelled: `NO_ACTION` is the only action index past the list.
+        self.actions.get(self.choice_action[c] as usize).map_or("", String::as_str)
     }
 
     /// Approximate heap bytes used by the structure.
@@ -305,10 +314,12 @@ impl Mdp {
             + self.rewards.iter().map(|r| (r.state.len() + r.choice.len()) * 8).sum::<usize>()
     }
 
-    /// The sub-MDP keeping only choices with `keep[c]`; a state left without any choice keeps
-    /// all of its choices (a shield never strands a state). Returns the MDP and how many states
-    /// kept all choices for that reason.
+    /// The sub-MDP keeping only choices with `keep[c]` (one flag per choice); a state left
+    /// without any choice keeps all of its choices (a shield never strands a state). Returns
+    /// the MDP and how many states kept all choices for that reason.
+    #[expect(clippy::indexing_slicing, reason = "per-choice arrays validated by Mdp::validate; keep has one flag per choice")]
     pub fn restrict(&self, keep: &[bool]) -> (Mdp, usize) {
+        assert_eq!(keep.len(), self.num_choices(), "restrict needs one flag per choice");
         let mut out = Mdp {
             choice_start: Vec::with_capacity(self.choice_start.len()),
             trans_start: vec![0],
@@ -326,35 +337,38 @@ impl Mdp {
         };
         let mut stranded = 0;
         let mut rewards: Vec<Vec<f64>> = vec![Vec::new(); self.rewards.len()];
+        // The restriction never has more choices or transitions than `self`, whose counts fit
+        // `u32` (its offsets are `u32`), so the `as u32` conversions below are exact.
         for s in 0..self.num_states() {
-            out.choice_start.push(u32::try_from(out.choice_action.len()).unwrap_or(u32::MAX));
-            let any = self.choices(s).any(|c| keep.get(c).copied().unwrap_or(false));
+            out.choice_start.push(out.choice_action.len() as u32);
+            let any = self.choices(s).any(|c| keep[c]);
             if !any {
                 stranded += 1;
             }
             for c in self.choices(s) {
-                if any && !keep.get(c).copied().unwrap_or(false) {
+                if any && !keep[c] {
                     continue;
                 }
                 for (t, p) in self.dist(c) {
-                    out.succ.push(u32::try_from(t).unwrap_or(u32::MAX));
+                    out.succ.push(t as u32);
                     out.prob.push(p);
                 }
-                out.trans_start.push(u32::try_from(out.succ.len()).unwrap_or(u32::MAX));
-                out.choice_action.push(self.choice_action.get(c).copied().unwrap_or(NO_ACTION));
-                out.choice_command.push(self.choice_command.get(c).copied().unwrap_or(NO_COMMAND));
+                out.trans_start.push(out.succ.len() as u32);
+                out.choice_action.push(self.choice_action[c]);
+                out.choice_command.push(self.choice_command[c]);
                 for (r, acc) in self.rewards.iter().zip(rewards.iter_mut()) {
-                    acc.push(r.choice.get(c).copied().unwrap_or(0.0));
+                    acc.push(r.choice[c]);
                 }
             }
         }
-        out.choice_start.push(u32::try_from(out.choice_action.len()).unwrap_or(u32::MAX));
+        out.choice_start.push(out.choice_action.len() as u32);
         out.rewards = self
             .rewards
             .iter()
             .zip(rewards)
             .map(|(r, choice)| RewardVec { name: r.name.clone(), state: r.state.clone(), choice })
             .collect();
+        debug_assert_eq!(out.validate(), Ok(()));
         (out, stranded)
     }
 }
