@@ -14,6 +14,7 @@ pub mod check;
 pub mod classes;
 pub mod exact_sign;
 pub mod graph;
+pub mod invariant;
 pub mod linear;
 pub mod policy;
 pub mod scc;

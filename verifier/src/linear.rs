@@ -11,6 +11,13 @@
 //! dominance. Fill stays inside the band, so work is `n · lower_bw · upper_bw` and memory
 //! `n · (lower_bw + upper_bw + 1)`; a component whose band exceeds [`Limits`] is refused
 //! (`None`), and the caller keeps its iterative bounds.
+//!
+//! The components come from the crate's one Tarjan routine ([`crate::scc::SccScratch::tarjan`]);
+//! the row layout is checked once per solve ([`System::validate`]) and the kernels index it
+//! directly.
+
+use crate::invariant::{self, IndexError};
+use crate::scc::SccScratch;
 
 /// Size limits for one banded factorisation.
 #[derive(Debug, Clone, Copy)]
@@ -60,9 +67,11 @@ impl System {
         self.rhs.push(b);
     }
 
-    /// Add `p · x_j` to the current row.
+    /// Add `p · x_j` to the current row (`j` an unknown, so below `u32::MAX`: unknowns are
+    /// states or positions of a component of an MDP, whose states are `u32`).
     pub fn push_entry(&mut self, j: usize, p: f64) {
-        self.col.push(u32::try_from(j).unwrap_or(u32::MAX));
+        debug_assert!(u32::try_from(j).is_ok());
+        self.col.push(j as u32);
         self.val.push(p);
     }
 
@@ -81,18 +90,31 @@ impl System {
         self.rhs.is_empty()
     }
 
+    /// Check the layout: `row_start` has one entry per unknown plus one, from 0,
+    /// non-decreasing, ending at the number of entries; one value per column entry; every
+    /// column an unknown.
+    pub fn validate(&self) -> Result<(), IndexError> {
+        const S: &str = "linear system";
+        invariant::offsets(S, "row_start", &self.row_start, self.len(), self.col.len())?;
+        invariant::length(S, "val", self.val.len(), self.col.len())?;
+        invariant::indices(S, "col", &self.col, self.len())
+    }
+
+    #[expect(clippy::indexing_slicing, reason = "layout checked by System::validate at the start of solve; i < len")]
     fn row(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        let a = self.row_start.get(i).copied().unwrap_or(0);
-        let b = self.row_start.get(i + 1).copied().unwrap_or(a);
-        let cols = self.col.get(a..b).unwrap_or(&[]);
-        let vals = self.val.get(a..b).unwrap_or(&[]);
-        cols.iter().zip(vals).map(|(&j, &v)| (j as usize, v))
+        let (a, b) = (self.row_start[i], self.row_start[i + 1]);
+        self.col[a..b].iter().zip(&self.val[a..b]).map(|(&j, &v)| (j as usize, v))
     }
 }
 
 /// Solve `x = A x + b`. `None` when a component is too large for [`Limits`], a component
 /// has no way out (the system is not transient) or a pivot vanishes.
+///
+/// A system with a broken layout ([`System::validate`], checked in debug builds) is a bug in
+/// the caller, not a system to refuse: it panics on an out-of-range index.
+#[expect(clippy::indexing_slicing, reason = "unknowns i < len (System::validate); components partition 0..len")]
 pub fn solve(sys: &System, limits: &Limits) -> Option<Vec<f64>> {
+    debug_assert_eq!(sys.validate(), Ok(()));
     let n = sys.len();
     let mut x = vec![0.0; n];
     let comps = sccs(sys);
@@ -100,20 +122,18 @@ pub fn solve(sys: &System, limits: &Limits) -> Option<Vec<f64>> {
     for comp in comps {
         if let [i] = comp.as_slice() {
             let i = *i as usize;
-            let (mut selfp, mut rest) = (0.0, sys.rhs.get(i).copied().unwrap_or(0.0));
+            let (mut selfp, mut rest) = (0.0, sys.rhs[i]);
             for (j, p) in sys.row(i) {
                 if j == i {
                     selfp += p;
                 } else {
-                    rest += p * x.get(j).copied().unwrap_or(0.0);
+                    rest += p * x[j];
                 }
             }
             if selfp >= 1.0 {
                 return None;
             }
-            if let Some(e) = x.get_mut(i) {
-                *e = rest / (1.0 - selfp);
-            }
+            x[i] = rest / (1.0 - selfp);
             continue;
         }
         solve_component(sys, &comp, &mut local, &mut x, limits)?;
@@ -121,141 +141,79 @@ pub fn solve(sys: &System, limits: &Limits) -> Option<Vec<f64>> {
     Some(x)
 }
 
-/// Tarjan's algorithm over the rows' dependency graph (row `i` depends on column `j`),
-/// iterative; components come successors first.
+/// Strongly connected components of the rows' dependency graph (row `i` depends on column
+/// `j`), successors first, each sorted.
+#[expect(clippy::indexing_slicing, reason = "layout checked by System::validate; v < len")]
 fn sccs(sys: &System) -> Vec<Vec<u32>> {
-    const UNSEEN: u32 = u32::MAX;
-    let n = sys.len();
-    let mut index = vec![UNSEEN; n];
-    let mut low = vec![0u32; n];
-    let mut on_stack = vec![false; n];
-    let mut stack: Vec<u32> = Vec::new();
-    let mut out = Vec::new();
-    let mut counter = 0u32;
-    let mut frames: Vec<(usize, usize)> = Vec::new();
-    for root in 0..n {
-        if index.get(root).copied() != Some(UNSEEN) {
-            continue;
-        }
-        frames.push((root, sys.row_start.get(root).copied().unwrap_or(0)));
-        while let Some(frame) = frames.last_mut() {
-            let v = frame.0;
-            if index.get(v).copied() == Some(UNSEEN) {
-                if let (Some(i), Some(l), Some(o)) = (index.get_mut(v), low.get_mut(v), on_stack.get_mut(v)) {
-                    *i = counter;
-                    *l = counter;
-                    *o = true;
-                }
-                counter += 1;
-                stack.push(u32::try_from(v).unwrap_or(u32::MAX));
-            }
-            let end = sys.row_start.get(v + 1).copied().unwrap_or(0);
-            let mut descend = None;
-            while frame.1 < end {
-                let w = sys.col.get(frame.1).copied().unwrap_or(0) as usize;
-                frame.1 += 1;
-                let iw = index.get(w).copied().unwrap_or(0);
-                if iw == UNSEEN {
-                    descend = Some(w);
-                    break;
-                } else if on_stack.get(w).copied().unwrap_or(false) {
-                    if let Some(l) = low.get_mut(v) {
-                        *l = (*l).min(iw);
-                    }
-                }
-            }
-            if let Some(w) = descend {
-                frames.push((w, sys.row_start.get(w).copied().unwrap_or(0)));
-                continue;
-            }
-            frames.pop();
-            let lv = low.get(v).copied().unwrap_or(0);
-            if let Some(&(p, _)) = frames.last() {
-                if let Some(l) = low.get_mut(p) {
-                    *l = (*l).min(lv);
-                }
-            }
-            if lv == index.get(v).copied().unwrap_or(0) {
-                let mut comp = Vec::new();
-                while let Some(w) = stack.pop() {
-                    if let Some(o) = on_stack.get_mut(w as usize) {
-                        *o = false;
-                    }
-                    comp.push(w);
-                    if w as usize == v {
-                        break;
-                    }
-                }
-                comp.sort_unstable();
-                out.push(comp);
-            }
-        }
+    let next = |v: usize, cursor: &mut crate::scc::Cursor| {
+        let at = sys.row_start[v] + cursor[0];
+        (at < sys.row_start[v + 1]).then(|| {
+            cursor[0] += 1;
+            sys.col[at] as usize
+        })
+    };
+    let mut out = SccScratch::new(sys.len()).tarjan(0..sys.len(), next);
+    for comp in &mut out {
+        comp.sort_unstable();
     }
     out
 }
 
 /// Reverse Cuthill–McKee order of a component (local indices `0..m`), from a pseudo-peripheral
 /// start found by two breadth-first searches; ties broken by index, so it is deterministic.
+#[expect(clippy::indexing_slicing, reason = "adj_start: m + 1 offsets into adj, entries < m (built by solve_component)")]
 fn rcm(adj_start: &[usize], adj: &[u32], m: usize) -> Vec<u32> {
-    let deg = |v: usize| adj_start.get(v + 1).copied().unwrap_or(0) - adj_start.get(v).copied().unwrap_or(0);
-    let nbrs = |v: usize| adj.get(adj_start.get(v).copied().unwrap_or(0)..adj_start.get(v + 1).copied().unwrap_or(0)).unwrap_or(&[]);
+    let deg = |v: usize| adj_start[v + 1] - adj_start[v];
+    let nbrs = |v: usize| &adj[adj_start[v]..adj_start[v + 1]];
     let mut order: Vec<u32> = Vec::with_capacity(m);
     let mut seen = vec![false; m];
     let mut level = vec![0u32; m];
     let bfs_far = |start: usize, seen: &mut Vec<bool>, level: &mut Vec<u32>| -> usize {
         seen.iter_mut().for_each(|s| *s = false);
         let mut queue = vec![start];
-        if let Some(s) = seen.get_mut(start) {
-            *s = true;
-        }
+        seen[start] = true;
         let mut head = 0;
         while let Some(&v) = queue.get(head) {
             head += 1;
-            let lv = level.get(v).copied().unwrap_or(0);
+            let lv = level[v];
             for &w in nbrs(v) {
                 let w = w as usize;
-                if !seen.get(w).copied().unwrap_or(true) {
-                    if let (Some(s), Some(l)) = (seen.get_mut(w), level.get_mut(w)) {
-                        *s = true;
-                        *l = lv + 1;
-                    }
+                if !seen[w] {
+                    seen[w] = true;
+                    level[w] = lv + 1;
                     queue.push(w);
                 }
             }
         }
-        let maxl = queue.iter().map(|&v| level.get(v).copied().unwrap_or(0)).max().unwrap_or(0);
-        queue.into_iter().filter(|&v| level.get(v).copied() == Some(maxl)).min_by_key(|&v| (deg(v), v)).unwrap_or(start)
+        // The queue holds `start`, so the maximum and the minimum exist (the fallbacks are
+        // never taken).
+        let maxl = queue.iter().map(|&v| level[v]).max().unwrap_or(0);
+        queue.into_iter().filter(|&v| level[v] == maxl).min_by_key(|&v| (deg(v), v)).unwrap_or(start)
     };
+    // A component has at least two unknowns, so the minimum exists.
     let mut start = (0..m).min_by_key(|&v| (deg(v), v)).unwrap_or(0);
-    if let Some(l) = level.get_mut(start) {
-        *l = 0;
-    }
+    level[start] = 0;
     start = bfs_far(start, &mut seen, &mut level);
-    if let Some(l) = level.get_mut(start) {
-        *l = 0;
-    }
+    level[start] = 0;
     start = bfs_far(start, &mut seen, &mut level);
     seen.iter_mut().for_each(|s| *s = false);
     let mut scratch: Vec<u32> = Vec::new();
     for root in std::iter::once(start).chain(0..m) {
-        if seen.get(root).copied().unwrap_or(true) {
+        if seen[root] {
             continue;
         }
-        if let Some(s) = seen.get_mut(root) {
-            *s = true;
-        }
+        seen[root] = true;
         let mut head = order.len();
-        order.push(u32::try_from(root).unwrap_or(0));
+        // Local indices `< m` fit `u32` (they index `u32` unknowns).
+        order.push(root as u32);
         while let Some(&v) = order.get(head) {
             head += 1;
             scratch.clear();
-            scratch.extend(nbrs(v as usize).iter().copied().filter(|&w| !seen.get(w as usize).copied().unwrap_or(true)));
+            scratch.extend(nbrs(v as usize).iter().copied().filter(|&w| !seen[w as usize]));
             scratch.sort_unstable_by_key(|&w| (deg(w as usize), w));
             scratch.dedup();
             for &w in &scratch {
-                if let Some(s) = seen.get_mut(w as usize) {
-                    *s = true;
-                }
+                seen[w as usize] = true;
                 order.push(w);
             }
         }
@@ -265,10 +223,18 @@ fn rcm(adj_start: &[usize], adj: &[u32], m: usize) -> Vec<u32> {
 }
 
 /// Solve one strongly connected component of at least two unknowns by banded LU.
+/// `local` maps unknowns to their index in the component (`u32::MAX` outside); it is all
+/// `u32::MAX` again on return. `None` refuses the component (no exit, too wide a band, a
+/// vanishing pivot or a non-finite value).
+#[expect(
+    clippy::indexing_slicing,
+    reason = "unknowns < len (System::validate); local, newpos and order index 0..m; band offsets stay inside the m × width band"
+)]
 fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64], limits: &Limits) -> Option<()> {
     let m = comp.len();
     for (k, &i) in comp.iter().enumerate() {
-        *local.get_mut(i as usize)? = u32::try_from(k).ok()?;
+        // `k < m <= len`, and unknowns fit `u32`.
+        local[i as usize] = k as u32;
     }
     // Symmetrised adjacency inside the component, for the ordering.
     let mut deg = vec![0usize; m + 1];
@@ -276,10 +242,10 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
     for (k, &i) in comp.iter().enumerate() {
         let mut inside = 0.0;
         for (j, p) in sys.row(i as usize) {
-            let lj = local.get(j).copied().unwrap_or(u32::MAX);
+            let lj = local[j];
             if lj != u32::MAX && lj as usize != k {
-                *deg.get_mut(k + 1)? += 1;
-                *deg.get_mut(lj as usize + 1)? += 1;
+                deg[k + 1] += 1;
+                deg[lj as usize + 1] += 1;
             }
             if lj != u32::MAX {
                 inside += p;
@@ -287,28 +253,28 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
         }
         exits |= inside < 1.0 - 1e-12;
     }
-    if !exits {
+    let reset = |local: &mut [u32]| {
         for &i in comp {
-            *local.get_mut(i as usize)? = u32::MAX;
+            local[i as usize] = u32::MAX;
         }
+    };
+    if !exits {
+        reset(local);
         return None;
     }
     for k in 0..m {
-        let prev = deg.get(k).copied()?;
-        *deg.get_mut(k + 1)? += prev;
+        deg[k + 1] += deg[k];
     }
     let mut fill = deg.clone();
-    let mut adj = vec![0u32; deg.get(m).copied()?];
+    let mut adj = vec![0u32; deg[m]];
     for (k, &i) in comp.iter().enumerate() {
         for (j, _) in sys.row(i as usize) {
-            let lj = local.get(j).copied().unwrap_or(u32::MAX);
+            let lj = local[j];
             if lj != u32::MAX && lj as usize != k {
-                let f = fill.get_mut(k)?;
-                *adj.get_mut(*f)? = lj;
-                *f += 1;
-                let f = fill.get_mut(lj as usize)?;
-                *adj.get_mut(*f)? = u32::try_from(k).ok()?;
-                *f += 1;
+                adj[fill[k]] = lj;
+                fill[k] += 1;
+                adj[fill[lj as usize]] = k as u32;
+                fill[lj as usize] += 1;
             }
         }
     }
@@ -316,14 +282,15 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
     drop(adj);
     let mut newpos = vec![0u32; m];
     for (p, &k) in order.iter().enumerate() {
-        *newpos.get_mut(k as usize)? = u32::try_from(p).ok()?;
+        newpos[k as usize] = p as u32;
     }
     let pos_of = |j: usize, local: &[u32]| -> Option<usize> {
-        let lj = local.get(j).copied().filter(|&l| l != u32::MAX)?;
-        newpos.get(lj as usize).map(|&p| p as usize)
+        let lj = local[j];
+        (lj != u32::MAX).then(|| newpos[lj as usize] as usize)
     };
     let (mut bl, mut bu) = (0usize, 0usize);
     for &i in comp {
+        // Every member of the component has a position.
         let pi = pos_of(i as usize, local)?;
         for (j, _) in sys.row(i as usize) {
             if let Some(pj) = pos_of(j, local) {
@@ -335,9 +302,7 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
     let width = bl + bu + 1;
     let work = (m as u64).saturating_mul(bl as u64).saturating_mul(bu.max(1) as u64);
     if m.saturating_mul(width) > limits.max_band_entries || work > limits.max_work {
-        for &i in comp {
-            *local.get_mut(i as usize)? = u32::MAX;
-        }
+        reset(local);
         return None;
     }
     // Band storage of I − A: row p holds columns p − bl ..= p + bu at offsets 0..width.
@@ -345,22 +310,20 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
     let mut rhs = vec![0.0f64; m];
     for &i in comp {
         let pi = pos_of(i as usize, local)?;
-        *band.get_mut(pi * width + bl)? += 1.0;
-        let mut b = sys.rhs.get(i as usize).copied().unwrap_or(0.0);
+        band[pi * width + bl] += 1.0;
+        let mut b = sys.rhs[i as usize];
         for (j, p) in sys.row(i as usize) {
             match pos_of(j, local) {
-                Some(pj) => *band.get_mut(pi * width + bl + pj - pi)? -= p,
-                None => b += p * x.get(j).copied().unwrap_or(0.0),
+                Some(pj) => band[pi * width + bl + pj - pi] -= p,
+                None => b += p * x[j],
             }
         }
-        *rhs.get_mut(pi)? = b;
+        rhs[pi] = b;
     }
-    for &i in comp {
-        *local.get_mut(i as usize)? = u32::MAX;
-    }
+    reset(local);
     // Elimination: for each pivot row k, rows k+1 ..= k+bl.
     for k in 0..m {
-        let piv = band.get(k * width + bl).copied()?;
+        let piv = band[k * width + bl];
         if piv.partial_cmp(&1e-300) != Some(std::cmp::Ordering::Greater) || !piv.is_finite() {
             return None;
         }
@@ -368,40 +331,39 @@ fn solve_component(sys: &System, comp: &[u32], local: &mut [u32], x: &mut [f64],
         for i in (k + 1)..=(k + bl).min(m - 1) {
             // A[i][k] sits at offset bl + k − i.
             let off_ik = i * width + bl + k - i;
-            let lik = band.get(off_ik).copied()? / piv;
+            let lik = band[off_ik] / piv;
             if lik == 0.0 {
                 continue;
             }
-            *band.get_mut(off_ik)? = lik;
+            band[off_ik] = lik;
             let (top, bottom) = band.split_at_mut(i * width);
-            let krow = top.get(k * width + bl + 1..k * width + bl + 1 + (hi - k))?;
+            let krow = &top[k * width + bl + 1..k * width + bl + 1 + (hi - k)];
             // A[i][j] for j in k+1..=hi sits at offset bl + j − i.
             let start = bl + k + 1 - i;
-            let irow = bottom.get_mut(start..start + (hi - k))?;
+            let irow = &mut bottom[start..start + (hi - k)];
             for (a, &b) in irow.iter_mut().zip(krow) {
                 *a -= lik * b;
             }
-            let rk = rhs.get(k).copied()?;
-            *rhs.get_mut(i)? -= lik * rk;
+            let rk = rhs[k];
+            rhs[i] -= lik * rk;
         }
     }
     // Back substitution.
     let mut y = vec![0.0f64; m];
     for k in (0..m).rev() {
-        let mut s = rhs.get(k).copied()?;
+        let mut s = rhs[k];
         let hi = (k + bu).min(m - 1);
         for j in (k + 1)..=hi {
-            s -= band.get(k * width + bl + j - k).copied()? * y.get(j).copied()?;
+            s -= band[k * width + bl + j - k] * y[j];
         }
-        let v = s / band.get(k * width + bl).copied()?;
+        let v = s / band[k * width + bl];
         if !v.is_finite() {
             return None;
         }
-        *y.get_mut(k)? = v;
+        y[k] = v;
     }
     for (p, &k) in order.iter().enumerate() {
-        let i = comp.get(k as usize).copied()? as usize;
-        *x.get_mut(i)? = y.get(p).copied()?;
+        x[comp[k as usize] as usize] = y[p];
     }
     Some(())
 }

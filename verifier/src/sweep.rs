@@ -7,6 +7,11 @@
 //! their positions, and the (fixed) contribution of successors outside the component folded
 //! into one constant per choice, separately for the lower and the upper bounds. A sweep then
 //! reads its arrays front to back and only the value vectors are accessed at random.
+//!
+//! The packed layout is checked once when it is built ([`Packed::validate`], in debug builds)
+//! and the sweep kernel indexes it directly.
+
+use crate::invariant::{self, IndexError};
 
 /// One component in sweep order.
 #[derive(Default)]
@@ -53,6 +58,10 @@ impl Packed {
     /// Pack nodes given in sweep order; `node_at[p]` is the node at position `p`, `state_at[p]`
     /// its MDP state and `choices(p)` its choices. Values are optimised in direction
     /// `maximise` and never exceed `cap`.
+    ///
+    /// Every node needs at least one choice and every inner successor must be a position.
+    /// Offsets are `u32`: a packed component has fewer transitions than its MDP, whose
+    /// offsets are `u32`.
     pub fn new(node_at: Vec<u32>, state_at: Vec<u32>, maximise: bool, cap: f64, mut choices: impl FnMut(usize) -> NodeChoices) -> Packed {
         let k = node_at.len();
         let mut p = Packed {
@@ -69,10 +78,10 @@ impl Packed {
             prob: Vec::new(),
         };
         for pos in 0..k {
-            p.choice_start.push(u32::try_from(p.choice_id.len()).unwrap_or(u32::MAX));
+            p.choice_start.push(p.choice_id.len() as u32);
             for (id, cost, trans) in choices(pos) {
                 p.choice_id.push(id);
-                p.trans_start.push(u32::try_from(p.succ.len()).unwrap_or(u32::MAX));
+                p.trans_start.push(p.succ.len() as u32);
                 let (mut lo, mut hi) = (cost, cost);
                 for (t, pr) in trans {
                     match t {
@@ -90,9 +99,29 @@ impl Packed {
                 p.exit_hi.push(hi);
             }
         }
-        p.choice_start.push(u32::try_from(p.choice_id.len()).unwrap_or(u32::MAX));
-        p.trans_start.push(u32::try_from(p.succ.len()).unwrap_or(u32::MAX));
+        p.choice_start.push(p.choice_id.len() as u32);
+        p.trans_start.push(p.succ.len() as u32);
+        debug_assert_eq!(p.validate(), Ok(()));
         p
+    }
+
+    /// Check the layout: one state per position, per-position choice offsets (from 0,
+    /// non-decreasing, ending at the number of choices) with at least one choice each,
+    /// per-choice transition offsets (likewise), the per-choice and per-transition arrays of
+    /// matching length, and every successor a position.
+    pub fn validate(&self) -> Result<(), IndexError> {
+        const S: &str = "packed sweep";
+        let (k, choices) = (self.len(), self.choice_id.len());
+        invariant::length(S, "state_at", self.state_at.len(), k)?;
+        invariant::offsets(S, "choice_start", &self.choice_start, k, choices)?;
+        if let Some(at) = self.choice_start.windows(2).position(|w| matches!(w, [a, b] if a == b)) {
+            return Err(IndexError::Offsets { structure: S, array: "choice_start (a position without a choice)", at });
+        }
+        invariant::offsets(S, "trans_start", &self.trans_start, choices, self.succ.len())?;
+        invariant::length(S, "exit_lo", self.exit_lo.len(), choices)?;
+        invariant::length(S, "exit_hi", self.exit_hi.len(), choices)?;
+        invariant::length(S, "prob", self.prob.len(), self.succ.len())?;
+        invariant::indices(S, "succ", &self.succ, k)
     }
 
     /// Number of positions.
@@ -105,37 +134,36 @@ impl Packed {
         self.node_at.is_empty()
     }
 
+    #[expect(clippy::indexing_slicing, reason = "offsets checked by Packed::validate; i < rows")]
     fn range(v: &[u32], i: usize) -> std::ops::Range<usize> {
-        let a = v.get(i).copied().unwrap_or(0) as usize;
-        let b = v.get(i + 1).copied().unwrap_or(0) as usize;
-        a..b.max(a)
+        v[i] as usize..v[i + 1] as usize
     }
 
     /// The value of packed choice `c` on values `x` (by position), with exits at `lower`
     /// (`upper` when `hi`).
+    #[expect(clippy::indexing_slicing, reason = "layout checked by Packed::validate; x has one value per position")]
     fn choice_value(&self, c: usize, x: &[f64], hi: bool) -> f64 {
         let base = if hi { &self.exit_hi } else { &self.exit_lo };
-        let mut v = base.get(c).copied().unwrap_or(0.0);
+        let mut v = base[c];
         let r = Self::range(&self.trans_start, c);
-        let succ = self.succ.get(r.clone()).unwrap_or(&[]);
-        let prob = self.prob.get(r).unwrap_or(&[]);
-        for (&j, &p) in succ.iter().zip(prob) {
-            v += p * x.get(j as usize).copied().unwrap_or(0.0);
+        for (&j, &p) in self.succ[r.clone()].iter().zip(&self.prob[r]) {
+            v += p * x[j as usize];
         }
         v
     }
 
-    /// The values of `v` (indexed by state) in position order.
-    pub fn gather<T: Copy + Default>(&self, v: &[T]) -> Vec<T> {
-        self.state_at.iter().map(|&s| v.get(s as usize).copied().unwrap_or_default()).collect()
+    /// The values of `v` (indexed by state, one per MDP state) in position order.
+    #[expect(clippy::indexing_slicing, reason = "positions hold MDP states; v has one entry per state")]
+    pub fn gather<T: Copy>(&self, v: &[T]) -> Vec<T> {
+        self.state_at.iter().map(|&s| v[s as usize]).collect()
     }
 
-    /// Write `x` (in position order) back into `v` (indexed by state).
+    /// Write `x` (in position order) back into `v` (indexed by state, one per MDP state).
+    #[expect(clippy::indexing_slicing, reason = "positions hold MDP states; v has one entry per state")]
     pub fn scatter<T: Copy>(&self, x: &[T], v: &mut [T]) {
+        debug_assert_eq!(x.len(), self.len());
         for (&s, &value) in self.state_at.iter().zip(x) {
-            if let Some(slot) = v.get_mut(s as usize) {
-                *slot = value;
-            }
+            v[s as usize] = value;
         }
     }
 
@@ -144,31 +172,33 @@ impl Packed {
     /// their upper bounds; a value never increases and stays at least `floor`, the lower
     /// bound). Values stay within `[0, cap]`. Records the optimal MDP choice per position in
     /// `policy` when given.
+    ///
+    /// `x`, `floor` and `policy` have one entry per position.
+    #[expect(clippy::indexing_slicing, reason = "layout checked by Packed::validate; the vectors have one entry per position")]
     pub fn sweep(&self, x: &mut [f64], hi: bool, floor: Option<&[f64]>, mut policy: Option<&mut [u32]>) -> SweepStats {
+        debug_assert_eq!(x.len(), self.len());
         let mut stats = SweepStats::default();
         for pos in 0..self.len() {
-            let mut best: Option<(f64, usize)> = None;
-            for c in Self::range(&self.choice_start, pos) {
+            // Every position has a choice (Packed::validate): start from the first.
+            let choices = Self::range(&self.choice_start, pos);
+            let mut best = (self.choice_value(choices.start, x, hi), choices.start);
+            for c in choices.skip(1) {
                 let v = self.choice_value(c, x, hi);
-                best = match best {
-                    Some((b, bc)) if !(if self.maximise { v > b } else { v < b }) => Some((b, bc)),
-                    _ => Some((v, c)),
-                };
+                if if self.maximise { v > best.0 } else { v < best.0 } {
+                    best = (v, c);
+                }
             }
-            let Some((v, c)) = best else { continue };
-            let Some(old) = x.get(pos).copied() else { continue };
+            let (v, c) = best;
+            let old = x[pos];
             let v = if hi { v.min(old) } else { v.max(old) };
-            let lo = floor.and_then(|f| f.get(pos).copied()).unwrap_or(0.0);
+            // Without a floor, values are probabilities or costs: at least 0.
+            let lo = floor.map_or(0.0, |f| f[pos]);
             let v = v.min(self.cap).max(lo);
             stats.delta = stats.delta.max(v - old);
             stats.max = stats.max.max(v);
-            if let Some(slot) = x.get_mut(pos) {
-                *slot = v;
-            }
+            x[pos] = v;
             if let Some(pol) = policy.as_deref_mut() {
-                if let (Some(slot), Some(&id)) = (pol.get_mut(pos), self.choice_id.get(c)) {
-                    *slot = id;
-                }
+                pol[pos] = self.choice_id[c];
             }
         }
         stats

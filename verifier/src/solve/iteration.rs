@@ -1,0 +1,296 @@
+//! Interval iteration on the components of the maybe states: the per-component loop of
+//! Gauss–Seidel sweeps on a packed copy ([`crate::sweep`]), re-sorted by descending lower
+//! bound, with its fall-backs (approximate and exact policy iteration, flat-group and
+//! optimistic upper guesses), optimistic value iteration for `Pmin` and rewards, and the
+//! closed form of one-node components.
+
+use super::{met, Component, Problem, Solution};
+use crate::scc::SccScratch;
+use crate::sweep::Packed;
+use safespec_compiler::mdp::OptDir;
+
+#[expect(
+    clippy::indexing_slicing,
+    reason = "indices validated by Mdp::validate and Component::validate; per-state vectors have one entry per state"
+)]
+impl Problem<'_> {
+    /// Solve every component of the maybe states, successors first, into `lower` and `upper`
+    /// (by state), recording choices and counts in `sol`.
+    pub(super) fn solve(&self, lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let n = self.mdp.num_states();
+        // State numbers fit `u32` (the MDP's successors are `u32`).
+        let nodes: Vec<u32> = (0..n).filter(|&s| self.maybe[s]).map(|s| s as u32).collect();
+        let mut scratch = SccScratch::new(n);
+        let comps = scratch.sccs(self.mdp, &nodes, &|s| self.maybe[s], &|_| true);
+        let mut pos = vec![u32::MAX; n];
+        for comp in comps {
+            let c = self.component(&comp);
+            for (i, &node) in c.nodes.iter().enumerate() {
+                pos[node as usize] = i as u32;
+            }
+            self.solve_component(&c, &pos, lower, upper, sol);
+            for &node in &c.nodes {
+                pos[node as usize] = u32::MAX;
+            }
+            for &s in &comp {
+                let r = self.rep(s as usize);
+                let (lo, hi) = (lower[r], upper[r]);
+                lower[s as usize] = lo;
+                upper[s as usize] = hi;
+            }
+        }
+    }
+
+    /// The nodes of one strongly connected component `comp` of the maybe states (its
+    /// representatives, nearest the target first) and their usable choices: for `Pmax`
+    /// reachability, choices that stay inside a collapsed end component are dropped.
+    fn component(&self, comp: &[u32]) -> Component {
+        let mut nodes: Vec<u32> = comp.iter().copied().filter(|&s| self.rep(s as usize) == s as usize).collect();
+        nodes.sort_unstable_by_key(|&s| (self.order[s as usize], s));
+        let mut members: Vec<(u32, u32)> = comp.iter().map(|&s| (self.rep[s as usize], s)).collect();
+        members.sort_unstable();
+        let mut choice_start = Vec::with_capacity(nodes.len() + 1);
+        let mut choices = Vec::new();
+        for &node in &nodes {
+            choice_start.push(choices.len());
+            let lo = members.partition_point(|&(r, _)| r < node);
+            let hi = members.partition_point(|&(r, _)| r <= node);
+            for &(_, s) in &members[lo..hi] {
+                for c in self.mdp.choices(s as usize) {
+                    let internal = self.mdp.dist(c).all(|(t, _)| self.rep(t) == node as usize);
+                    if !(internal && self.opt == OptDir::Max && self.cost.is_none()) {
+                        // Choice numbers fit `u32` (the MDP's offsets are `u32`).
+                        choices.push(c as u32);
+                    }
+                }
+            }
+        }
+        choice_start.push(choices.len());
+        let component = Component { nodes, choice_start, choices };
+        debug_assert_eq!(component.validate(self.mdp), Ok(()));
+        component
+    }
+
+    /// Interval iteration on one component, with its fall-backs: approximate policy
+    /// iteration for the lower bound, flat-group and optimistic upper guesses, exact policy
+    /// iteration when the bounds stall.
+    fn solve_component(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let eps = self.opts.epsilon;
+        if let [node] = comp.nodes[..] {
+            self.solve_single(comp, node as usize, lower, upper, sol);
+            return;
+        }
+        let mut sweeps = 0u64;
+        let has_upper = self.cost.is_none();
+        let maximise = self.opt == OptDir::Max;
+        let mut next_guess = 8u64;
+        let mut exact_tries = 0u32;
+        let mut ovi_failed = false;
+        let work = self.work(comp);
+        let budget = self.opts.max_sweeps.min((self.opts.max_work / work).max(64));
+        let node = |i: u32| comp.nodes[i as usize] as usize;
+        // Node indices fit `u32` (there are fewer nodes than states).
+        let identity: Vec<u32> = (0..comp.nodes.len()).map(|i| i as u32).collect();
+        // Pack in `order` and load the bounds and choices in that order.
+        let repack = |order: &[u32], lower: &[f64], upper: &[f64], policy: &[u32]| {
+            let p = self.pack(comp, pos, order, lower, upper);
+            let (lo, hi, pol) = (p.gather(lower), p.gather(upper), p.gather(policy));
+            (p, lo, hi, pol)
+        };
+        // Probabilities flow from high values (near the target) to low ones, so a sweep in
+        // descending order of the lower bound carries new information down the whole value
+        // landscape instead of one state per sweep.
+        let by_lower_desc = |order: &mut [u32], lower: &[f64]| order.sort_by(|&a, &b| lower[node(b)].total_cmp(&lower[node(a)]));
+        let (mut packed, mut lo, mut hi, mut pol) = repack(&identity, lower, upper, &sol.policy);
+        // Copy the packed values back into the per-state arrays.
+        let store = |packed: &Packed, lo: &[f64], hi: &[f64], pol: &[u32], lower: &mut [f64], upper: &mut [f64], policy: &mut [u32]| {
+            packed.scatter(lo, lower);
+            packed.scatter(hi, upper);
+            packed.scatter(pol, policy);
+        };
+        loop {
+            sweeps += 1;
+            // (From sweep 64 on: the first policy-iteration try, at `exact_after`, starts from
+            // the greedy policy of the distance-ordered sweeps, which is the better start.)
+            if has_upper && (sweeps.is_power_of_two() && sweeps >= 64 || sweeps.is_multiple_of(512)) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let mut order = std::mem::take(&mut packed).node_at;
+                by_lower_desc(&mut order, lower);
+                (packed, lo, hi, pol) = repack(&order, lower, upper, &sol.policy);
+            }
+            let st = packed.sweep(&mut lo, false, None, Some(&mut pol));
+            // Too large for exact policy iteration: a certified approximate policy value
+            // replaces the slow creep of the lower bound, once the sweeps' greedy policy has a
+            // direction everywhere.
+            if maximise && has_upper && sweeps == self.opts.policy_after && (comp.nodes.len() > self.opts.exact_limit || exact_tries > 0) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                // The packed copy is rebuilt afterwards: free it while the solves run.
+                let mut order = std::mem::take(&mut packed).node_at;
+                if self.policy_lower(comp, pos, lower, sol) {
+                    by_lower_desc(&mut order, lower);
+                    next_guess = sweeps + 1;
+                }
+                (packed, lo, hi, pol) = repack(&order, lower, upper, &sol.policy);
+            }
+            // The plain upper iteration is only a fallback (the guesses below usually close the
+            // gap much sooner), so it runs on every 8th sweep.
+            if has_upper && sweeps.is_multiple_of(8) {
+                packed.sweep(&mut hi, true, Some(&lo), None);
+            }
+            let done = has_upper && lo.iter().zip(&hi).all(|(&l, &h)| met(l, h.max(l), eps));
+            if done {
+                break;
+            }
+            let (delta_lo, max_lo) = (st.delta, st.max);
+            if has_upper && sweeps >= next_guess && (delta_lo <= 0.5 * eps * max_lo || delta_lo <= 1e-17) {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let ok = if maximise {
+                    self.grouped_upper(comp, pos, &packed.node_at, lower, upper)
+                } else {
+                    self.optimistic(comp, lower, upper)
+                };
+                hi = packed.gather(upper);
+                if ok {
+                    break;
+                }
+                next_guess = sweeps + if maximise { 16 } else { sweeps.max(8) };
+                ovi_failed = true;
+            }
+            let stalled =
+                sweeps == self.opts.exact_after || std::mem::take(&mut ovi_failed) || sweeps.is_multiple_of(self.opts.stall_sweeps.max(1));
+            let lower_settled = !has_upper && delta_lo <= eps * 1e-3 * max_lo;
+            let may_exact = exact_tries < 2 && comp.nodes.len() <= self.opts.exact_limit;
+            if (stalled || lower_settled) && may_exact {
+                store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+                let exact = self.exact(comp, pos, lower, upper, sol);
+                (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
+                if exact {
+                    sol.exact_components += 1;
+                    for &n in &comp.nodes {
+                        sol.exact[n as usize] = true;
+                    }
+                    break;
+                }
+                exact_tries += 1;
+            }
+            if sweeps >= budget || (lower_settled && !may_exact) {
+                sol.unknown_components += 1;
+                break;
+            }
+        }
+        store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
+        sol.sweeps += sweeps;
+    }
+
+    /// Pack the component in `order` (node indices) with its exits at their current bounds.
+    /// `order` is a permutation of the node indices.
+    fn pack(&self, comp: &Component, pos: &[u32], order: &[u32], lower: &[f64], upper: &[f64]) -> Packed {
+        debug_assert_eq!(order.len(), comp.nodes.len());
+        let mut position = vec![u32::MAX; comp.nodes.len()];
+        for (p, &i) in order.iter().enumerate() {
+            position[i as usize] = p as u32;
+        }
+        let states = order.iter().map(|&i| comp.nodes[i as usize]).collect();
+        let cap = if self.cost.is_none() { 1.0 } else { f64::INFINITY };
+        Packed::new(order.to_vec(), states, self.opt == OptDir::Max, cap, |p| {
+            let i = order[p] as usize;
+            self.node_choices(comp, i)
+                .iter()
+                .map(|&c| {
+                    let trans = self
+                        .mdp
+                        .dist(c as usize)
+                        .map(|(t, pr)| {
+                            let r = self.rep(t);
+                            let at_pos = self.local(pos, t).map(|i| position[i]);
+                            (at_pos.ok_or((lower[r], upper[r])), pr)
+                        })
+                        .collect();
+                    (c, self.cost(c as usize), trans)
+                })
+                .collect()
+        })
+    }
+
+    /// Optimistic value iteration (Hartmanns & Kaminski 2020): guess an upper bound just above
+    /// the converged lower bound and verify it by Gauss–Seidel sweeps from the guess. A sweep in
+    /// which no value increases proves the result a pre-fixpoint of the Bellman operator, hence
+    /// (the fixpoint being unique on these states) an upper bound. On success the upper bounds
+    /// are tightened and true is returned; otherwise they are restored.
+    fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64]) -> bool {
+        let eps = self.opts.epsilon;
+        let saved: Vec<f64> = comp.nodes.iter().map(|&s| upper[s as usize]).collect();
+        for &node in &comp.nodes {
+            let s = node as usize;
+            let l = lower[s];
+            upper[s] = (l + eps * l + 1e-15).min(upper[s]).max(l);
+        }
+        for _ in 0..256 {
+            let mut decreasing = true;
+            let mut all_met = true;
+            for (i, &node) in comp.nodes.iter().enumerate() {
+                let s = node as usize;
+                let (h, _) = self.update(comp, i, upper);
+                if h > upper[s] {
+                    decreasing = false;
+                }
+                all_met &= met(lower[s], h, eps);
+                upper[s] = h;
+            }
+            if decreasing {
+                for (&node, &old) in comp.nodes.iter().zip(&saved) {
+                    let s = node as usize;
+                    upper[s] = upper[s].min(old).max(lower[s]);
+                }
+                return all_met;
+            }
+        }
+        for (&node, &old) in comp.nodes.iter().zip(&saved) {
+            upper[node as usize] = old;
+        }
+        false
+    }
+
+    /// A component of one node: `x = opt_c (cost_c + self_c x + rest_c)` in closed form.
+    fn solve_single(&self, comp: &Component, node: usize, lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) {
+        let mut best_lo: Option<(f64, u32)> = None;
+        let mut best_hi: Option<f64> = None;
+        // The node has a usable choice (Component::validate), so both bests are set below.
+        for &c in self.node_choices(comp, 0) {
+            let (mut selfp, mut rest_lo, mut rest_hi) = (0.0, self.cost(c as usize), self.cost(c as usize));
+            for (t, p) in self.mdp.dist(c as usize) {
+                if self.rep(t) == node {
+                    selfp += p;
+                } else {
+                    rest_lo += p * lower[self.rep(t)];
+                    rest_hi += p * upper[self.rep(t)];
+                }
+            }
+            let (vl, vh) = if selfp >= 1.0 {
+                if self.cost(c as usize) > 0.0 {
+                    (f64::INFINITY, f64::INFINITY)
+                } else {
+                    (0.0, 0.0)
+                }
+            } else {
+                (rest_lo / (1.0 - selfp), rest_hi / (1.0 - selfp))
+            };
+            best_lo = match best_lo {
+                Some((b, bc)) if !self.better(vl, b) => Some((b, bc)),
+                _ => Some((vl, c)),
+            };
+            best_hi = Some(match best_hi {
+                Some(b) if !self.better(vh, b) => b,
+                _ => vh,
+            });
+        }
+        let (Some((lo, c)), Some(hi)) = (best_lo, best_hi) else {
+            unreachable!("a component node without a usable choice (Component::validate)");
+        };
+        let cap = if self.cost.is_none() { 1.0 } else { f64::INFINITY };
+        lower[node] = lo.clamp(0.0, cap);
+        upper[node] = hi.clamp(lo.clamp(0.0, cap), cap);
+        sol.policy[node] = c;
+        sol.exact[node] = true;
+    }
+}
