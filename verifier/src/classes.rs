@@ -76,10 +76,6 @@ pub struct Classification {
     pub unshielded: ShieldReport,
 }
 
-fn get(v: &[bool], i: usize) -> bool {
-    v.get(i).copied().unwrap_or(false)
-}
-
 #[expect(clippy::too_many_arguments, reason = "one call site family; a struct would only rename the list")]
 fn evaluate(
     mdp: &Mdp,
@@ -114,30 +110,36 @@ fn evaluate(
 }
 
 /// Classify every state and build the shields. `bound` is the required worst-case
-/// `Pmax(F unsafe)` at the initial state (the spec's bound, or δ).
+/// `Pmax(F unsafe)` at the initial state (the spec's bound, or δ). The state sets have one
+/// flag per state of `mdp` (a valid MDP, [`Mdp::validate`]).
+#[expect(
+    clippy::indexing_slicing,
+    reason = "state sets and solutions have one entry per state, per-choice vectors one per choice, owners are states (Mdp::validate, Preds::validate)"
+)]
 pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f64, bound: f64, opts: &SolveOptions) -> Classification {
     let n = mdp.num_states();
+    debug_assert_eq!(unsafe_set.len(), n);
     let preds = Preds::new(mdp);
     let pmin = solve::reach(mdp, &preds, &Reach { stay: None, target: unsafe_set, opt: OptDir::Min }, opts);
-    let is_unsafe: Vec<bool> = (0..n).map(|s| get(unsafe_set, s) || pmin.upper.get(s).copied().unwrap_or(1.0) >= 1.0 - delta).collect();
-    let risk_of = |c: usize, set: &[bool]| -> f64 { mdp.dist(c).filter(|&(t, _)| get(set, t)).map(|(_, p)| p).sum() };
+    let is_unsafe: Vec<bool> = (0..n).map(|s| unsafe_set[s] || pmin.upper[s] >= 1.0 - delta).collect();
+    let risk_of = |c: usize, set: &[bool]| -> f64 { mdp.dist(c).filter(|&(t, _)| set[t]).map(|(_, p)| p).sum() };
     let one_step_risk: Vec<f64> = (0..mdp.num_choices()).map(|c| risk_of(c, &is_unsafe)).collect();
     let classes: Vec<Class> = (0..n)
         .map(|s| {
-            if get(&is_unsafe, s) {
+            if is_unsafe[s] {
                 Class::Unsafe
-            } else if mdp.choices(s).any(|c| one_step_risk.get(c).copied().unwrap_or(1.0) > delta) {
+            } else if mdp.choices(s).any(|c| one_step_risk[c] > delta) {
                 Class::Critical
             } else {
                 Class::Safe
             }
         })
         .collect();
-    let u = &pmin.upper;
-    let q: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * u.get(t).copied().unwrap_or(1.0)).sum()).collect();
+    let pmin_upper = &pmin.upper;
+    // Per choice, the expected upper bound of Pmin(F unsafe) after it.
+    let pmin_after: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * pmin_upper[t]).sum()).collect();
     let owner = &preds.owner;
-    let us = |c: usize| u.get(owner.get(c).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
-    let qc = |c: usize| q.get(c).copied().unwrap_or(1.0);
+    let pmin_at_owner = |c: usize| pmin_upper[owner[c] as usize];
     let all = vec![true; mdp.num_choices()];
     let unshielded = evaluate(mdp, "none", "every action".into(), all, unsafe_set, goal, bound, opts);
     let mut shields = vec![
@@ -145,7 +147,7 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
             mdp,
             "one_step",
             format!("allow a if it enters an unsafe-class state with probability <= delta = {delta}"),
-            (0..mdp.num_choices()).map(|c| one_step_risk.get(c).copied().unwrap_or(1.0) <= delta).collect(),
+            (0..mdp.num_choices()).map(|c| one_step_risk[c] <= delta).collect(),
             unsafe_set,
             goal,
             bound,
@@ -155,7 +157,7 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
             mdp,
             "qmin_one_step",
             format!("allow a if sum_t P(s,a,t) * Pmin(t) <= bound = {bound}"),
-            (0..mdp.num_choices()).map(|c| qc(c) <= bound).collect(),
+            (0..mdp.num_choices()).map(|c| pmin_after[c] <= bound).collect(),
             unsafe_set,
             goal,
             bound,
@@ -165,7 +167,7 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
             mdp,
             "value_preserving",
             "allow a if sum_t P(s,a,t) * Pmin(t) <= Pmin(s)".into(),
-            (0..mdp.num_choices()).map(|c| qc(c) <= us(c) * (1.0 + 1e-12) + 1e-15).collect(),
+            (0..mdp.num_choices()).map(|c| pmin_after[c] <= pmin_at_owner(c) * (1.0 + 1e-12) + 1e-15).collect(),
             unsafe_set,
             goal,
             bound,
@@ -175,16 +177,17 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
     // h = 1 - Pmax(!unsafe U goal): a supermartingale under the actions that keep the best
     // reach-avoid value, so that shield guarantees Pmax(F unsafe) <= 1 - V(init) and keeps
     // every optimal goal-reaching strategy.
-    let mut hs: Vec<(&str, Vec<f64>)> = vec![("pmin", u.clone())];
+    // Potentials `h` whose threshold relaxations are tried below, by name.
+    let mut potentials: Vec<(&str, Vec<f64>)> = vec![("pmin", pmin_upper.clone())];
     if let Some(g) = goal {
         let stay: Vec<bool> = unsafe_set.iter().map(|x| !x).collect();
-        let v = solve::reach(mdp, &preds, &Reach { stay: Some(&stay), target: g, opt: OptDir::Max }, opts);
-        let h: Vec<f64> = v.lower.iter().map(|l| 1.0 - l).collect();
+        let value = solve::reach(mdp, &preds, &Reach { stay: Some(&stay), target: g, opt: OptDir::Max }, opts);
+        let potential: Vec<f64> = value.lower.iter().map(|l| 1.0 - l).collect();
         let allowed = (0..mdp.num_choices())
             .map(|c| {
-                let s = owner.get(c).copied().unwrap_or(0) as usize;
-                let qv: f64 = mdp.dist(c).map(|(t, p)| p * h.get(t).copied().unwrap_or(1.0)).sum();
-                qv <= h.get(s).copied().unwrap_or(1.0) * (1.0 + 1e-9) + 1e-12
+                let s = owner[c] as usize;
+                let after: f64 = mdp.dist(c).map(|(t, p)| p * potential[t]).sum();
+                after <= potential[s] * (1.0 + 1e-9) + 1e-12
             })
             .collect();
         shields.push(evaluate(
@@ -197,32 +200,33 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
             bound,
             opts,
         ));
-        hs.push(("reach_avoid", h));
+        potentials.push(("reach_avoid", potential));
     }
     // Most permissive threshold relaxation of each: bisection over candidate thresholds, each
     // candidate's worst case verified on the restricted MDP.
     let mut best: Option<ShieldReport> = None;
-    for (hname, h) in &hs {
-        let hq: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * h.get(t).copied().unwrap_or(1.0)).sum()).collect();
-        let hsv = |c: usize| h.get(owner.get(c).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
-        let mut cands: Vec<f64> = hq.iter().copied().filter(|v| v.is_finite()).collect();
-        cands.push(0.0);
-        cands.sort_unstable_by(f64::total_cmp);
-        cands.dedup();
+    for (potential_name, potential) in &potentials {
+        // Per choice, the expected potential after it, and the potential of its state.
+        let potential_after: Vec<f64> = (0..mdp.num_choices()).map(|c| mdp.dist(c).map(|(t, p)| p * potential[t]).sum()).collect();
+        let potential_at_owner = |c: usize| potential[owner[c] as usize];
+        let mut thresholds: Vec<f64> = potential_after.iter().copied().filter(|v| v.is_finite()).collect();
+        thresholds.push(0.0);
+        thresholds.sort_unstable_by(f64::total_cmp);
+        thresholds.dedup();
         let shield_at = |theta: f64| -> Vec<bool> {
-            (0..mdp.num_choices()).map(|c| hq.get(c).copied().unwrap_or(1.0) <= hsv(c).max(theta) * (1.0 + 1e-9) + 1e-12).collect()
+            (0..mdp.num_choices()).map(|c| potential_after[c] <= potential_at_owner(c).max(theta) * (1.0 + 1e-9) + 1e-12).collect()
         };
-        let (mut lo, mut hi) = (0usize, cands.len());
+        let (mut lo, mut hi) = (0usize, thresholds.len());
         for _ in 0..24 {
             if lo >= hi {
                 break;
             }
             let mid = lo + (hi - lo) / 2;
-            let theta = cands.get(mid).copied().unwrap_or(0.0);
+            let theta = thresholds[mid];
             let rep = evaluate(mdp, "most_permissive", String::new(), shield_at(theta), unsafe_set, goal, bound, opts);
             if rep.meets_bound {
                 let rule = format!(
-                    "allow a if sum_t P(s,a,t) * h(t) <= max(h(s), theta = {theta}), h = {hname}; largest theta whose verified worst case meets the bound"
+                    "allow a if sum_t P(s,a,t) * h(t) <= max(h(s), theta = {theta}), h = {potential_name}; largest theta whose verified worst case meets the bound"
                 );
                 let cand = ShieldReport { threshold: Some(theta), rule, ..rep };
                 let key = |r: &ShieldReport| (r.best_reach_avoid.map_or(0.0, |i| i.value), r.allowed_choices);
@@ -242,6 +246,7 @@ pub fn classify(mdp: &Mdp, unsafe_set: &[bool], goal: Option<&[bool]>, delta: f6
 }
 /// The MDP's `unsafe` and (non-empty) `goal` labels as state sets.
 pub fn unsafe_and_goal(mdp: &Mdp) -> (Vec<bool>, Option<Vec<bool>>) {
+    // No `unsafe` label means no unsafe state.
     let unsafe_set = mdp.label("unsafe").map(<[bool]>::to_vec).unwrap_or_else(|| vec![false; mdp.num_states()]);
     let goal = mdp.label("goal").filter(|g| g.iter().any(|&x| x)).map(<[bool]>::to_vec);
     (unsafe_set, goal)

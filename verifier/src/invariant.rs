@@ -104,3 +104,23 @@ pub(crate) fn indices<T: AsIndex>(structure: &'static str, array: &'static str, 
         None => Ok(()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_must_start_at_zero_grow_and_end_at_the_length() {
+        assert_eq!(offsets("s", "a", &[0u32, 2, 2, 5], 3, 5), Ok(()));
+        assert_eq!(offsets("s", "a", &[1u32, 2, 5], 2, 5), Err(IndexError::Offsets { structure: "s", array: "a", at: 0 }));
+        assert_eq!(offsets("s", "a", &[0usize, 3, 2], 2, 2), Err(IndexError::Offsets { structure: "s", array: "a", at: 2 }));
+        assert_eq!(offsets("s", "a", &[0u32, 2, 4], 2, 5), Err(IndexError::Offsets { structure: "s", array: "a", at: 2 }));
+        assert!(matches!(offsets("s", "a", &[0u32, 5], 2, 5), Err(IndexError::Length { .. })));
+    }
+
+    #[test]
+    fn indices_must_be_below_the_limit() {
+        assert_eq!(indices("s", "a", &[0u32, 3, 1], 4), Ok(()));
+        assert_eq!(indices("s", "a", &[0usize, 4], 4), Err(IndexError::Index { structure: "s", array: "a", at: 1, value: 4, limit: 4 }));
+    }
+}

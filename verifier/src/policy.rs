@@ -7,7 +7,7 @@
 
 use crate::graph::Preds;
 use crate::solve::{self, Interval, Reach, SolveOptions};
-use safespec_compiler::mdp::{Mdp, OptDir, VarKind};
+use safespec_compiler::mdp::{Mdp, MdpError, OptDir, VarKind};
 use serde::Serialize;
 use std::collections::{BinaryHeap, HashMap};
 use thiserror::Error;
@@ -57,6 +57,10 @@ pub enum PolicyError {
         /// The enabled actions.
         enabled: String,
     },
+    /// The induced model breaks an MDP invariant (a bug in the induction, never the policy's
+    /// fault).
+    #[error("internal error: the induced model is malformed: {0}")]
+    Malformed(#[from] MdpError),
 }
 
 /// Parse a JSON policy: `[{"state": {"x": 1, "b": true, "e": "name"}, "action": "a"}, …]`
@@ -240,7 +244,9 @@ fn enabled(mdp: &Mdp, s: usize) -> String {
 }
 
 /// The model `policy` induces on `mdp`: chosen actions only, distributions mixed into one
-/// choice. Returns it and the number of states the table leaves open (all choices kept).
+/// choice. Returns it and the number of states the table leaves open (all choices kept). The
+/// result is checked by [`Mdp::validate`].
+#[expect(clippy::indexing_slicing, reason = "choices of a valid MDP (Mdp::validate) have one action each")]
 pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyError> {
     let mut out = mdp.clone();
     out.choice_start.clear();
@@ -251,14 +257,17 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
     out.choice_command.clear();
     out.rewards.clear();
     let mut open = 0;
+    // The induced model has at most the choices and transitions of `mdp` (a mixed
+    // distribution has at most the transitions of the choices it mixes), whose counts fit
+    // `u32`: the `as u32` conversions below are exact.
     for s in 0..mdp.num_states() {
-        out.choice_start.push(u32::try_from(out.choice_action.len()).unwrap_or(u32::MAX));
+        out.choice_start.push(out.choice_action.len() as u32);
         let push = |out: &mut Mdp, dist: Vec<(usize, f64)>, action: u32, command: u32| {
             for (t, p) in dist {
-                out.succ.push(u32::try_from(t).unwrap_or(u32::MAX));
+                out.succ.push(t as u32);
                 out.prob.push(p);
             }
-            out.trans_start.push(u32::try_from(out.succ.len()).unwrap_or(u32::MAX));
+            out.trans_start.push(out.succ.len() as u32);
             out.choice_action.push(action);
             out.choice_command.push(command);
         };
@@ -268,7 +277,7 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
             None => {
                 open += 1;
                 for c in mdp.choices(s) {
-                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action.get(c).copied().unwrap_or(u32::MAX), 0);
+                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c], 0);
                 }
             }
             Some(Choice::Action(a)) => {
@@ -278,7 +287,7 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
                 }
                 // Several commands with the same label stay nondeterministic (worst case).
                 for c in cs {
-                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action.get(c).copied().unwrap_or(u32::MAX), 0);
+                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c], 0);
                 }
             }
             Some(Choice::Dist(d)) => {
@@ -302,12 +311,15 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
                 }
                 let mut dist: Vec<(usize, f64)> = mixed.into_iter().filter(|(_, p)| *p > 0.0).collect();
                 dist.sort_by_key(|x| x.0);
-                let action = mdp.choices(s).next().and_then(|c| mdp.choice_action.get(c).copied()).unwrap_or(u32::MAX);
+                // The mixed choice carries the action of the state's first choice (every state
+                // has one, Mdp::validate).
+                let action = mdp.choice_action[mdp.choices(s).start];
                 push(&mut out, dist, action, 0);
             }
         }
     }
-    out.choice_start.push(u32::try_from(out.choice_action.len()).unwrap_or(u32::MAX));
+    out.choice_start.push(out.choice_action.len() as u32);
+    out.validate()?;
     Ok((out, open))
 }
 
@@ -323,7 +335,9 @@ pub struct PathStep {
 }
 
 /// The most probable path from an initial state to `target` in `mdp` (maximising the product of
-/// transition probabilities, over the choices left open), with its probability.
+/// transition probabilities, over the choices left open), with its probability. `target` has
+/// one flag per state.
+#[expect(clippy::indexing_slicing, reason = "states (initial ones and successors) < num_states (Mdp::validate); per-state vectors")]
 pub fn most_probable_path(mdp: &Mdp, target: &[bool]) -> Option<(Vec<PathStep>, f64)> {
     #[derive(PartialEq)]
     struct Item(f64, usize);
@@ -343,21 +357,20 @@ pub fn most_probable_path(mdp: &Mdp, target: &[bool]) -> Option<(Vec<PathStep>, 
     let mut cost = vec![f64::INFINITY; n];
     let mut prev: Vec<Option<(usize, usize, f64)>> = vec![None; n];
     let mut heap = BinaryHeap::new();
+    debug_assert_eq!(target.len(), n);
     for &s in &mdp.initial {
         let s = s as usize;
-        if let Some(c) = cost.get_mut(s) {
-            *c = 0.0;
-            heap.push(Item(0.0, s));
-        }
+        cost[s] = 0.0;
+        heap.push(Item(0.0, s));
     }
     while let Some(Item(d, s)) = heap.pop() {
-        if d > cost.get(s).copied().unwrap_or(f64::INFINITY) {
+        if d > cost[s] {
             continue;
         }
-        if target.get(s).copied().unwrap_or(false) {
+        if target[s] {
             let mut steps = vec![PathStep { state: mdp.show_state(s), action: None, probability: 1.0 }];
             let mut cur = s;
-            while let Some((p, c, pr)) = prev.get(cur).copied().flatten() {
+            while let Some((p, c, pr)) = prev[cur] {
                 steps.push(PathStep { state: mdp.show_state(p), action: Some(mdp.action_name(c).to_string()), probability: pr });
                 cur = p;
             }
@@ -370,11 +383,9 @@ pub fn most_probable_path(mdp: &Mdp, target: &[bool]) -> Option<(Vec<PathStep>, 
                     continue;
                 }
                 let nd = d - p.ln();
-                if nd < cost.get(t).copied().unwrap_or(f64::INFINITY) {
-                    if let (Some(ct), Some(pt)) = (cost.get_mut(t), prev.get_mut(t)) {
-                        *ct = nd;
-                        *pt = Some((s, c, p));
-                    }
+                if nd < cost[t] {
+                    cost[t] = nd;
+                    prev[t] = Some((s, c, p));
                     heap.push(Item(nd, t));
                 }
             }

@@ -248,6 +248,20 @@ mod tests {
     }
 
     #[test]
+    fn a_broken_layout_is_named() {
+        let mut p = small();
+        assert_eq!(p.validate(), Ok(()));
+        p.succ[0] = 2;
+        assert!(matches!(p.validate(), Err(IndexError::Index { array: "succ", value: 2, .. })));
+        let mut p = small();
+        p.choice_start[1] = 0;
+        assert!(matches!(p.validate(), Err(IndexError::Offsets { .. })));
+        let mut p = small();
+        p.prob.pop();
+        assert!(matches!(p.validate(), Err(IndexError::Length { array: "prob", .. })));
+    }
+
+    #[test]
     fn gather_and_scatter_follow_the_states() {
         let p = small();
         let v: Vec<f64> = (0..8).map(f64::from).collect();

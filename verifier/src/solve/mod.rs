@@ -74,7 +74,8 @@ pub struct SolveOptions {
     pub max_sweeps: u64,
     /// Work budget per component in transition visits (sweeps × transitions); the sweep
     /// budget shrinks for large components so that a stalled solve ends in "unknown" in
-    /// bounded time. Default 10^10 (about a minute of sweeps on this machine).
+    /// bounded time. Default 10^10 (its wall-clock cost is measured in
+    /// `bench/notes/verifier.md`).
     pub max_work: u64,
 }
 
