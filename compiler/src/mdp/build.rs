@@ -412,7 +412,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     mdp.choice_start.push(u32_of(mdp.choice_action.len(), "choices")?);
     // A stored probability is a branch (at most `1 + sum_tolerance`) or a sum of branches to
     // one successor (at most the command's sum, plus rounding).
-    mdp.validate_with(2.0 * opts.sum_tolerance.max(super::PROB_SLACK))?;
+    mdp.validate_with((2.0 * opts.sum_tolerance).max(super::PROB_SLACK))?;
     Ok(mdp)
 }
 

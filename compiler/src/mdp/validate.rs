@@ -88,10 +88,10 @@ fn indices(array: &'static str, values: &[u32], limit: usize, allowed: Option<u3
     }
 }
 
-/// How far above 1 [`Mdp::validate`] lets a probability be: the builder's default tolerance on
-/// a command's branch sum (a branch, or branches merged into one successor, may exceed 1 by
-/// that tolerance or by rounding).
-pub const PROB_SLACK: f64 = 1e-6;
+/// How far above 1 [`Mdp::validate`] lets a probability be: twice the builder's default
+/// tolerance on a command's branch sum (`BuildOptions::sum_tolerance`, 10^-6), since a branch,
+/// or branches merged into one successor, may exceed 1 by that tolerance plus rounding.
+pub const PROB_SLACK: f64 = 2e-6;
 
 impl Mdp {
     /// [`Mdp::validate_with`] with the default [`PROB_SLACK`].

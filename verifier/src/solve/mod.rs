@@ -24,14 +24,14 @@
 //! budget and is then reported as unknown with the bounds reached.
 //!
 //! The module is split by method: this file holds the options, the results, the entry points
-//! and the equations of one problem; [`iteration`] the per-component loop of interval
-//! iteration (Gauss–Seidel sweeps, optimistic guesses, one-node components); [`upper`] the
-//! flat-group upper-bound certificate; [`policy_iteration`] exact and certified approximate
+//! and the equations of one problem; `iteration` the per-component loop of interval
+//! iteration (Gauss–Seidel sweeps, optimistic guesses, one-node components); `upper` the
+//! flat-group upper-bound certificate; `policy_iteration` exact and certified approximate
 //! policy iteration.
 //!
 //! Every index structure the kernels read is checked once where it is built: the MDP by
 //! [`Mdp::validate`] (debug-checked again by [`Preds::new`]), the predecessor lists by
-//! [`Preds::validate`], a component by [`Component::validate`], the packed sweep and the group
+//! [`Preds::validate`], a component by `Component::validate`, the packed sweep and the group
 //! index by their own `validate`. The kernels then index directly (`#[expect]` on the
 //! function, with the reason), so a broken invariant panics instead of turning into a silent
 //! probability 0 or state 0.
@@ -466,7 +466,7 @@ impl Problem<'_> {
         }
     }
 
-    /// The usable choices of node `i` of the component (at least one, [`Component::validate`]).
+    /// The usable choices of node `i` of the component (at least one, `Component::validate`).
     fn node_choices<'c>(&self, comp: &'c Component, i: usize) -> &'c [u32] {
         &comp.choices[comp.choice_start[i]..comp.choice_start[i + 1]]
     }
