@@ -23,17 +23,15 @@ fn two_prod(a: f64, b: f64) -> (f64, f64) {
 }
 
 /// Add `b` to the nonoverlapping expansion `e` (components in increasing magnitude).
+#[expect(clippy::indexing_slicing, reason = "out <= i < e.len(): the compacted prefix never overtakes the read position")]
 fn grow(e: &mut Vec<f64>, b: f64) {
     let mut q = b;
     let mut out = 0;
     for i in 0..e.len() {
-        let Some(&x) = e.get(i) else { break };
-        let (s, h) = two_sum(q, x);
+        let (s, h) = two_sum(q, e[i]);
         q = s;
         if h != 0.0 {
-            if let Some(slot) = e.get_mut(out) {
-                *slot = h;
-            }
+            e[out] = h;
             out += 1;
         }
     }
