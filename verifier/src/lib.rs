@@ -13,6 +13,7 @@ pub mod check;
 pub mod classes;
 pub mod exact_sign;
 pub mod graph;
+pub mod invariant;
 pub mod linear;
 pub mod policy;
 pub mod scc;
