@@ -16,3 +16,4 @@ pub mod observe;
 pub mod policy;
 pub mod rng;
 pub mod sim;
+pub mod table;

@@ -2,6 +2,7 @@
 //! (`feature columns..., label` with `label` ∈ {`safe`, `unsafe`}).
 
 use super::error::LearnError;
+use safespec_compiler::table;
 use std::collections::HashMap;
 
 /// Labelled points; `unsafe_[i]` is the label of `x[i]` (positive = unsafe).
@@ -91,27 +92,29 @@ impl Labelled {
     }
 
     /// Parse CSV text: a header line of feature names followed by `label`, then one point per
-    /// line. Blank lines and lines starting with `#` are skipped. Errors carry 1-based lines.
+    /// line. Blank lines and lines starting with `#` are skipped ([`safespec_compiler::table`]).
+    /// Errors carry 1-based lines.
     pub fn from_csv(text: &str) -> Result<Labelled, LearnError> {
-        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let Some((hline, header)) = lines.next() else {
+        let table = table::read(text).map_err(|e| LearnError::Csv { line: e.line, message: e.message })?;
+        let Some(table) = table else {
             return Err(LearnError::Csv { line: 1, message: "empty file: expected a header `feature,...,label`".into() });
         };
-        let mut names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        let header_line = table.header.line;
+        let mut names = table.header.cells;
         if names.last().map(String::as_str) != Some("label") {
-            return Err(LearnError::Csv { line: hline, message: "the last header column must be `label`".into() });
+            return Err(LearnError::Csv { line: header_line, message: "the last header column must be `label`".into() });
         }
         names.pop();
         if names.is_empty() {
-            return Err(LearnError::Csv { line: hline, message: "no feature columns before `label`".into() });
+            return Err(LearnError::Csv { line: header_line, message: "no feature columns before `label`".into() });
         }
         if let Some(bad) = names.iter().find(|n| n.is_empty()) {
-            return Err(LearnError::Csv { line: hline, message: format!("empty column name `{bad}`") });
+            return Err(LearnError::Csv { line: header_line, message: format!("empty column name `{bad}`") });
         }
         let mut out = Labelled { features: names, x: Vec::new(), unsafe_: Vec::new(), lines: Vec::new() };
         let d = out.features.len();
-        for (line, row) in lines {
-            let cells: Vec<&str> = row.split(',').map(str::trim).collect();
+        for row in &table.rows {
+            let (line, cells) = (row.line, &row.cells);
             if cells.len() != d + 1 {
                 return Err(LearnError::Csv { line, message: format!("{} columns, expected {}", cells.len(), d + 1) });
             }
@@ -124,7 +127,7 @@ impl Labelled {
                 }
                 x.push(v);
             }
-            let label = match cells.last().copied() {
+            let label = match cells.last().map(String::as_str) {
                 Some("unsafe") => true,
                 Some("safe") => false,
                 other => {

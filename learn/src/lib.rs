@@ -4,22 +4,7 @@
 //! finite-sample certificate ([`threshold`]). The result is a [`safespec_runtime::svm::Svm`],
 //! which robots evaluate with the runtime crate alone.
 //!
-//! # Solver choice (measured on this 2-core machine, smooth 2-D boundary, C+ = 500, C− = 10)
-//!
-//! | solver | n = 500 | n = 2000 | n = 5000 |
-//! |---|---|---|---|
-//! | scikit-learn SVC (libsvm), issue 6's figure | — | 0.034 s | 0.13 s |
-//! | linfa-svm 0.8.1 (`pos_neg_weights`, Gaussian kernel) | 0.039 s | 0.275 s | 11.1 s |
-//! | Clarabel 0.11, lifted primal QP, m = 50 Nyström features (n = 1600 / 4000) | — | 0.47 s | 1.49 s |
-//! | Clarabel 0.11, lifted primal QP, m = 100 (n = 1600 / 4000) | — | 1.42 s | 7.7 s |
-//! | scikit-learn 1.9.1 SVC on this machine (`bench/sklearn`, 80 % training split, CPU s) | 0.002 s | 0.010 s | 0.033 s |
-//! | **this module: pivoted-Cholesky Nyström + primal Newton** (same runs, wall s) | 0.007 s | 0.017 s | 0.057 s |
-//!
-//! linfa-svm grows super-linearly (85× scikit-learn at n = 5000) and brings ndarray + linfa
-//! (~90 crates); Clarabel's interior point method factors a KKT system with a dense `n × m`
-//! block every iteration, which costs `O(n m²)` × ~40 iterations. Both are out. A first try
-//! with LIBLINEAR's dual coordinate descent on the lifted hinge-loss problem needed > 2000
-//! epochs at C+ = 500 (0.2 s at n = 2000, not converged). What is kept:
+//! # Solver
 //! - [`nystrom`]: greedy pivoted Cholesky of the RBF kernel matrix (deterministic landmarks,
 //!   rank chosen by the residual tolerance, ~75 for γ = "scale" on a 2-D box), `O(n m²)`;
 //! - [`newton`]: the primal finite Newton method for the cost-sensitive **L2-loss** (squared
@@ -29,10 +14,8 @@
 //! - the weights are mapped back to a kernel expansion over the landmarks, so the runtime model
 //!   is the usual "centres, coefficients, bias" form with `rank` centres.
 //!
-//! Under the same FN = 0 threshold rule on 3 smooth 2-D boundaries × 5 seeds (100k held-out
-//! points each), both reach held-out FN = 0 in every run at n = 2000 and 5000; mean precision
-//! safespec / scikit-learn: sine 0.914 / 0.899 and 0.959 / 0.954, circle 0.945 / 0.935 and
-//! 0.968 / 0.970, wave 0.914 / 0.924 and 0.954 / 0.959 (the table in `bench/sklearn`).
+//! Why this solver (timings against scikit-learn, linfa-svm and Clarabel, and precision against
+//! scikit-learn under the same threshold rule): `bench/notes/learn.md`.
 //!
 //! The loss is the squared hinge (LIBLINEAR's `-s 2`), not libsvm's hinge: same 2C-SVM
 //! structure (C+ on unsafe, C− on safe points), smooth objective, and the NP threshold step

@@ -4,6 +4,7 @@
 //! therefore safe by definition (seed Table 1, `X_real`).
 
 use super::error::LearnError;
+use safespec_compiler::table;
 
 /// Visited (state, action) points in feature order (states, then actions).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -15,23 +16,23 @@ pub struct RealData {
 }
 
 /// Parse `text` for the features `names` with the per-feature box `lo..=hi`. Blank lines and
-/// `#` comments are skipped; errors carry 1-based line numbers.
+/// `#` comments are skipped ([`safespec_compiler::table`]); errors carry 1-based line numbers.
 pub fn parse(text: &str, names: &[String], lo: &[f64], hi: &[f64]) -> Result<RealData, LearnError> {
-    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let Some((hline, header)) = lines.next() else {
+    let table = table::read(text).map_err(|e| LearnError::Csv { line: e.line, message: e.message })?;
+    let Some(table) = table else {
         return Err(LearnError::Csv { line: 1, message: format!("empty file: expected a header naming {}", names.join(", ")) });
     };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let (header_line, cols) = (table.header.line, &table.header.cells);
     let mut traj_col = None;
     let mut slot = vec![None; cols.len()];
     for (c, name) in cols.iter().enumerate() {
-        if *name == "trajectory" && traj_col.is_none() {
+        if name == "trajectory" && traj_col.is_none() {
             traj_col = Some(c);
             continue;
         }
         let Some(k) = names.iter().position(|n| n == name) else {
             return Err(LearnError::Csv {
-                line: hline,
+                line: header_line,
                 message: format!(
                     "unknown column `{name}` (expected the spec's variables {} and optionally `trajectory`)",
                     names.join(", ")
@@ -39,26 +40,26 @@ pub fn parse(text: &str, names: &[String], lo: &[f64], hi: &[f64]) -> Result<Rea
             });
         };
         if slot.contains(&Some(k)) {
-            return Err(LearnError::Csv { line: hline, message: format!("column `{name}` appears twice") });
+            return Err(LearnError::Csv { line: header_line, message: format!("column `{name}` appears twice") });
         }
         if let Some(s) = slot.get_mut(c) {
             *s = Some(k);
         }
     }
     if let Some(missing) = names.iter().enumerate().find(|(k, _)| !slot.contains(&Some(*k))).map(|(_, n)| n) {
-        return Err(LearnError::Csv { line: hline, message: format!("missing column `{missing}`") });
+        return Err(LearnError::Csv { line: header_line, message: format!("missing column `{missing}`") });
     }
     let mut out = RealData::default();
-    for (line, row) in lines {
-        let cells: Vec<&str> = row.split(',').map(str::trim).collect();
+    for row in &table.rows {
+        let (line, cells) = (row.line, &row.cells);
         if cells.len() != cols.len() {
             return Err(LearnError::Csv { line, message: format!("{} columns, expected {}", cells.len(), cols.len()) });
         }
         let mut x = vec![0.0; names.len()];
-        let mut traj = String::new();
+        let mut trajectory = String::new();
         for (c, cell) in cells.iter().enumerate() {
             if Some(c) == traj_col {
-                traj = (*cell).to_string();
+                trajectory.clone_from(cell);
                 continue;
             }
             let Some(Some(k)) = slot.get(c).copied() else { continue };
@@ -74,10 +75,10 @@ pub fn parse(text: &str, names: &[String], lo: &[f64], hi: &[f64]) -> Result<Rea
             }
         }
         out.points.push(x);
-        out.trajectory.push(traj);
+        out.trajectory.push(trajectory);
     }
     if out.points.is_empty() {
-        return Err(LearnError::Csv { line: hline, message: "no data rows: the loop needs at least one visited state".into() });
+        return Err(LearnError::Csv { line: header_line, message: "no data rows: the loop needs at least one visited state".into() });
     }
     Ok(out)
 }

@@ -1,4 +1,4 @@
-//! Reading observation files: CSV (hand-parsed: numbers only, no quoting needed) and JSON.
+//! Reading observation files: CSV (through [`crate::table`]) and JSON.
 //! Every problem is reported with the file and the 1-based line it is on.
 
 use super::{next_column, Observation};
@@ -95,56 +95,46 @@ fn empty_slots(cols: &Columns<'_>) -> [Vec<Option<f64>>; 3] {
 }
 
 fn parse_csv(text: &str, file: &str, cols: &Columns<'_>) -> Result<Vec<Observation>, ObserveError> {
-    let mut header: Option<Vec<(usize, usize)>> = None;
-    let mut names: Vec<String> = Vec::new();
-    let mut out = Vec::new();
-    for (k, raw) in text.lines().enumerate() {
-        let line = k + 1;
-        let l = raw.trim();
-        if l.is_empty() || l.starts_with('#') {
-            continue;
-        }
-        let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-        let Some(map) = &header else {
-            let mut map = Vec::new();
-            for f in &fields {
-                let Some(c) = cols.lookup(f) else {
-                    return Err(at(file, line, format!("unknown column `{f}` (expected columns: {})", cols.expected())));
-                };
-                if map.contains(&c) {
-                    return Err(at(file, line, format!("column `{f}` appears twice")));
-                }
-                map.push(c);
-            }
-            for kind in 0..3 {
-                let n = if kind == 1 { cols.actions.len() } else { cols.states.len() };
-                for i in 0..n {
-                    if !map.contains(&(kind, i)) {
-                        let name = match kind {
-                            0 => cols.states.get(i).cloned().unwrap_or_default(),
-                            1 => cols.actions.get(i).cloned().unwrap_or_default(),
-                            _ => next_column(cols.states.get(i).map_or("", String::as_str)),
-                        };
-                        return Err(at(file, line, format!("missing column `{name}` (expected columns: {})", cols.expected())));
-                    }
-                }
-            }
-            names = fields.iter().map(|s| (*s).to_string()).collect();
-            header = Some(map);
-            continue;
+    let table = crate::table::read(text).map_err(|e| at(file, e.line, e.message))?;
+    let Some(table) = table else {
+        return Err(at(file, 1, format!("empty observation file: expected a header line `{}`", cols.expected())));
+    };
+    let (line, names) = (table.header.line, &table.header.cells);
+    let mut map = Vec::new();
+    for f in names {
+        let Some(c) = cols.lookup(f) else {
+            return Err(at(file, line, format!("unknown column `{f}` (expected columns: {})", cols.expected())));
         };
+        if map.contains(&c) {
+            return Err(at(file, line, format!("column `{f}` appears twice")));
+        }
+        map.push(c);
+    }
+    for kind in 0..3 {
+        let n = if kind == 1 { cols.actions.len() } else { cols.states.len() };
+        for i in 0..n {
+            if !map.contains(&(kind, i)) {
+                let name = match kind {
+                    0 => cols.states.get(i).cloned().unwrap_or_default(),
+                    1 => cols.actions.get(i).cloned().unwrap_or_default(),
+                    _ => next_column(cols.states.get(i).map_or("", String::as_str)),
+                };
+                return Err(at(file, line, format!("missing column `{name}` (expected columns: {})", cols.expected())));
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(table.rows.len());
+    for row in &table.rows {
+        let (line, fields) = (row.line, &row.cells);
         if fields.len() != map.len() {
             return Err(at(file, line, format!("expected {} fields, found {}", map.len(), fields.len())));
         }
         let mut slots = empty_slots(cols);
-        for ((f, &(kind, i)), name) in fields.iter().zip(map).zip(&names) {
+        for ((f, &(kind, i)), name) in fields.iter().zip(&map).zip(names) {
             let v: f64 = f.parse().map_err(|_| at(file, line, format!("column `{name}`: `{f}` is not a number")))?;
             put(&mut slots, kind, i, finite(v, file, line, name)?);
         }
         out.push(finish(slots, cols, file, line)?);
-    }
-    if header.is_none() {
-        return Err(at(file, 1, format!("empty observation file: expected a header line `{}`", cols.expected())));
     }
     Ok(out)
 }
