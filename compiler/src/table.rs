@@ -57,26 +57,34 @@ pub struct TableError {
 /// Read `text` as a table. `Ok(None)` when it holds no record at all (empty, or only blank
 /// and comment lines), so each caller can say which header it expected.
 pub fn read(text: &str) -> Result<Option<Table>, TableError> {
-    let mut reader =
-        csv::ReaderBuilder::new().has_headers(false).flexible(true).comment(Some(b'#')).from_reader(text.as_bytes());
+    // Comment lines are blanked here, not by the crate's `comment` option: that one only knows
+    // `#` in column 0 and drops the line from its line count.
+    let uncommented: String =
+        text.split_inclusive('\n').map(|l| if l.trim_start().starts_with('#') { if l.ends_with('\n') { "\n" } else { "" } } else { l }).collect();
+    let mut reader = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(uncommented.as_bytes());
+    // Lines from byte offsets: the crate's own line count skips empty lines, and a record's
+    // position is where the reader resumed, before the empty lines it skipped.
+    let bytes = uncommented.as_bytes();
+    let line_starts: Vec<usize> = std::iter::once(0).chain(uncommented.match_indices('\n').map(|(i, _)| i + 1)).collect();
+    let line_of = |p: Option<&csv::Position>| {
+        let mut at = p.map_or(0, |p| usize::try_from(p.byte()).unwrap_or(usize::MAX));
+        while bytes.get(at).is_some_and(|b| *b == b'\n' || *b == b'\r') {
+            at += 1;
+        }
+        line_starts.partition_point(|s| *s <= at)
+    };
     let mut records = Vec::new();
     let mut raw = csv::StringRecord::new();
     loop {
         match reader.read_record(&mut raw) {
             Ok(false) => break,
             Ok(true) => {}
-            Err(e) => {
-                let line = e.position().map_or(1, |p| usize::try_from(p.line()).unwrap_or(usize::MAX));
-                return Err(TableError { line, message: format!("malformed CSV: {e}") });
-            }
+            Err(e) => return Err(TableError { line: line_of(e.position()), message: format!("malformed CSV: {e}") }),
         }
-        let line = raw.position().map_or(1, |p| usize::try_from(p.line()).unwrap_or(usize::MAX));
         let cells: Vec<String> = raw.iter().map(|c| c.trim().to_string()).collect();
         let blank = cells.len() == 1 && cells.first().is_some_and(String::is_empty);
-        // `#` after leading blanks is a comment too (the csv crate only knows column-0 ones).
-        let comment = cells.first().is_some_and(|c| c.starts_with('#'));
-        if !(blank || comment) {
-            records.push(Record { line, cells });
+        if !blank {
+            records.push(Record { line: line_of(raw.position()), cells });
         }
     }
     let mut records = records.into_iter();
@@ -114,6 +122,8 @@ mod tests {
             "x,u,x_next\n1,0.5,1\n\n0.5, 2, -0.2\n",
             "h,a,\n,1,\n , \n",
             "a\n#\n##,1\n2",
+            "\n\n a,b\n\n\n1,2\n\r\n\r\n3,4\n\n",
+            "# c, \"q\n a,b\n  # \"x,\"y\n1,2\n",
         ] {
             assert_eq!(all(text), reference(text), "{text:?}");
         }

@@ -146,7 +146,7 @@ mod tests {
     use super::*;
     use safespec_compiler::analytic::AnalyticSim;
     use safespec_learn::{train, Labelled, TrainConfig};
-    use safespec_compiler::analytic::{run, AnalyticProblem, RunSettings};
+    use crate::analytic::{run, AnalyticProblem, RunSettings};
 
     fn egg() -> safespec_lang::model::Model {
         let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();
