@@ -59,8 +59,20 @@ pub struct TableError {
 pub fn read(text: &str) -> Result<Option<Table>, TableError> {
     // Comment lines are blanked here, not by the crate's `comment` option: that one only knows
     // `#` in column 0 and drops the line from its line count.
-    let uncommented: String =
-        text.split_inclusive('\n').map(|l| if l.trim_start().starts_with('#') { if l.ends_with('\n') { "\n" } else { "" } } else { l }).collect();
+    let uncommented: String = text
+        .split_inclusive('\n')
+        .map(|l| {
+            if l.trim_start().starts_with('#') {
+                if l.ends_with('\n') {
+                    "\n"
+                } else {
+                    ""
+                }
+            } else {
+                l
+            }
+        })
+        .collect();
     let mut reader = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(uncommented.as_bytes());
     // Lines from byte offsets: the crate's own line count skips empty lines, and a record's
     // position is where the reader resumed, before the empty lines it skipped.

@@ -93,8 +93,8 @@ pub fn build(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use safespec_compiler::rng::SplitMix64;
     use proptest::prelude::*;
+    use safespec_compiler::rng::SplitMix64;
 
     proptest! {
         /// Against a brute-force reference: kept = exactly the simulated points at standardised

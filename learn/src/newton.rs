@@ -6,9 +6,11 @@
 //! The objective is convex, piecewise quadratic and C¹, so Newton steps on the current active
 //! set (points with `y_i f_i < 1`) plus an exact line search reach the exact optimum in a
 //! handful of iterations (the active set stops changing). Each iteration costs
-//! `O(n_active · m²)` for the Hessian and `O(m³)` for its Cholesky factor — cheap for the
+//! `O(n_active · m²)` for the Hessian and `O(m³)` for its Cholesky factor (nalgebra) — cheap for the
 //! ranks (≤ a few hundred) that a smooth low-dimensional boundary needs. No randomness: the
 //! result depends only on the data.
+
+use nalgebra::{Cholesky, DMatrix, DVector};
 
 /// Solver output.
 #[derive(Debug, Clone)]
@@ -68,8 +70,7 @@ pub fn solve(rows: &[f64], m: usize, y: &[f64], c: &[f64], tol: f64, max_iter: u
             break;
         }
         iterations += 1;
-        let mut h = hessian(rows, m, c, &active);
-        let Some(d) = cholesky_solve(&mut h, p, &grad) else { break };
+        let Some(d) = factor(&hessian(rows, m, c, &active), p).and_then(|l| cholesky_solve(&l, &grad)) else { break };
         let d: Vec<f64> = d.iter().map(|g| -g).collect();
         // Exact line search on φ(t) = objective(v + t d).
         let delta: Vec<f64> = (0..n).map(|i| dot(d.get(..m).unwrap_or_default(), x(i)) + d.get(m).copied().unwrap_or(0.0)).collect();
@@ -116,38 +117,27 @@ fn hessian(rows: &[f64], m: usize, c: &[f64], active: &[bool]) -> Vec<f64> {
 
 fn leave_one_out(rows: &[f64], m: usize, y: &[f64], c: &[f64], out: &[f64], active: &[bool]) -> Vec<f64> {
     let p = m + 1;
-    let mut h = hessian(rows, m, c, active);
-    let factored = cholesky_solve(&mut h, p, &vec![0.0; p]).is_some();
-    let mut u = vec![0.0; p];
+    let factor = factor(&hessian(rows, m, c, active), p);
+    let mut u = DVector::zeros(p);
     out.iter()
         .enumerate()
         .map(|(i, &f)| {
-            let (Some(&yi), Some(&ci), Some(&a)) = (y.get(i), c.get(i), active.get(i)) else { return f };
-            if !a || !factored {
+            let (Some(&yi), Some(&ci), Some(&a), Some(l)) = (y.get(i), c.get(i), active.get(i), factor.as_ref()) else { return f };
+            if !a {
                 return f;
             }
             // u = L⁻¹ x̃_i, h_ii = 2 C_i ‖u‖².
-            u.get_mut(..m).unwrap_or_default().copy_from_slice(rows.get(i * m..i * m + m).unwrap_or_default());
-            if let Some(last) = u.get_mut(m) {
-                *last = 1.0;
+            for (k, slot) in u.iter_mut().enumerate() {
+                *slot = if k < m { rows.get(i * m + k).copied().unwrap_or(0.0) } else { 1.0 };
             }
-            forward(&h, p, &mut u);
-            let lev = 2.0 * ci * dot(&u, &u);
-            // lev < 1 in exact arithmetic (H ⪰ I + 2C_i x̃_i x̃_iᵀ); guard rounding.
-            yi - (yi - f) / (1.0 - lev).max(1e-9)
+            if !l.solve_lower_triangular_mut(&mut u) {
+                return f;
+            }
+            let leverage = 2.0 * ci * dot(u.as_slice(), u.as_slice());
+            // leverage < 1 in exact arithmetic (H ⪰ I + 2C_i x̃_i x̃_iᵀ); guard rounding.
+            yi - (yi - f) / (1.0 - leverage).max(1e-9)
         })
         .collect()
-}
-
-/// Solve `L x = b` in place (`L` = lower Cholesky factor, row-major `p × p`).
-fn forward(l: &[f64], p: usize, x: &mut [f64]) {
-    for i in 0..p {
-        let s = (0..i)
-            .fold(x.get(i).copied().unwrap_or(0.0), |s, k| s - l.get(i * p + k).copied().unwrap_or(0.0) * x.get(k).copied().unwrap_or(0.0));
-        if let Some(xi) = x.get_mut(i) {
-            *xi = s / l.get(i * p + i).copied().unwrap_or(1.0);
-        }
-    }
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -199,42 +189,30 @@ fn line_search(v: &[f64], d: &[f64], m: usize, out: &[f64], delta: &[f64], y: &[
     t
 }
 
-/// Solve `H x = g` for symmetric positive definite `H` (lower triangle of a row-major `p × p`,
-/// overwritten by its Cholesky factor). `None` if `H` is not numerically definite.
-fn cholesky_solve(h: &mut [f64], p: usize, g: &[f64]) -> Option<Vec<f64>> {
-    for j in 0..p {
-        let mut s = *h.get(j * p + j)?;
-        for k in 0..j {
-            let l = *h.get(j * p + k)?;
-            s -= l * l;
-        }
-        if s.is_nan() || s <= 0.0 {
-            return None;
-        }
-        let ljj = s.sqrt();
-        *h.get_mut(j * p + j)? = ljj;
-        for i in j + 1..p {
-            let mut s = *h.get(i * p + j)?;
-            for k in 0..j {
-                s -= h.get(i * p + k)? * h.get(j * p + k)?;
-            }
-            *h.get_mut(i * p + j)? = s / ljj;
-        }
+/// The Cholesky factor `L` (in the lower triangle; the upper one is left over) of the
+/// symmetric positive definite `H`, given by the lower triangle of a row-major `p × p`. `None`
+/// if `H` is not numerically definite.
+fn factor(h: &[f64], p: usize) -> Option<DMatrix<f64>> {
+    Cholesky::new(DMatrix::from_row_slice(p, p, h)).map(Cholesky::unpack_dirty)
+}
+
+/// Solve `H x = g` from the Cholesky factor `l` of `H`: `L y = g` by nalgebra, then `Lᵀ x = y`
+/// by back substitution summing in ascending order. (nalgebra's transposed solve sums with an
+/// unrolled dot product, which changes the last bits of the learned models; this order keeps
+/// them identical to the hand-written solver it replaced.)
+fn cholesky_solve(l: &DMatrix<f64>, g: &[f64]) -> Option<Vec<f64>> {
+    let mut y = DVector::from_column_slice(g);
+    if !l.solve_lower_triangular_mut(&mut y) {
+        return None;
     }
-    let mut x = g.to_vec();
-    for i in 0..p {
-        let mut s = *x.get(i)?;
-        for k in 0..i {
-            s -= h.get(i * p + k)? * x.get(k)?;
-        }
-        *x.get_mut(i)? = s / h.get(i * p + i)?;
-    }
+    let p = y.len();
+    let mut x: Vec<f64> = y.iter().copied().collect();
     for i in (0..p).rev() {
         let mut s = *x.get(i)?;
         for k in i + 1..p {
-            s -= h.get(k * p + i)? * x.get(k)?;
+            s -= l.get((k, i))? * x.get(k)?;
         }
-        *x.get_mut(i)? = s / h.get(i * p + i)?;
+        *x.get_mut(i)? = s / l.get((i, i))?;
     }
     Some(x)
 }
@@ -286,6 +264,79 @@ mod tests {
                     b += h;
                 }
                 assert!(objective(&rows, 2, &y, &c, &w, b) >= f0 - 1e-9);
+            }
+        }
+    }
+
+    /// The hand-written solver the nalgebra one replaced (row-oriented Cholesky, forward and
+    /// back substitution): the reference for bit-identity.
+    fn reference_solve(h: &mut [f64], p: usize, g: &[f64]) -> Option<Vec<f64>> {
+        for j in 0..p {
+            let mut s = *h.get(j * p + j)?;
+            for k in 0..j {
+                let l = *h.get(j * p + k)?;
+                s -= l * l;
+            }
+            if s.is_nan() || s <= 0.0 {
+                return None;
+            }
+            let ljj = s.sqrt();
+            *h.get_mut(j * p + j)? = ljj;
+            for i in j + 1..p {
+                let mut s = *h.get(i * p + j)?;
+                for k in 0..j {
+                    s -= h.get(i * p + k)? * h.get(j * p + k)?;
+                }
+                *h.get_mut(i * p + j)? = s / ljj;
+            }
+        }
+        let mut x = g.to_vec();
+        for i in 0..p {
+            let mut s = *x.get(i)?;
+            for k in 0..i {
+                s -= h.get(i * p + k)? * x.get(k)?;
+            }
+            *x.get_mut(i)? = s / h.get(i * p + i)?;
+        }
+        for i in (0..p).rev() {
+            let mut s = *x.get(i)?;
+            for k in i + 1..p {
+                s -= h.get(k * p + i)? * x.get(k)?;
+            }
+            *x.get_mut(i)? = s / h.get(i * p + i)?;
+        }
+        Some(x)
+    }
+
+    #[test]
+    fn nalgebra_solve_is_bit_identical_to_the_hand_written_one() {
+        // Random SPD Hessians of the solver's own form, sizes 2 … 61: the learned models must
+        // not change in their last bits.
+        let mut state = 7u64;
+        let mut next = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for trial in 0..120 {
+            let p = 2 + trial % 60;
+            let m = p - 1;
+            let n = 3 * p;
+            let rows: Vec<f64> = (0..n * m).map(|_| next()).collect();
+            let c: Vec<f64> = (0..n).map(|_| 1.0 + 10.0 * next().abs()).collect();
+            let active: Vec<bool> = (0..n).map(|_| next() > -0.2).collect();
+            let g: Vec<f64> = (0..p).map(|_| next()).collect();
+            let h = hessian(&rows, m, &c, &active);
+            let mut reference = h.clone();
+            let want = reference_solve(&mut reference, p, &g).unwrap();
+            let l = factor(&h, p).unwrap();
+            let got = cholesky_solve(&l, &g).unwrap();
+            for (a, b) in want.iter().zip(&got) {
+                assert_eq!(a.to_bits(), b.to_bits(), "p = {p}");
+            }
+            for i in 0..p {
+                for j in 0..=i {
+                    assert_eq!(reference[i * p + j].to_bits(), l[(i, j)].to_bits(), "factor ({i}, {j}), p = {p}");
+                }
             }
         }
     }

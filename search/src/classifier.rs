@@ -144,9 +144,9 @@ impl SearchProblem for ClassifierProblem<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analytic::{run, AnalyticProblem, RunSettings};
     use safespec_compiler::analytic::AnalyticSim;
     use safespec_learn::{train, Labelled, TrainConfig};
-    use crate::analytic::{run, AnalyticProblem, RunSettings};
 
     fn egg() -> safespec_lang::model::Model {
         let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_curling.safe")).unwrap();

@@ -6,14 +6,14 @@
 //! This check is only as strong as the ensemble: unlike [`super::analytic`], it is *not* sound
 //! for parameter values between the instances. Reports say so.
 
-use safespec_compiler::policy::{PolicyPrograms, MAX_THETA};
 use super::qp::Linearised;
 use super::{step, Iteration, StepSettings};
 use super::{SearchError, SearchProblem};
+use rayon::prelude::*;
 use safespec_compiler::ensemble::{model_bounds, sampling};
 use safespec_compiler::expr::scalar::{Dual, Scalar};
+use safespec_compiler::policy::{PolicyPrograms, MAX_THETA};
 use safespec_compiler::sim::Simulator;
-use rayon::prelude::*;
 use safespec_lang::ast::Sense;
 use safespec_lang::model::{Model, Verdict};
 

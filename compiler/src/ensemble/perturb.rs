@@ -2,9 +2,9 @@
 //! the simulated data of the safety-function learner come only from a small neighbourhood of
 //! states actually visited, because far simulations are less trustworthy.
 
-use crate::rng::SplitMix64;
 use super::{Ensemble, EnsembleError};
 use crate::expr::Interval;
+use crate::rng::SplitMix64;
 
 /// A perturbed state with the ensemble's verdict for the given action.
 #[derive(Debug, Clone, PartialEq)]

@@ -8,8 +8,8 @@
 //! Everything is deterministic for a seed: Latin designs draw from [`SplitMix64`], Sobol points
 //! get a seeded digital shift (which keeps their stratification).
 
-use crate::rng::SplitMix64;
 use crate::expr::Interval;
+use crate::rng::SplitMix64;
 use safespec_lang::model::Sampling;
 
 /// The largest number of instances an ensemble may have.

@@ -146,9 +146,9 @@ mod tests {
     use super::*;
     use crate::analytic::AnalyticSim;
     use crate::ensemble::model_bounds;
-    use crate::rng::SplitMix64;
     use crate::observe::prune::{consistent_gaussian, prune_with};
     use crate::observe::Observation;
+    use crate::rng::SplitMix64;
     use crate::sim::Simulator;
 
     fn egg() -> safespec_lang::model::Model {

@@ -3,7 +3,6 @@ use crate::real::RealData;
 use safespec_compiler::analytic::AnalyticSim;
 use safespec_lang::model::Model;
 
-
 fn egg() -> Model {
     safespec_lang::check_source(include_str!("../../../specs/egg_curling.safe")).model.unwrap()
 }
@@ -33,8 +32,7 @@ fn loop_on_egg_curling_keeps_training_and_heldout_fn_zero() {
         *r = 0.2;
     }
     let l = Learner::new(&model, &sim, s.extra_starts).unwrap();
-    let op =
-        RealData { points: vec![vec![1.0, 0.1], vec![1.0, 0.2], vec![1.5, 0.3], vec![2.0, 0.5]], trajectory: vec![String::new(); 4] };
+    let op = RealData { points: vec![vec![1.0, 0.1], vec![1.0, 0.2], vec![1.5, 0.3], vec![2.0, 0.5]], trajectory: vec![String::new(); 4] };
     let r = l.run(&op, &s, &mut |_| {}).unwrap();
     assert_eq!(r.iterations.len(), 3);
     for (it, snap) in r.iterations.iter().zip(&r.snapshots) {

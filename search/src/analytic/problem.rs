@@ -228,5 +228,4 @@ impl<'m> AnalyticProblem<'m> {
     pub fn start_actions(&self, theta: &[f64]) -> Result<StateActions, SearchError> {
         self.starts.iter().map(|s| Ok((s.clone(), self.action_at(s, theta)?))).collect()
     }
-
 }

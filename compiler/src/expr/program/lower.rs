@@ -2,7 +2,7 @@
 //! constant pool and one temporary per instruction result; `if`, `&`, `|` and `=>` become
 //! forward jumps so only the taken branch runs.
 
-use super::instr::{valid, BinaryOp, Instr, UnaryOp, flatten};
+use super::instr::{flatten, valid, BinaryOp, Instr, UnaryOp};
 use super::{CompileError, Layout, Program, StateRef};
 use safespec_lang::ast::{BinOp, Span, UnOp};
 use safespec_lang::model::{Expr, ExprKind, Func, Type, Value};
