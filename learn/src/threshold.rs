@@ -22,10 +22,9 @@ pub struct MarginRule {
     pub k: usize,
     /// The margin is `factor · (s_(k) − s_(1))`.
     pub factor: f64,
-    /// Add the leave-one-out scores of the unsafe training points to the tail sample. Measured
-    /// on smooth 2-D boundaries (n = 2000 / 5000, 5 seeds × 3 boundaries, 100k held-out): the
-    /// LOO scores are pessimistic, so precision drops, and FN = 0 held in 28 of 30 runs with
-    /// k = 5 against 30 of 30 for the calibration-only rule with k = 20 — hence off by default.
+    /// Add the leave-one-out scores of the unsafe training points to the tail sample. Off by
+    /// default: the LOO scores are pessimistic and held-out FN = 0 held less often than with the
+    /// calibration-only rule (measurements: `bench/notes/learn.md`).
     pub loo: bool,
 }
 
