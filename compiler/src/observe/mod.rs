@@ -3,7 +3,7 @@
 //! [`parse`] reads observation files (CSV with a header naming the state columns, the action
 //! columns and the next-state columns, e.g. `x,u,x_next`; or JSON: an array of objects with the
 //! same keys, optionally wrapped as `{"observations": [...]}`) with errors located at
-//! `file:line`. [`prune`] narrows the plausible parameter box by each observation; [`noise`] holds
+//! `file:line`. [`mod@prune`] narrows the plausible parameter box by each observation; [`noise`] holds
 //! the noise models (bounded, or Gaussian at a stated confidence) it prunes under.
 
 pub mod generate;

@@ -16,13 +16,13 @@
 //! * True check: *sound* over the whole plausible box, not just the instances — interval
 //!   arithmetic through the rollout (policy, dynamics, unsafe predicates), bisecting the
 //!   parameter box when undecided; undecided at the end counts as unsafe.
-//! * The loop ([`run`]) executes each accepted policy on the "real" system (the parameters'
+//! * The loop ([`run()`]) executes each accepted policy on the "real" system (the parameters'
 //!   `true` values), records the transitions as observations, and prunes the plausible box with
 //!   them, so later steps may be bolder — never bolder than the box allows.
 
 //!
 //! Layout: [`problem`] (the compiled problem and its rollouts), `objective` (objective,
-//! linearised margins and the true check), `sound` (the interval proof), [`run`] (the loop
+//! linearised margins and the true check), `sound` (the interval proof), [`mod@run`] (the loop
 //! with real executions and pruning).
 
 mod objective;
