@@ -10,9 +10,9 @@ use safespec::compiler::artifact::{action_table, cell_box, variables, TableSetti
 use safespec::compiler::ensemble::actions::proven_safe_intervals_over;
 use safespec::compiler::ensemble::{model_bounds, Ensemble};
 use safespec::compiler::expr::Interval;
+use safespec::compiler::sim::Simulator;
 use safespec::learn::data::Labelled;
 use safespec::learn::{train, TrainConfig};
-use safespec::compiler::sim::Simulator;
 use safespec::runtime::artifact::{Artifact, Policy, Provenance, Range, Safety, SpecRef};
 use safespec::runtime::query::Runtime;
 

@@ -104,9 +104,7 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String)> {
 fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String)> {
     let sim = simulator_for(model)?;
     let ens = match &opts.plausible {
-        Some(b) => {
-            safespec_compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(Error::eval)?
-        }
+        Some(b) => safespec_compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(Error::eval)?,
         None => plausible(sim.as_ref(), model, opts.observations.as_deref())?.0,
     };
     if let Some(obs) = &opts.observations {
@@ -197,8 +195,7 @@ fn policy(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) ->
 
 /// Read `{"theta": {"name": value, ...}}` naming exactly the spec's θ.
 pub fn policy_values(path: &str, text: &str, names: &[String]) -> Result<Vec<f64>> {
-    let v: Value =
-        serde_json::from_str(text).map_err(|e| Error::input(format!("{path}:{}:{}: not JSON: {e}", e.line(), e.column())))?;
+    let v: Value = serde_json::from_str(text).map_err(|e| Error::input(format!("{path}:{}:{}: not JSON: {e}", e.line(), e.column())))?;
     let Some(obj) = v.get("theta").and_then(Value::as_object) else {
         return Err(Error::input(format!("{path}: expected an object `{{\"theta\": {{\"name\": value, ...}}}}`")));
     };

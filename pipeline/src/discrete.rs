@@ -147,10 +147,7 @@ fn check_policy(spec: &Spec, which: PolicyInput<'_>, m: &Mdp, props: &[PropertyI
         PolicyInput::Shield => {
             let c = classes::classify(m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
             let Some(best) = classes::recommended(&c) else {
-                return Err(Error::input(format!(
-                    "{}: no shield meets the bound {bound}; there is no shield policy to check",
-                    spec.file
-                )));
+                return Err(Error::input(format!("{}: no shield meets the bound {bound}; there is no shield policy to check", spec.file)));
             };
             let (sub, stranded) = m.restrict(&best.allowed);
             Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub))

@@ -2,8 +2,8 @@
 //! that does not come from a spec's simulator.
 
 use super::io;
-use safespec::learn::{self, KernelChoice, Labelled, LearnError, MarginRule, TrainConfig};
 use safespec::exit;
+use safespec::learn::{self, KernelChoice, Labelled, LearnError, MarginRule, TrainConfig};
 use safespec::runtime::svm::{samples_for_bound_95, zero_event_bound_95, Svm};
 use std::path::PathBuf;
 

@@ -4,9 +4,9 @@
 
 use super::cautious::{self, Failure};
 use super::io;
+use safespec::exit;
 use safespec::learn::algorithm::{Learner, LoopReport, Settings};
 use safespec::learn::{real, svg, LearnError};
-use safespec::exit;
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
