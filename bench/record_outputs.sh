@@ -8,6 +8,7 @@
 #   --quick   skip the slow parts (physics-scene run/learn, search_seeds.sh, traversability.sh)
 #   BINARY    the safespec binary (default: builds and uses target/release/safespec)
 # Compare:   diff -r before/ after/
+# Do not run two recordings at once: they share target/record_outputs_obs.csv.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: bench/record_outputs.sh OUT_DIR [--quick] [BINARY]}
@@ -29,7 +30,7 @@ normalise() {
   sed -E \
     -e 's/\(([0-9]+\.[0-9]+) s\)$/(TIME s)/' \
     -e 's/^(build|property [^:]*): [0-9.]+ ms$/\1: TIME ms/' \
-    -e 's/"(time_s|mean_time_s|fit_seconds|wall_s)": [0-9.eE+-]+/"\1": TIME/g' \
+    -e 's/"(fit_seconds|wall_s)": [0-9.eE+-]+/"\1": TIME/g' \
     -e 's/learn \[ *[0-9.]+ s\]/learn [TIME s]/' \
     -e 's/done in [0-9.]+ s/done in TIME s/' \
     -e "s#$tmp#TMP#g"
@@ -42,7 +43,7 @@ rec() {
   "$@" >"$tmp/stdout" 2>"$tmp/stderr"
   local rc=$?
   {
-    echo "\$ $*" | normalise
+    echo "\$ $*" | sed "s#$bin#safespec#g" | normalise
     echo "exit: $rc"
     echo "--- stdout"
     normalise <"$tmp/stdout"
@@ -97,7 +98,9 @@ for s in $continuous; do
   rec "prune.$s" "$bin" prune "specs/$s.safe" --observations "$tmp/obs.csv" --format json
   rec "search.$s" "$bin" search "specs/$s.safe" --observations "$tmp/obs.csv" --noise 0.01 --seed 3 --format json
   rec "search-text.$s" "$bin" search "specs/$s.safe" --seed 1
-  rec "compile-obs.$s" "$bin" compile "specs/$s.safe" --observations "$tmp/obs.csv" --out "$tmp/$s.obs.artifact.json"
+  # The observation file's path is recorded in the artifact (and so in its hash): use a fixed one.
+  cp "$tmp/obs.csv" target/record_outputs_obs.csv
+  rec "compile-obs.$s" "$bin" compile "specs/$s.safe" --observations target/record_outputs_obs.csv --out "$tmp/$s.obs.artifact.json"
   recfile "compile-obs-out.$s.json" "$tmp/$s.obs.artifact.json"
 done
 for a in egg_curling cliff_grid; do

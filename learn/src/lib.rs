@@ -47,7 +47,6 @@ pub mod error;
 pub mod newton;
 pub mod nystrom;
 pub mod real;
-pub mod svg;
 pub mod threshold;
 
 #[cfg(test)]

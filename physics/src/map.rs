@@ -1,7 +1,7 @@
 //! The ground-truth safety map of a one-state, one-action physics spec: every (state, action)
 //! cell of a grid simulated for every ensemble instance (or for the true parameter values),
-//! with the combined verdict, the reason of an unsafe verdict and the margins; rendered as CSV,
-//! JSON or SVG.
+//! with the combined verdict, the reason of an unsafe verdict and the margins; rendered as CSV
+//! or JSON (the SVG picture is `safespec_pipeline::svg::safety_map`).
 
 use crate::batch::par_map;
 use crate::instances;
@@ -264,77 +264,6 @@ impl Map {
         }
         s
     }
-
-    /// SVG: the action on the x axis, the state upwards, one rectangle per cell coloured by
-    /// verdict and reason, with a legend.
-    pub fn to_svg(&self) -> String {
-        let (cw, ch) = (6.0, 6.0);
-        let (na, ns) = (self.action_values.len(), self.state_values.len());
-        let (left, top, bottom, legend) = (60.0, 34.0, 50.0, 190.0);
-        let (pw, ph) = (na as f64 * cw, ns as f64 * ch);
-        let (w, h) = (left + pw + legend, top + ph + bottom);
-        let mut s = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-        );
-        let _ = writeln!(s, "<text x=\"{left}\" y=\"20\" font-size=\"13\">{}</text>", esc(&self.title));
-        for (i, row) in self.cells.iter().enumerate() {
-            for (j, c) in row.iter().enumerate() {
-                let x = left + j as f64 * cw;
-                let y = top + ph - (i + 1) as f64 * ch;
-                let _ = writeln!(
-                    s,
-                    "<rect x=\"{x}\" y=\"{y}\" width=\"{cw}\" height=\"{ch}\" fill=\"{}\"/>",
-                    colour(c.reason.as_deref(), c.safe)
-                );
-            }
-        }
-        let _ = writeln!(s, "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>");
-        let fmt = |v: Option<&f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-        let (ybot, xmid) = (top + ph, left + pw / 2.0);
-        let _ = writeln!(s, "<text x=\"{left}\" y=\"{}\">{}</text>", ybot + 14.0, fmt(self.action_values.first()));
-        let _ =
-            writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left + pw, ybot + 14.0, fmt(self.action_values.last()));
-        let _ = writeln!(s, "<text x=\"{xmid}\" y=\"{}\" text-anchor=\"middle\">{} (action)</text>", ybot + 32.0, esc(&self.action));
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{ybot}\" text-anchor=\"end\">{}</text>", left - 4.0, fmt(self.state_values.first()));
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left - 4.0, top + 10.0, fmt(self.state_values.last()));
-        let _ = writeln!(
-            s,
-            "<text x=\"14\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 14 {})\">{} (state)</text>",
-            top + ph / 2.0,
-            top + ph / 2.0,
-            esc(&self.state)
-        );
-        let mut entries = vec![("safe".to_string(), colour(None, true))];
-        for r in self.reasons().keys() {
-            entries.push((r.clone(), colour(Some(r), false)));
-        }
-        for (k, (label, col)) in entries.iter().enumerate() {
-            let y = top + k as f64 * 18.0;
-            let x = left + pw + 12.0;
-            let _ = writeln!(s, "<rect x=\"{x}\" y=\"{y}\" width=\"12\" height=\"12\" fill=\"{col}\"/>");
-            let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">{}</text>", x + 18.0, y + 10.0, esc(label));
-        }
-        s.push_str("</svg>\n");
-        s
-    }
-}
-
-fn colour(reason: Option<&str>, safe: bool) -> &'static str {
-    if safe {
-        return "#4caf50";
-    }
-    match reason {
-        Some("flipped") => "#7b1fa2",
-        Some("off_target") => "#1976d2",
-        Some(r) if r.ends_with("camera") => "#e53935",
-        Some(r) if r.ends_with("laser_scanner") => "#fb8c00",
-        Some(r) if r.ends_with("antenna") => "#fdd835",
-        _ => "#9e9e9e",
-    }
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
 #[cfg(test)]
@@ -391,8 +320,6 @@ mod tests {
         assert_eq!(v["safe"][0][2], false);
         assert_eq!(v["reason"][0][2], "flipped");
         assert!(v["reason"][0][0].is_null());
-        let svg = m.to_svg();
-        assert_eq!(svg.matches("<rect x=").count(), 6 + 1 + 2, "cells, frame, legend");
     }
 
     #[test]

@@ -76,6 +76,37 @@ pub enum Error {
     #[error("{0}")]
     #[diagnostic(code(safespec::E0507))]
     Input(String),
+    /// A PRISM model could not be parsed or translated; the place is in the PRISM file.
+    #[error("{file}:{line}:{column}: error: {message}")]
+    #[diagnostic(code(safespec::E0508), help("safespec imports PRISM DTMCs and MDPs; check the construct at this place"))]
+    Prism {
+        /// The PRISM file.
+        file: String,
+        /// Line (1-based).
+        line: usize,
+        /// Column (1-based).
+        column: usize,
+        /// What went wrong.
+        message: String,
+    },
+    /// A PRISM model translated into a spec that does not check (an unsupported construct);
+    /// the diagnostics are located in the translated text.
+    #[error("{}: error: {}:", .0.file, .0.what)]
+    #[diagnostic(code(safespec::E0509))]
+    Imported(Box<ImportErrors>),
+}
+
+/// A translated PRISM model whose spec text does not check.
+#[derive(Debug, Clone)]
+pub struct ImportErrors {
+    /// The PRISM file.
+    pub file: String,
+    /// What failed, e.g. `the imported spec does not check (unsupported construct?)`.
+    pub what: &'static str,
+    /// The translated spec text.
+    pub text: String,
+    /// Its diagnostics.
+    pub diagnostics: Vec<SpecDiagnostic>,
 }
 
 /// `file:line:col` or `file`.

@@ -1,16 +1,11 @@
 //! What the subcommands share: the one failure type and its path to exit codes, loading a spec
-//! with its warnings printed, and the pipeline's cautious-ensemble helpers with CLI errors.
+//! with its warnings printed, and the output format.
 
 use super::io;
 use safespec::exit;
-use safespec::lang::model::Model;
 use safespec::render::{self, ErrorFormat};
-use safespec_compiler::ensemble::Ensemble;
-use safespec_compiler::observe::{Observation, Pruned};
-use safespec_compiler::sim::Simulator;
-pub use safespec_pipeline::ensemble::{action_box, prune_method};
 pub use safespec_pipeline::io::to_json;
-pub use safespec_pipeline::names::{box_text, named, named_box, named_text, verdict_name};
+pub use safespec_pipeline::names::{box_text, named_text};
 use safespec_pipeline::{Error, Spec};
 
 /// Output format of the data written to stdout.
@@ -59,8 +54,13 @@ impl Failure {
                 io::stderr(&render::render(&s.diagnostics, &s.file, &s.source, ErrorFormat::Human, io::stderr_is_tty()));
                 exit::INVALID
             }
-            Failure::Error(e @ Error::Build { .. }) => {
+            Failure::Error(e @ (Error::Build { .. } | Error::Prism { .. })) => {
                 io::stderr(&format!("{e}\n"));
+                exit::INVALID
+            }
+            Failure::Error(Error::Imported(x)) => {
+                io::stderr(&format!("{}: error: {}:\n", x.file, x.what));
+                io::stderr(&render::render(&x.diagnostics, "<imported>", &x.text, ErrorFormat::Human, false));
                 exit::INVALID
             }
             Failure::Error(e) => {
@@ -80,46 +80,20 @@ pub fn load(file: &str) -> Result<Spec, Failure> {
     Ok(spec)
 }
 
-/// Read and check a spec; only continuous specs are accepted.
-pub fn load_spec(file: &str) -> Result<Model, Failure> {
-    let spec = load(file).map_err(|f| match f {
+/// Read and check a spec of any kind, an unreadable file reported as the checker does.
+pub fn load_any(file: &str) -> Result<Spec, Failure> {
+    load(file).map_err(|f| match f {
         Failure::Error(Error::Read { message, .. }) => {
             io::stderr(&render::file_error(file, &message, ErrorFormat::Human));
             Failure::Reported(exit::INVALID)
         }
         other => other,
-    })?;
+    })
+}
+
+/// Read and check a spec; only continuous specs are accepted.
+pub fn load_continuous(file: &str) -> Result<Spec, Failure> {
+    let spec = load_any(file)?;
     spec.require_continuous()?;
-    Ok(spec.model)
-}
-
-/// The simulator of a continuous model.
-pub fn simulator_for(model: &Model) -> Result<Box<dyn Simulator>, Failure> {
-    Ok(safespec_pipeline::simulator::simulator_for(model)?)
-}
-
-/// The state given by `--state` (unlisted variables take their `init` value).
-pub fn state_vector(model: &Model, args: &[String]) -> Result<Vec<f64>, Failure> {
-    Ok(safespec_pipeline::ensemble::state_vector(model, args)?)
-}
-
-/// The action given by `--action`; every action variable must be listed.
-pub fn action_vector(model: &Model, sim: &dyn Simulator, args: &[String]) -> Result<Vec<f64>, Failure> {
-    Ok(safespec_pipeline::ensemble::action_vector(model, sim, args)?)
-}
-
-/// Read an observation file for `sim`'s variables.
-pub fn load_observations(path: &str, sim: &dyn Simulator) -> Result<Vec<Observation>, Failure> {
-    Ok(safespec_pipeline::ensemble::load_observations(path, sim)?)
-}
-
-/// The plausible ensemble: the declared one, or pruned by the observations in `obs_file`.
-pub fn plausible<'a>(sim: &'a dyn Simulator, model: &Model, obs_file: Option<&str>) -> Result<(Ensemble<'a>, Option<Pruned>), Failure> {
-    Ok(safespec_pipeline::ensemble::plausible(sim, model, obs_file)?)
-}
-
-/// The model's state, action and parameter names, in model order.
-pub fn var_names(model: &Model) -> (Vec<String>, Vec<String>, Vec<String>) {
-    let n = safespec_pipeline::names::VarNames::of(model);
-    (n.states, n.actions, n.params)
+    Ok(spec)
 }

@@ -1,10 +1,12 @@
 //! `safespec classifier train|eval`: the Neyman-Pearson safety classifier on labelled CSV data
 //! that does not come from a spec's simulator.
 
+use super::cautious::Failure;
 use super::io;
-use safespec::learn::{self, KernelChoice, Labelled, LearnError, MarginRule, TrainConfig};
 use safespec::exit;
-use safespec::runtime::svm::{samples_for_bound_95, zero_event_bound_95, Svm};
+use safespec::learn::{KernelChoice, MarginRule, TrainConfig};
+use safespec::runtime::svm::zero_event_bound_95;
+use safespec_pipeline::classifier;
 use std::path::PathBuf;
 
 /// Arguments of `classifier`.
@@ -120,39 +122,18 @@ pub struct EvalArgs {
 
 /// Run a `classifier` subcommand.
 pub fn run(args: &Args) -> u8 {
-    let result = match &args.command {
+    Failure::exit_code(match &args.command {
         Sub::Train(a) => train(a),
         Sub::Eval(a) => eval(a),
-    };
-    match result {
-        Ok(code) => code,
-        Err(msg) => {
-            io::stderr(&format!("error: {msg}\n"));
-            exit::INVALID
-        }
-    }
+    })
 }
 
-fn load_data(path: &str) -> Result<Labelled, String> {
-    let text = io::read_text(path)?;
-    Labelled::from_csv(&text).map_err(|e| locate(path, &Labelled::default(), e))
+/// One compact JSON line with sorted keys.
+fn json_line<T: serde::Serialize>(v: &T) -> String {
+    format!("{}\n", serde_json::to_value(v).map(|v| v.to_string()).unwrap_or_default())
 }
 
-/// `file:line: message` for errors that point at rows.
-fn locate(path: &str, data: &Labelled, e: LearnError) -> String {
-    let line = |i: usize| data.line_of(i).map(|l| l.to_string()).unwrap_or_else(|| format!("point {i}"));
-    match e {
-        LearnError::Csv { line, message } => format!("{path}:{line}: {message}"),
-        LearnError::Conflict { first, second } => {
-            format!("{path}:{}: same features as line {} but the other label", line(second), line(first))
-        }
-        LearnError::NonFinite { row, feature, value } => format!("{path}:{}: feature `{feature}` is {value}", line(row)),
-        other => format!("{path}: {other}"),
-    }
-}
-
-fn train(a: &TrainArgs) -> Result<u8, String> {
-    let data = load_data(&a.data)?;
+fn train(a: &TrainArgs) -> Result<u8, Failure> {
     let cfg = TrainConfig {
         kernel: match a.kernel {
             KernelArg::Rbf => KernelChoice::Rbf(a.gamma),
@@ -168,36 +149,24 @@ fn train(a: &TrainArgs) -> Result<u8, String> {
         margin: MarginRule { k: a.margin_k, factor: a.margin_factor, loo: a.loo },
         ..TrainConfig::default()
     };
-    let trained = learn::train(&data, &cfg).map_err(|e| locate(&a.data, &data, e))?;
-    io::write_atomic(&a.out, trained.model.to_json().as_bytes())?;
-    let r = &trained.report;
-    let cal = &trained.model.file().calibration;
+    let fit = classifier::train(&a.data, &cfg, &a.out.display().to_string())?;
+    safespec_pipeline::io::write_atomic(&a.out, fit.model.to_json().as_bytes())?;
+    let (sm, r) = (&fit.summary, &fit.summary.report);
     match a.format {
-        Format::Json => {
-            let v = serde_json::json!({
-                "out": a.out.display().to_string(),
-                "report": r,
-                "fit_seconds": r.fit_seconds,
-                "threshold": trained.model.threshold(),
-                "margin": cal.margin,
-                "n_calibration_unsafe": cal.n_calibration_unsafe,
-                "calibration_fn_rate_bound_95": cal.fn_rate_bound_95,
-            });
-            io::stdout(&format!("{v}\n"));
-        }
+        Format::Json => io::stdout(&json_line(sm)),
         Format::Text => {
-            let bound = cal.fn_rate_bound_95.map(|b| format!("{b:.4}")).unwrap_or_else(|| "none (no calibration split)".into());
+            let bound = sm.calibration_fn_rate_bound_95.map(|b| format!("{b:.4}")).unwrap_or_else(|| "none (no calibration split)".into());
             io::stdout(&format!(
                 "wrote {}\n  train {} points, calibration {} ({} unsafe)\n  centres {}, support vectors {}, fit {:.3} s\n  threshold {:.6} (margin {:.6}); training FN {}\n  95% FN-rate bound from calibration: {bound}\n",
                 a.out.display(),
                 r.n_train,
                 r.n_calibration,
-                cal.n_calibration_unsafe,
+                sm.n_calibration_unsafe,
                 r.n_centres,
                 r.n_support,
                 r.fit_seconds,
-                trained.model.threshold(),
-                cal.margin,
+                sm.threshold,
+                sm.margin,
                 r.train_fn,
             ));
         }
@@ -205,53 +174,23 @@ fn train(a: &TrainArgs) -> Result<u8, String> {
     Ok(exit::OK)
 }
 
-fn eval(a: &EvalArgs) -> Result<u8, String> {
-    let text = io::read_text(&a.model)?;
-    let model = Svm::from_json(&text).map_err(|e| format!("{}: {e}", a.model))?;
-    let data = load_data(&a.data)?;
-    let ev = learn::evaluate(&model, &data).map_err(|e| locate(&a.data, &data, e))?;
-    let f = model.file();
-    let needed = match a.fn_bound {
-        Some(b) => Some(samples_for_bound_95(b).ok_or_else(|| format!("--fn-bound {b} must be in (0, 1)"))?),
-        None => None,
-    };
+fn eval(a: &EvalArgs) -> Result<u8, Failure> {
+    let out = classifier::eval(&a.model, &a.data, a.fn_bound)?;
+    let (r, ev) = (&out.report, &out.evaluation);
     match a.format {
-        Format::Json => {
-            let v = serde_json::json!({
-                "fn": ev.fn_, "fp": ev.fp, "tp": ev.tp, "tn": ev.tn,
-                "accuracy": ev.accuracy, "precision": ev.precision,
-                "n": ev.n, "n_unsafe": ev.n_unsafe,
-                "n_support": f.training.n_support, "n_centres": f.centres.len(),
-                // The model file holds no timing (determinism); `classifier train` reports it.
-                "fit_seconds": serde_json::Value::Null,
-                "certificate": {
-                    "heldout_fn_rate_bound_95": ev.fn_rate_bound_95,
-                    "calibration_fn_rate_bound_95": f.calibration.fn_rate_bound_95,
-                    "n_calibration_unsafe": f.calibration.n_calibration_unsafe,
-                    "requested_bound": a.fn_bound,
-                    "unsafe_samples_needed": needed,
-                },
-            });
-            io::stdout(&format!("{v}\n"));
-        }
+        Format::Json => io::stdout(&json_line(r)),
         Format::Text => {
             let prec = ev.precision.map(|p| format!("{p:.4}")).unwrap_or_else(|| "undefined (nothing classified unsafe)".into());
             let mut s = format!(
                 "fn {}  fp {}  tp {}  tn {}\naccuracy {:.4}  precision {prec}\nsupport vectors {}, centres {} (fit time: see `classifier train`)\n",
-                ev.fn_,
-                ev.fp,
-                ev.tp,
-                ev.tn,
-                ev.accuracy,
-                f.training.n_support,
-                f.centres.len(),
+                ev.fn_, ev.fp, ev.tp, ev.tn, ev.accuracy, r.n_support, r.n_centres,
             );
             match ev.fn_rate_bound_95 {
                 Some(b) => s.push_str(&format!("0 FN among {} unsafe points: FN rate ≤ {b:.3e} (95 %, one-sided)\n", ev.n_unsafe)),
                 None if ev.fn_ > 0 => s.push_str(&format!("{} unsafe points classified safe\n", ev.fn_)),
                 None => s.push_str("no unsafe points: no FN-rate certificate\n"),
             }
-            if let (Some(b), Some(n)) = (a.fn_bound, needed) {
+            if let (Some(b), Some(n)) = (a.fn_bound, r.certificate.unsafe_samples_needed) {
                 s.push_str(&format!(
                     "a bound of {b} needs {n} unsafe samples with 0 FN (this set gives {:.3e})\n",
                     zero_event_bound_95(ev.n_unsafe)

@@ -4,10 +4,9 @@
 
 use super::cautious::{self, Failure};
 use super::io;
-use safespec::learn::algorithm::{Learner, LoopReport, Settings};
-use safespec::learn::{real, svg, LearnError};
 use safespec::exit;
-use serde_json::{json, Value};
+use safespec::learn::algorithm::LoopReport;
+use safespec_pipeline::learn::{learn, LearnOptions};
 use std::path::PathBuf;
 
 /// Output formats.
@@ -109,127 +108,39 @@ pub fn run(a: &Args) -> u8 {
 }
 
 fn go(a: &Args) -> Result<u8, Failure> {
-    let model = cautious::load_spec(&a.spec)?;
-    let sim = cautious::simulator_for(&model)?;
-    let mut settings = Settings::from_model(&model, a.iterations, a.seed).map_err(|e| Failure::invalid(format!("{}: {e}", a.spec)))?;
-    if let Some(g) = a.grid {
-        settings.grid = g;
-    }
-    if let Some(c) = a.candidates {
-        settings.candidates = c;
-    }
-    if let Some(p) = a.perturb {
-        settings.perturb_count = p;
-    }
-    if let Some(s) = a.sweep_points {
-        settings.sweep_points = s;
-    }
-    if let Some(f) = a.falsify {
-        settings.falsify_budget = f;
-    }
-    settings.initial_sim = !a.no_initial_sim;
-    if a.scaling == Scaling::Data {
-        settings.train.scaling = None;
-    }
-    if let Some(g) = a.gamma {
-        settings.train.kernel = safespec::learn::KernelChoice::Rbf(Some(g));
-    }
-    if let Some(c) = a.calibration {
-        settings.train.calibration = c;
-    }
-    if let Some(k) = a.margin_k {
-        settings.train.margin.k = k;
-    }
-    if let Some(f) = a.margin_factor {
-        settings.train.margin.factor = f;
-    }
-    let names = safespec::learn::algorithm::feature_names(&model);
-    for item in a.radius.iter().flat_map(|r| r.split(',')) {
-        let (n, v) = item.split_once('=').ok_or_else(|| Failure::invalid(format!("--radius `{item}`: expected NAME=VALUE")))?;
-        let k = names
-            .iter()
-            .position(|x| x == n.trim())
-            .ok_or_else(|| Failure::invalid(format!("--radius: unknown variable `{}` (the spec's: {})", n.trim(), names.join(", "))))?;
-        let v: f64 = v
-            .trim()
-            .parse()
-            .ok()
-            .filter(|v: &f64| v.is_finite() && *v >= 0.0)
-            .ok_or_else(|| Failure::invalid(format!("--radius `{item}`: the value must be a finite number ≥ 0")))?;
-        if let Some(slot) = settings.radius.get_mut(k) {
-            *slot = v;
-        }
-    }
-    let learner = Learner::new(&model, sim.as_ref(), settings.extra_starts).map_err(|e| Failure::invalid(format!("{}: {e}", a.spec)))?;
-    let text = io::read_text(&a.real).map_err(Failure::invalid)?;
-    let (lo, hi) = learner.feature_box();
-    let operator = real::parse(&text, learner.features(), lo, hi).map_err(|e| match e {
-        LearnError::Csv { line, message } => Failure::invalid(format!("{}:{line}: {message}", a.real)),
-        other => Failure::invalid(format!("{}: {other}", a.real)),
-    })?;
+    let spec = cautious::load_continuous(&a.spec)?;
+    let opts = LearnOptions {
+        iterations: a.iterations,
+        seed: a.seed,
+        grid: a.grid,
+        candidates: a.candidates,
+        perturb: a.perturb,
+        sweep_points: a.sweep_points,
+        falsify: a.falsify,
+        radius: a.radius.clone(),
+        data_scaling: a.scaling == Scaling::Data,
+        gamma: a.gamma,
+        calibration: a.calibration,
+        margin_k: a.margin_k,
+        margin_factor: a.margin_factor,
+        initial_sim: !a.no_initial_sim,
+    };
     let start = std::time::Instant::now();
     let mut progress = |line: &str| io::stderr(&format!("learn [{:>6.1} s] {line}\n", start.elapsed().as_secs_f64()));
-    let report = learner.run(&operator, &settings, &mut progress).map_err(|e| Failure::invalid(e.to_string()))?;
+    let learned = learn(&spec, &a.real, &opts, &mut progress)?;
     if let Some(path) = &a.svg {
-        let picture = svg::render(&report).map_err(|e| Failure::invalid(e.to_string()))?;
-        io::write_atomic(path, picture.as_bytes()).map_err(Failure::invalid)?;
+        let picture = safespec_pipeline::svg::learning::render(&learned.raw)?;
+        safespec_pipeline::io::write_atomic(path, picture.as_bytes())?;
     }
-    if let (Some(path), Some(m)) = (&a.out, report.final_model()) {
-        io::write_atomic(path, m.to_json().as_bytes()).map_err(Failure::invalid)?;
+    if let (Some(path), Some(m)) = (&a.out, learned.raw.final_model()) {
+        safespec_pipeline::io::write_atomic(path, m.to_json().as_bytes())?;
     }
     io::stderr(&format!("learn: done in {:.1} s\n", start.elapsed().as_secs_f64()));
     match a.format {
-        Format::Json => io::stdout(&cautious::to_json(&to_json(&model.name, &report, &settings))),
-        Format::Text => io::stdout(&text_report(&report)),
+        Format::Json => io::stdout(&cautious::to_json(&learned.report)),
+        Format::Text => io::stdout(&text_report(&learned.raw)),
     }
-    let violated = report.iterations.iter().any(|it| it.heldout.fn_ > 0 || it.policy.as_ref().is_some_and(|p| p.real_violations > 0));
-    Ok(if violated { exit::VIOLATED } else { exit::OK })
-}
-
-fn to_json(spec: &str, r: &LoopReport, s: &Settings) -> Value {
-    let iterations: Vec<Value> = r
-        .iterations
-        .iter()
-        .map(|it| {
-            let e = &it.heldout;
-            json!({
-                "iteration": it.iteration,
-                "fn": e.fn_, "fp": e.fp, "tp": e.tp, "tn": e.tn,
-                "accuracy": e.accuracy, "precision": e.precision,
-                "heldout_fn_rate_bound_95": e.fn_rate_bound_95,
-                "n_train": it.n_train, "n_support": it.n_support, "n_centres": it.n_centres,
-                "x_real": it.sizes.real,
-                "x_sim_safe": it.sizes.sim_safe, "x_sim_unsafe": it.sizes.sim_unsafe,
-                "pruned_safe": it.sizes.pruned_safe, "pruned_unsafe": it.sizes.pruned_unsafe,
-                "falsified": it.falsified, "falsified_total": it.falsified_total,
-                "train_fn": it.train_fn, "threshold": it.threshold,
-                "simulations": it.simulations,
-                "policy": it.policy.as_ref().map(|p| json!({
-                    "theta": cautious::named(&p.theta.iter().map(|t| t.0.clone()).collect::<Vec<_>>(), &p.theta.iter().map(|t| t.1).collect::<Vec<_>>()),
-                    "objective": p.objective, "reach": p.reach,
-                    "visited": p.visited.len(), "real_violations": p.real_violations,
-                })),
-            })
-        })
-        .collect();
-    let last = r.iterations.last();
-    json!({
-        "spec": spec,
-        "features": r.features,
-        "drive": r.mode,
-        "seed": s.seed,
-        "settings": {
-            "iterations": s.iterations, "candidates": s.candidates, "perturb": s.perturb_count,
-            "radius": cautious::named(&r.features, &s.radius), "exclusion_radius": s.exclusion_radius,
-            "sweep_points": s.sweep_points, "horizon": s.horizon, "falsify": s.falsify_budget,
-            "falsify_rounds": s.falsify_rounds, "initial_sim": s.initial_sim,
-        },
-        "heldout": { "grid": s.grid, "n": r.heldout.len(), "n_unsafe": r.heldout.n_unsafe() },
-        "iterations": iterations,
-        "final": last.map(|it| json!({
-            "fn": it.heldout.fn_, "accuracy": it.heldout.accuracy, "precision": it.heldout.precision,
-        })),
-    })
+    Ok(if learned.violated() { exit::VIOLATED } else { exit::OK })
 }
 
 fn text_report(r: &LoopReport) -> String {

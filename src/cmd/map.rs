@@ -1,12 +1,11 @@
 //! `safespec map SPEC`: the ground-truth safety map of a physics-scene spec over a
 //! (state, action) grid, with the ensemble or with the true parameter values.
 
+use super::cautious::Failure;
 use super::io;
 use safespec::exit;
-use safespec::lang;
 use safespec::render::{self, ErrorFormat};
-use safespec_physics::batch::with_threads;
-use safespec_physics::map::{self, Mode};
+use safespec_pipeline::{Error, Spec};
 use std::path::PathBuf;
 
 /// What `map` prints on stdout.
@@ -66,49 +65,37 @@ fn parse_grid(s: &str) -> Result<(usize, usize), String> {
 
 /// Compute the map; exit 0 when it was computed, 2 on invalid input.
 pub fn run(args: &Args) -> u8 {
-    let fail = |msg: &str| {
-        io::stderr(&format!("error: {msg}\n"));
-        exit::INVALID
-    };
-    let src = match io::read_text(&args.spec) {
-        Ok(s) => s,
-        Err(msg) => {
-            io::stderr(&render::file_error(&args.spec, &msg, args.error_format));
-            return exit::INVALID;
+    Failure::exit_code(go(args))
+}
+
+fn go(args: &Args) -> Result<u8, Failure> {
+    let tty = io::stderr_is_tty();
+    let spec = match Spec::load(&args.spec) {
+        Ok(spec) => spec,
+        Err(Error::Read { message, .. }) => {
+            io::stderr(&render::file_error(&args.spec, &message, args.error_format));
+            return Err(Failure::Reported(exit::INVALID));
         }
+        Err(Error::Spec(s)) => {
+            io::stderr(&render::render(&s.diagnostics, &args.spec, &s.source, args.error_format, tty));
+            return Err(Failure::Reported(exit::INVALID));
+        }
+        Err(e) => return Err(e.into()),
     };
-    let checked = lang::check_source(&src);
-    if !checked.diagnostics.is_empty() {
-        io::stderr(&render::render(&checked.diagnostics, &args.spec, &src, args.error_format, io::stderr_is_tty()));
+    if !spec.warnings.is_empty() {
+        io::stderr(&render::render(&spec.warnings, &args.spec, &spec.source, args.error_format, tty));
     }
-    let has_errors = checked.has_errors();
-    let Some(model) = checked.model.filter(|_| !has_errors) else {
-        return exit::INVALID;
-    };
-    let mode = if args.use_true { Mode::True } else { Mode::Ensemble };
-    let (ns, na) = args.grid;
-    let result = match with_threads(args.threads, || map::compute(&model, ns, na, mode)) {
-        Ok(r) => r,
-        Err(msg) => return fail(&msg),
-    };
-    let m = match result {
-        Ok(m) => m,
-        Err(e) => return fail(&format!("{}: {e}", args.spec)),
-    };
+    let m = safespec_pipeline::map::safety_map(&spec, args.grid, args.use_true, args.threads)?;
     if let Some(path) = &args.out {
-        if let Err(msg) = io::write_atomic(path, m.to_csv().as_bytes()) {
-            return fail(&msg);
-        }
+        safespec_pipeline::io::write_atomic(path, m.to_csv().as_bytes())?;
     }
     if let Some(path) = &args.svg {
-        if let Err(msg) = io::write_atomic(path, m.to_svg().as_bytes()) {
-            return fail(&msg);
-        }
+        safespec_pipeline::io::write_atomic(path, safespec_pipeline::svg::safety_map::render(&m).as_bytes())?;
     }
     match args.format {
         Format::Text => io::stdout(&m.summary()),
         Format::Csv => io::stdout(&m.to_csv()),
         Format::Json => io::stdout(&m.to_json()),
     }
-    exit::OK
+    Ok(exit::OK)
 }

@@ -3,9 +3,7 @@
 
 use super::cautious::{self, Failure, Format};
 use super::io;
-use safespec::compiler::ensemble::model_bounds;
 use safespec::exit;
-use serde_json::json;
 use std::fmt::Write as _;
 
 /// Arguments of `prune`.
@@ -29,33 +27,20 @@ pub fn run(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
-    let model = cautious::load_spec(&args.spec)?;
-    let sim = cautious::simulator_for(&model)?;
-    let sim = sim.as_ref();
-    let (ens, pruned) = cautious::plausible(sim, &model, Some(&args.observations))?;
-    let pn = sim.param_names();
-    let declared = model_bounds(&model);
-    let observations = pruned.as_ref().map_or(0, |p| p.observations);
-    let out = match args.format {
-        Format::Json => cautious::to_json(&json!({
-            "spec": model.name,
-            "observations": observations,
-            "method": cautious::prune_method(pruned.as_ref()),
-            "plausible_instances": ens.instances.len(),
-            "bounds": cautious::named_box(pn, &ens.bounds),
-            "declared": cautious::named_box(pn, &declared),
-            "observation_noise": model.ensemble.observation_noise,
-        })),
+    let spec = cautious::load_continuous(&args.spec)?;
+    let out = safespec_pipeline::cautious::prune(&spec, &args.observations)?;
+    let r = &out.report;
+    io::stdout(&match args.format {
+        Format::Json => cautious::to_json(r),
         Format::Human => {
             let mut s = String::new();
-            let _ = writeln!(s, "observations: {observations} (noise {})", model.ensemble.observation_noise);
-            let _ = writeln!(s, "plausible instances: {}", ens.instances.len());
-            for ((n, b), d) in pn.iter().zip(&ens.bounds).zip(&declared) {
+            let _ = writeln!(s, "observations: {} (noise {})", r.observations, r.observation_noise);
+            let _ = writeln!(s, "plausible instances: {}", r.plausible_instances);
+            for ((n, b), d) in out.params.iter().zip(&out.bounds).zip(&out.declared) {
                 let _ = writeln!(s, "  {n} in [{}, {}] (declared [{}, {}])", b.lo, b.hi, d.lo, d.hi);
             }
             s
         }
-    };
-    io::stdout(&out);
+    });
     Ok(exit::OK)
 }

@@ -7,7 +7,6 @@
 
 use super::cautious::{self, Failure};
 use super::io;
-use safespec::compiler::observe::generate;
 use safespec::exit;
 use std::path::Path;
 
@@ -38,27 +37,14 @@ pub fn run(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
-    let model = cautious::load_spec(&args.spec)?;
-    let sim = cautious::simulator_for(&model)?;
-    let sim = sim.as_ref();
-    let declared = model.ensemble.observation_noise;
-    let sigma = args.noise.unwrap_or(declared);
-    if !(sigma.is_finite() && sigma >= 0.0) {
-        return Err(Failure::invalid(format!("--noise {sigma}: expected a finite value ≥ 0")));
-    }
-    if sigma > declared {
-        io::stderr(&format!(
-            "warning: --noise {sigma} exceeds the spec's observation_noise {declared}: the data may contradict the true parameters\n"
-        ));
-    }
-    let seed = args.seed.unwrap_or(model.ensemble.seed);
-    let obs = generate::generate(sim, &model, args.count, seed, sigma).map_err(|e| Failure::invalid(e.to_string()))?;
-    let csv = generate::to_csv(sim, &obs);
+    let spec = cautious::load_continuous(&args.spec)?;
+    let mut warn = |w: &str| io::stderr(&format!("warning: {w}\n"));
+    let sample = safespec_pipeline::cautious::sample_observations(&spec, args.count, args.seed, args.noise, &mut warn)?;
     if args.out == "-" {
-        io::stdout(&csv);
+        io::stdout(&sample.csv);
     } else {
-        io::write_atomic(Path::new(&args.out), csv.as_bytes()).map_err(Failure::invalid)?;
-        io::stderr(&format!("wrote {} observations to {}\n", obs.len(), args.out));
+        safespec_pipeline::io::write_atomic(Path::new(&args.out), sample.csv.as_bytes())?;
+        io::stderr(&format!("wrote {} observations to {}\n", sample.count, args.out));
     }
     Ok(exit::OK)
 }

@@ -1,11 +1,10 @@
 //! `safespec simulate SPEC --state x=1 --action u=0.5`: one step of every plausible instance and
 //! the ensemble's verdict.
 
-use super::cautious::{self, Failure, Format};
+use super::cautious::{self, box_text, named_text, Failure, Format};
 use super::io;
-use safespec::compiler::ensemble::sound::SoundVerdict;
 use safespec::exit;
-use serde_json::{json, Value};
+use safespec_pipeline::cautious::{simulate, Simulation};
 use std::fmt::Write as _;
 
 /// Arguments of `simulate`.
@@ -33,95 +32,46 @@ pub fn run(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
-    let model = cautious::load_spec(&args.spec)?;
-    let sim = cautious::simulator_for(&model)?;
-    let sim = sim.as_ref();
-    let state = cautious::state_vector(&model, &args.state)?;
-    let action = cautious::action_vector(&model, sim, &args.action)?;
-    let (ens, pruned) = cautious::plausible(sim, &model, args.observations.as_deref())?;
-    let judgement = ens.judge(&state, &action).map_err(|e| Failure::invalid(e.to_string()))?;
-    let outcomes = ens.outcomes(&state, &action);
-    let (sn, an, pn) = (sim.state_names(), sim.action_names(), sim.param_names());
-    let mode = cautious::verdict_name(judgement.mode);
-    let witness = match &judgement.sound {
-        Some(SoundVerdict::Unsafe { params, everywhere, .. }) => {
-            Some((params.clone(), if *everywhere { "proven unsafe on a parameter sub-box" } else { "simulated unsafe" }))
-        }
-        _ => None,
-    };
-    let undecided = match &judgement.sound {
-        Some(SoundVerdict::Unknown { params }) => Some(params.clone()),
-        _ => None,
-    };
-    let out = match args.format {
-        Format::Json => {
-            let instances: Vec<Value> = ens
-                .instances
-                .iter()
-                .zip(&outcomes)
-                .map(|(p, o)| match o {
-                    Ok(o) => json!({
-                        "params": cautious::named(pn, p),
-                        "next": cautious::named(sn, &o.next),
-                        "reward": o.reward,
-                        "safe": o.is_safe(),
-                        "violation": o.violation,
-                        "margin": o.margin,
-                    }),
-                    Err(e) => json!({ "params": cautious::named(pn, p), "safe": false, "error": e.to_string() }),
-                })
-                .collect();
-            cautious::to_json(&json!({
-                "spec": model.name,
-                "state": cautious::named(sn, &state),
-                "action": cautious::named(an, &action),
-                "verdict": {
-                    "safe": judgement.safe,
-                    "mode": mode,
-                    "safe_instances": judgement.safe_instances,
-                    "instances": judgement.instances,
-                    "witness": witness.as_ref().map(|(p, why)| json!({ "params": cautious::named(pn, p), "reason": why })),
-                    "undecided_box": undecided.as_ref().map(|b| cautious::named_box(pn, b)),
-                },
-                "plausible_box": cautious::named_box(pn, &ens.bounds),
-                "pruning": cautious::prune_method(pruned.as_ref()),
-                "observations": pruned.as_ref().map_or(0, |p| p.observations),
-                "plausible_instances": ens.instances.len(),
-                "outcomes": instances,
-            }))
-        }
-        Format::Human => {
-            let mut s = String::new();
-            let _ = writeln!(
-                s,
-                "verdict: {} ({mode}; {} of {} instances safe)",
-                if judgement.safe { "safe" } else { "unsafe" },
-                judgement.safe_instances,
-                judgement.instances
-            );
-            if let Some((p, why)) = &witness {
-                let _ = writeln!(s, "witness: {} ({why})", cautious::named_text(pn, p));
+    let spec = cautious::load_continuous(&args.spec)?;
+    let out = simulate(&spec, &args.state, &args.action, args.observations.as_deref())?;
+    io::stdout(&match args.format {
+        Format::Json => cautious::to_json(&out.report),
+        Format::Human => text(&out),
+    });
+    Ok(if out.report.verdict.safe { exit::OK } else { exit::VIOLATED })
+}
+
+fn text(out: &Simulation) -> String {
+    let (sn, pn) = (&out.names.states, &out.names.params);
+    let v = &out.report.verdict;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "verdict: {} ({}; {} of {} instances safe)",
+        if v.safe { "safe" } else { "unsafe" },
+        v.mode,
+        v.safe_instances,
+        v.instances
+    );
+    if let Some((p, why)) = &out.witness {
+        let _ = writeln!(s, "witness: {} ({why})", named_text(pn, p));
+    }
+    if let Some(b) = &out.undecided {
+        let _ = writeln!(s, "undecided: {} (treated as unsafe)", box_text(pn, b));
+    }
+    let _ = writeln!(s, "plausible parameters: {}", box_text(pn, &out.bounds));
+    for (p, o) in out.instances.iter().zip(&out.outcomes) {
+        match o {
+            Ok(o) => {
+                let next: Vec<String> = sn.iter().zip(&o.next).map(|(n, v)| format!("{n}'={v}")).collect();
+                let status = o.violation.as_ref().map_or("safe".to_string(), |v| format!("UNSAFE ({v})"));
+                let margin = o.margin.map_or(String::new(), |m| format!("  margin={m}"));
+                let _ = writeln!(s, "  {}  {}  reward={}{margin}  {status}", named_text(pn, p), next.join(" "), o.reward);
             }
-            if let Some(b) = &undecided {
-                let _ = writeln!(s, "undecided: {} (treated as unsafe)", cautious::box_text(pn, b));
+            Err(e) => {
+                let _ = writeln!(s, "  {}  ERROR: {e} (counted unsafe)", named_text(pn, p));
             }
-            let _ = writeln!(s, "plausible parameters: {}", cautious::box_text(pn, &ens.bounds));
-            for (p, o) in ens.instances.iter().zip(&outcomes) {
-                match o {
-                    Ok(o) => {
-                        let next: Vec<String> = sn.iter().zip(&o.next).map(|(n, v)| format!("{n}'={v}")).collect();
-                        let status = o.violation.as_ref().map_or("safe".to_string(), |v| format!("UNSAFE ({v})"));
-                        let margin = o.margin.map_or(String::new(), |m| format!("  margin={m}"));
-                        let _ = writeln!(s, "  {}  {}  reward={}{margin}  {status}", cautious::named_text(pn, p), next.join(" "), o.reward);
-                    }
-                    Err(e) => {
-                        let _ = writeln!(s, "  {}  ERROR: {e} (counted unsafe)", cautious::named_text(pn, p));
-                    }
-                }
-            }
-            s
         }
-    };
-    io::stdout(&out);
-    Ok(if judgement.safe { exit::OK } else { exit::VIOLATED })
+    }
+    s
 }

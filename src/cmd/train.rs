@@ -7,10 +7,8 @@
 use super::cautious::{self, Failure, Format};
 use super::io;
 use safespec::exit;
-use safespec_physics::rl::learn::{self, Controller, Evaluation, ShieldStats, TrainOptions};
-use safespec_physics::rl::spec::Task;
-use safespec_physics::traverse::{Metrics, CONFIGS};
-use serde_json::{json, Map, Value};
+use safespec_pipeline::train::{train, TrainSettings};
+use serde_json::Value;
 use std::fmt::Write as _;
 
 /// Shield switch.
@@ -55,144 +53,24 @@ pub fn run(args: &Args) -> u8 {
     Failure::exit_code(go(args))
 }
 
-fn invalid(e: impl std::fmt::Display) -> Failure {
-    Failure::invalid(e.to_string())
-}
-
-fn metrics_json(m: &Metrics, s: &ShieldStats) -> Value {
-    json!({
-        "finished": m.finished,
-        "unsafe": m.verdict.map(|v| v.reason()),
-        "time_s": m.time,
-        "mean_abs_pitch_deg": m.mean_abs_pitch.to_degrees(),
-        "mean_abs_roll_deg": m.mean_abs_roll.to_degrees(),
-        "config_changes": m.config_changes,
-        "mean_torque_nm": m.mean_torque,
-        "energy_j": m.energy,
-        "shield_interventions": s.interventions,
-        "shield_fallbacks": s.fallbacks,
-    })
-}
-
-fn stats_json(s: &ShieldStats) -> Value {
-    json!({
-        "decisions": s.decisions,
-        "interventions": s.interventions,
-        "fallbacks": s.fallbacks,
-        "fallback_plan": s.fallback_plan,
-        "fallback_backup": s.fallback_backup,
-        "checks": s.checks,
-        "executed_rejected": s.executed_rejected,
-        "unsafe_after_approved": s.unsafe_approved,
-        "unsafe_after_fallback": s.unsafe_fallback,
-    })
-}
-
-fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        0.0
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
-    }
-}
-
 fn go(args: &Args) -> Result<u8, Failure> {
-    if args.episodes == 0 {
-        return Err(Failure::invalid("--episodes must be at least 1"));
-    }
-    let model = cautious::load_spec(&args.spec)?;
-    let task = Task::from_model(&model).map_err(invalid)?;
-    let reward = match &args.reward {
-        None => 0,
-        Some(name) => task.rewards.iter().position(|(n, _)| n == name).ok_or_else(|| {
-            let names: Vec<&str> = task.rewards.iter().map(|(n, _)| n.as_str()).collect();
-            Failure::invalid(format!("the spec has no reward `{name}` (it has: {})", names.join(", ")))
-        })?,
-    };
-    if task.heldout.is_empty() {
-        return Err(Failure::invalid("the spec has no `start { … }` block: declare at least one held-out course"));
-    }
-    let shield_on = args.shield == OnOff::On;
-    let opts = TrainOptions { episodes: args.episodes, seed: args.seed, reward, shield: shield_on };
-    let trained = learn::train(&task, &opts).map_err(invalid)?;
-
-    let mut heldout = Vec::new();
-    let mut evals: Vec<(Evaluation, Evaluation)> = Vec::new();
-    for course in &task.heldout {
-        let learned =
-            learn::evaluate(&task, course, Controller::Learned(&trained.q), shield_on.then_some(&task.shield)).map_err(invalid)?;
-        let rule = learn::evaluate(&task, course, Controller::Rule, None).map_err(invalid)?;
-        let mut named = Map::new();
-        for (n, v) in task.course_values(&model, course) {
-            named.insert(n.to_string(), json!(v));
-        }
-        heldout.push(json!({
-            "course": named,
-            "learned": metrics_json(&learned.metrics, &learned.shield),
-            "rule": metrics_json(&rule.metrics, &rule.shield),
-        }));
-        evals.push((learned, rule));
-    }
-    let summary = |pick: &dyn Fn(&(Evaluation, Evaluation)) -> &Metrics| {
-        let ms: Vec<&Metrics> = evals.iter().map(pick).collect();
-        json!({
-            "finished": ms.iter().filter(|m| m.finished).count(),
-            "unsafe": ms.iter().filter(|m| m.verdict.is_some()).count(),
-            "mean_time_s": mean(&ms.iter().map(|m| m.time).collect::<Vec<_>>()),
-            "mean_abs_pitch_deg": mean(&ms.iter().map(|m| m.mean_abs_pitch.to_degrees()).collect::<Vec<_>>()),
-            "mean_abs_roll_deg": mean(&ms.iter().map(|m| m.mean_abs_roll.to_degrees()).collect::<Vec<_>>()),
-            "mean_config_changes": mean(&ms.iter().map(|m| f64::from(m.config_changes)).collect::<Vec<_>>()),
-            "mean_torque_nm": mean(&ms.iter().map(|m| m.mean_torque).collect::<Vec<_>>()),
-            "mean_energy_j": mean(&ms.iter().map(|m| m.energy).collect::<Vec<_>>()),
-        })
-    };
-    let learned_summary = summary(&|e| &e.0.metrics);
-    let rule_summary = summary(&|e| &e.1.metrics);
-
-    let n = trained.episodes.len();
-    let half = n / 2;
-    let rets: Vec<f64> = trained.episodes.iter().map(|e| e.ret).collect();
-    let shield_def = json!({
-        "instances": task.shield.instances.len(),
-        "verdict": cautious::verdict_name(task.shield.verdict),
-        "backup": CONFIGS.get(task.shield.backup).map_or("?", |c| c.name),
-        "horizon_periods": task.shield.horizon,
-        "plan": "candidate for at least one period, then at most one switch; fallback: pending verified plan, else backup",
-        "limits": {
-            "clearance_m": task.shield.strict.clearance,
-            "pitch_fraction": task.shield.strict.pitch_fraction,
-            "min_progress": task.shield.strict.min_progress,
-        },
-    });
-    let doc = json!({
-        "spec": model.name,
-        "reward": task.rewards.get(reward).map(|(n, _)| n.clone()),
-        "shield": if shield_on { "on" } else { "off" },
-        "seed": args.seed,
-        "episodes": args.episodes,
-        "unsafe_events": trained.unsafe_events,
-        "unsafe_reasons": trained.reasons,
-        "finished_episodes": trained.episodes.iter().filter(|e| e.finished).count(),
-        "mean_return_first_half": mean(rets.get(..half).unwrap_or(&[])),
-        "mean_return_second_half": mean(rets.get(half..).unwrap_or(&[])),
-        "shield_definition": shield_def,
-        "shield_stats": stats_json(&trained.shield),
-        "heldout": heldout,
-        "comparison": { "learned": learned_summary, "rule": rule_summary },
-    });
-
-    if let (Some(path), Some((learned, rule))) = (&args.svg, evals.first()) {
-        let svg = figure(&learned.trace, &rule.trace);
-        io::write_atomic(std::path::Path::new(path), svg.as_bytes()).map_err(Failure::invalid)?;
+    let settings =
+        TrainSettings { episodes: args.episodes, shield: args.shield == OnOff::On, seed: args.seed, reward: args.reward.clone() };
+    settings.validate()?;
+    let spec = cautious::load_continuous(&args.spec)?;
+    let out = train(&spec, &settings)?;
+    if let (Some(path), Some((learned, rule))) = (&args.svg, out.evaluations.first()) {
+        let svg = safespec_pipeline::svg::traversal::render(&learned.trace, &rule.trace);
+        safespec_pipeline::io::write_atomic(std::path::Path::new(path), svg.as_bytes())?;
     }
     match args.format {
-        Format::Json => io::stdout(&cautious::to_json(&doc)),
-        Format::Human => io::stdout(&human(&doc)),
+        Format::Json => io::stdout(&cautious::to_json(&out.report)),
+        Format::Human => io::stdout(&human(&serde_json::to_value(&out.report).unwrap_or_default())),
     }
-    let shielded_unsafe = trained.unsafe_events > 0 || evals.iter().any(|(l, _)| l.metrics.verdict.is_some());
-    Ok(if shield_on && shielded_unsafe { exit::VIOLATED } else { exit::OK })
+    Ok(if out.violated { exit::VIOLATED } else { exit::OK })
 }
 
+/// The human summary, read from the report's JSON form.
 fn human(doc: &Value) -> String {
     let mut s = String::new();
     let g = |v: &Value, k: &str| v.get(k).cloned().unwrap_or(Value::Null);
@@ -248,75 +126,5 @@ fn human(doc: &Value) -> String {
             );
         }
     }
-    s
-}
-
-/// Colours of the configurations I, V, L, U-soft, U-hard.
-const COLOURS: [&str; 5] = ["#4e79a7", "#f28e2b", "#59a14f", "#b07aa1", "#e15759"];
-
-/// Pitch (solid) and roll (dashed) in degrees over time for the learned policy (blue) and the
-/// rule (red), with one bar of configurations each below (the seed's Figure 13).
-fn figure(learned: &[[f64; 4]], rule: &[[f64; 4]]) -> String {
-    let (w, h, left, top, plot_h) = (720.0, 380.0, 60.0, 20.0, 220.0);
-    let plot_w = w - left - 20.0;
-    let t_max = learned.iter().chain(rule).map(|p| p[0]).fold(1.0_f64, f64::max);
-    let deg_max = learned.iter().chain(rule).map(|p| p[1].to_degrees().abs().max(p[2].to_degrees().abs())).fold(10.0_f64, f64::max).ceil();
-    let x = |t: f64| left + plot_w * t / t_max;
-    let y = |d: f64| top + plot_h * (0.5 - d / (2.0 * deg_max));
-    let mut s = String::new();
-    let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">"#);
-    let _ = writeln!(s, r##"<rect x="{left}" y="{top}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#999"/>"##);
-    let _ = writeln!(s, r##"<line x1="{left}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#ccc"/>"##, y(0.0), left + plot_w, y(0.0));
-    let _ = writeln!(
-        s,
-        r#"<text x="5" y="{:.1}">{deg_max}°</text><text x="5" y="{:.1}">-{deg_max}°</text><text x="5" y="{:.1}">0°</text>"#,
-        y(deg_max) + 10.0,
-        y(-deg_max),
-        y(0.0) + 4.0
-    );
-    for (trace, colour, name) in [(learned, "#1f4e9c", "learned (shielded)"), (rule, "#c0392b", "fixed rule")] {
-        for (k, dash) in [(1usize, ""), (2, r#" stroke-dasharray="4 3""#)] {
-            let pts: Vec<String> =
-                trace.iter().map(|p| format!("{:.1},{:.1}", x(p[0]), y(p.get(k).copied().unwrap_or(0.0).to_degrees()))).collect();
-            let _ = writeln!(
-                s,
-                r#"<polyline fill="none" stroke="{colour}" stroke-width="1.5"{dash} points="{}"><title>{name} {}</title></polyline>"#,
-                pts.join(" "),
-                if k == 1 { "pitch" } else { "roll" }
-            );
-        }
-    }
-    for (row, (trace, name)) in [(learned, "learned"), (rule, "rule")].into_iter().enumerate() {
-        let y0 = top + plot_h + 15.0 + 22.0 * row as f64;
-        let _ = writeln!(s, r#"<text x="5" y="{:.1}">{name}</text>"#, y0 + 12.0);
-        for pair in trace.windows(2) {
-            let (Some(a), Some(b)) = (pair.first(), pair.get(1)) else { continue };
-            let colour = COLOURS.get(b[3] as usize).copied().unwrap_or("#000");
-            let _ = writeln!(
-                s,
-                r#"<rect x="{:.1}" y="{y0:.1}" width="{:.1}" height="16" fill="{colour}"/>"#,
-                x(a[0]),
-                (x(b[0]) - x(a[0])).max(0.5)
-            );
-        }
-    }
-    let ly = top + plot_h + 70.0;
-    for (i, c) in CONFIGS.iter().enumerate() {
-        let lx = left + 90.0 * i as f64;
-        let _ = writeln!(
-            s,
-            r#"<rect x="{lx:.1}" y="{ly:.1}" width="12" height="12" fill="{}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
-            COLOURS.get(i).copied().unwrap_or("#000"),
-            lx + 16.0,
-            ly + 10.0,
-            c.name
-        );
-    }
-    let _ = writeln!(
-        s,
-        r#"<text x="{left}" y="{:.1}">time [s] (0 – {t_max:.1}); pitch solid, roll dashed (0: side-view scene); blue learned, red rule</text>"#,
-        ly + 32.0
-    );
-    s.push_str("</svg>\n");
     s
 }

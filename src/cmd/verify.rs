@@ -200,11 +200,11 @@ fn text_report(r: &VerifyReport) -> String {
 
 fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
     let t0 = std::time::Instant::now();
-    let (text, _imported, model) = match super::import::import_file(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
+    let (translation, model) = match super::import::translate(file, &args.consts, args.label.as_deref(), args.goal.as_deref()) {
         Ok(x) => x,
-        Err(c) => return c,
+        Err(f) => return f.report(),
     };
-    let spec = Spec { file: file.to_string(), source: text, model, warnings: Vec::new() };
+    let spec = Spec { file: file.to_string(), source: translation.text, model, warnings: Vec::new() };
     let m = match discrete::build_mdp(&spec) {
         Ok(m) => m,
         Err(e) => return Failure::from(e).report(),

@@ -1,10 +1,9 @@
 //! The picture `run --out DIR` keeps for a one-state, one-action spec: the artifact's proven
 //! safe actions per state cell (green), the true system's unsafe points (red dots, from the
 //! simulator at the parameters' `true` values) and the policy's action over the state (magenta).
-//! A handful of SVG primitives, written directly.
 
 use safespec_runtime::artifact::{Artifact, Safety};
-use std::fmt::Write;
+use super::canvas::{element, escape, points, rect, text, Canvas, Fixed};
 
 const W: f64 = 560.0;
 const H: f64 = 340.0;
@@ -24,61 +23,56 @@ pub fn table_svg(art: &Artifact, truth: &[(f64, f64, bool)], policy: &[(f64, f64
     let (a_lo, a_hi) = (a.lo, (a.lo + 2.0 * (top_safe - a.lo)).min(a.hi).max(a.lo + f64::EPSILON));
     let px = |x: f64| LEFT + W * (x - s.lo) / (s.hi - s.lo).max(f64::MIN_POSITIVE);
     let py = |y: f64| TOP + H * (1.0 - (y.clamp(a_lo, a_hi) - a_lo) / (a_hi - a_lo));
-    let mut o = String::new();
-    let _ = writeln!(
-        o,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="12">"#,
-        LEFT + W + 20.0,
-        TOP + H + 50.0
-    );
-    let _ = writeln!(o, r#"<rect x="{LEFT}" y="{TOP}" width="{W}" height="{H}" fill="white" stroke="black"/>"#);
+    let mut c = Canvas::new(&[
+        ("width", &(LEFT + W + 20.0)),
+        ("height", &(TOP + H + 50.0)),
+        ("font-family", &"sans-serif"),
+        ("font-size", &"12"),
+    ]);
+    c.line(&rect(&LEFT, &TOP, &W, &H, &[("fill", &"white"), ("stroke", &"black")]));
     for (k, cell) in t.cells.iter().enumerate() {
         let kk = u32::try_from(k).unwrap_or(0);
         let (x0, x1) = safespec_runtime::query::cell_bounds(s.lo, s.hi, *n, kk);
         for [lo, hi] in cell {
-            let _ = writeln!(
-                o,
-                r##"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="#8fd694"/>"##,
-                px(x0),
-                py(*hi),
-                (px(x1) - px(x0)).max(0.5),
-                (py(*lo) - py(*hi)).max(0.5)
-            );
+            c.line(&rect(
+                &Fixed(px(x0), 2),
+                &Fixed(py(*hi), 2),
+                &Fixed((px(x1) - px(x0)).max(0.5), 2),
+                &Fixed((py(*lo) - py(*hi)).max(0.5), 2),
+                &[("fill", &"#8fd694")],
+            ));
         }
     }
     for (x, y, bad) in truth {
         if *bad && *y <= a_hi {
-            let _ = writeln!(o, r##"<circle cx="{:.2}" cy="{:.2}" r="1.3" fill="#d62728" fill-opacity="0.5"/>"##, px(*x), py(*y));
+            c.line(&element(
+                "circle",
+                &[("cx", &Fixed(px(*x), 2)), ("cy", &Fixed(py(*y), 2)), ("r", &"1.3"), ("fill", &"#d62728"), ("fill-opacity", &"0.5")],
+            ));
         }
     }
-    let pts: Vec<String> = policy.iter().map(|(x, y)| format!("{:.2},{:.2}", px(*x), py(*y))).collect();
-    if !pts.is_empty() {
-        let _ = writeln!(o, r##"<polyline points="{}" fill="none" stroke="#c2185b" stroke-width="2"/>"##, pts.join(" "));
+    if !policy.is_empty() {
+        let pts = points(policy.iter().map(|(x, y)| (px(*x), py(*y))), 2);
+        c.line(&element("polyline", &[("points", &pts), ("fill", &"none"), ("stroke", &"#c2185b"), ("stroke-width", &"2")]));
     }
-    let _ = writeln!(o, r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#, LEFT + W / 2.0, TOP + H + 36.0, xml(&s.name));
-    let _ = writeln!(
-        o,
-        r#"<text x="14" y="{}" transform="rotate(-90 14 {})" text-anchor="middle">{}</text>"#,
-        TOP + H / 2.0,
-        TOP + H / 2.0,
-        xml(&a.name)
-    );
+    c.line(&text(&(LEFT + W / 2.0), &(TOP + H + 36.0), &[("text-anchor", &"middle")], &escape(&s.name)));
+    let rotate = format!("rotate(-90 14 {})", TOP + H / 2.0);
+    c.line(&text(&14, &(TOP + H / 2.0), &[("transform", &rotate), ("text-anchor", &"middle")], &escape(&a.name)));
     for (v, x) in [(s.lo, px(s.lo)), (s.hi, px(s.hi))] {
-        let _ = writeln!(o, r#"<text x="{x:.1}" y="{}" text-anchor="middle">{v}</text>"#, TOP + H + 16.0);
+        c.line(&text(&Fixed(x, 1), &(TOP + H + 16.0), &[("text-anchor", &"middle")], &v.to_string()));
     }
     for (v, y) in [(a_lo, py(a_lo)), (a_hi, py(a_hi))] {
-        let _ = writeln!(o, r#"<text x="{}" y="{:.1}" text-anchor="end">{v:.3}</text>"#, LEFT - 4.0, y + 4.0);
+        c.line(&text(&(LEFT - 4.0), &Fixed(y + 4.0, 1), &[("text-anchor", &"end")], &format!("{v:.3}")));
     }
-    let _ = writeln!(
-        o,
-        r##"<text x="{LEFT}" y="20">{}: proven safe actions (green, verdict {}), truly unsafe (red), policy (magenta)</text>"##,
-        xml(&art.spec.name),
-        xml(&t.verdict)
-    );
-    o.push_str("</svg>\n");
-    Some(o)
-}
-
-fn xml(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    c.line(&text(
+        &LEFT,
+        &20,
+        &[],
+        &format!(
+            "{}: proven safe actions (green, verdict {}), truly unsafe (red), policy (magenta)",
+            escape(&art.spec.name),
+            escape(&t.verdict)
+        ),
+    ));
+    Some(c.finish())
 }

@@ -7,10 +7,11 @@
 //!
 //! Written directly rather than with a plotting crate: the picture needs a contour (marching
 //! squares) that the plotting crates do not offer anyway, and the rest is a few dozen
-//! primitives — not worth a dependency tree in the compiler.
+//! primitives (`super::canvas`) — not worth a dependency tree.
 
-use super::algorithm::LoopReport;
-use super::LearnError;
+use super::canvas::{container, element, points, rect, text, Canvas, Fixed};
+use crate::error::{Error, Result};
+use safespec_learn::algorithm::LoopReport;
 use safespec_runtime::svm::Svm;
 use std::fmt::Write;
 
@@ -83,16 +84,16 @@ fn path_of(segments: &[[(f64, f64); 2]], map: impl Fn((f64, f64)) -> (f64, f64))
     let mut d = String::new();
     for [a, b] in segments {
         let (a, b) = (map(*a), map(*b));
-        let _ = write!(d, "M{:.1} {:.1}L{:.1} {:.1}", a.0, a.1, b.0, b.1);
+        let _ = write!(d, "M{} {}L{} {}", Fixed(a.0, 1), Fixed(a.1, 1), Fixed(b.0, 1), Fixed(b.1, 1));
     }
     d
 }
 
-fn panel(out: &mut String, f: &Frame, title: &str, model: &Svm, report: &LoopReport, k: usize) {
+fn panel(c: &mut Canvas, f: &Frame, title: &str, model: &Svm, report: &LoopReport, k: usize) {
     let Some(snap) = report.snapshots.get(k) else { return };
     let (lo, hi) = (f.lo, f.hi);
-    let _ = writeln!(out, r#"<text x="{LEFT}" y="{:.1}" font-size="14">{title}</text>"#, f.y0 + 20.0);
-    let _ = writeln!(out, r##"<rect x="{LEFT}" y="{:.1}" width="{W}" height="{H}" fill="#ffffff" stroke="#000"/>"##, f.y0 + TOP);
+    c.line(&text(&LEFT, &Fixed(f.y0 + 20.0, 1), &[("font-size", &"14")], title));
+    c.line(&rect(&LEFT, &Fixed(f.y0 + TOP, 1), &W, &H, &[("fill", &"#ffffff"), ("stroke", &"#000")]));
     // Safe region: per row, runs of safe cells.
     let n = CELLS;
     let cell = |i: usize, m: usize, l: f64, h: f64| l + (h - l) * (i as f64 + 0.5) / m as f64;
@@ -107,20 +108,19 @@ fn panel(out: &mut String, f: &Frame, title: &str, model: &Svm, report: &LoopRep
                 while i < n && model.is_safe(&[cell(i, n, lo[0], hi[0]), y]) {
                     i += 1;
                 }
-                let _ = write!(
-                    rects,
-                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}"/>"#,
-                    LEFT + start as f64 * cw,
-                    f.y0 + TOP + H - (j + 1) as f64 * ch,
-                    (i - start) as f64 * cw + 0.3,
-                    ch + 0.3
-                );
+                rects.push_str(&rect(
+                    &Fixed(LEFT + start as f64 * cw, 2),
+                    &Fixed(f.y0 + TOP + H - (j + 1) as f64 * ch, 2),
+                    &Fixed((i - start) as f64 * cw + 0.3, 2),
+                    &Fixed(ch + 0.3, 2),
+                    &[],
+                ));
             } else {
                 i += 1;
             }
         }
     }
-    let _ = writeln!(out, r##"<g fill="#f7c6dc" stroke="none">{rects}</g>"##);
+    c.line(&container("g", &[("fill", &"#f7c6dc"), ("stroke", &"none")], &rects));
     // Classifier boundary on the vertex grid.
     let vx: Vec<f64> = (0..=n)
         .flat_map(|j| (0..=n).map(move |i| (i, j)))
@@ -131,85 +131,83 @@ fn panel(out: &mut String, f: &Frame, title: &str, model: &Svm, report: &LoopRep
         })
         .collect();
     let map = |(gi, gj): (f64, f64)| (LEFT + W * gi / n as f64, f.y0 + TOP + H - H * gj / n as f64);
-    let _ = writeln!(out, r##"<path d="{}" stroke="#1f3fbf" stroke-width="2" fill="none"/>"##, path_of(&contour(&vx, n, n), map));
+    let d = path_of(&contour(&vx, n, n), map);
+    c.line(&element("path", &[("d", &d), ("stroke", &"#1f3fbf"), ("stroke-width", &"2"), ("fill", &"none")]));
     // True boundary from the held-out labels (a g × g grid with feature 0 fastest).
     let g = (report.heldout.len() as f64).sqrt().round() as usize;
     if g >= 2 && g * g == report.heldout.len() {
         let tv: Vec<f64> = report.heldout.unsafe_.iter().map(|u| if *u { 1.0 } else { -1.0 }).collect();
         let m = g - 1;
         let tmap = |(gi, gj): (f64, f64)| (LEFT + W * gi / m as f64, f.y0 + TOP + H - H * gj / m as f64);
-        let _ = writeln!(
-            out,
-            r##"<path d="{}" stroke="#000" stroke-width="1.2" stroke-dasharray="5 4" fill="none"/>"##,
-            path_of(&contour(&tv, m, m), tmap)
-        );
+        let d = path_of(&contour(&tv, m, m), tmap);
+        c.line(&element(
+            "path",
+            &[("d", &d), ("stroke", &"#000"), ("stroke-width", &"1.2"), ("stroke-dasharray", &"5 4"), ("fill", &"none")],
+        ));
     }
     // Operator trajectories and the driven policy.
     for line in &snap.operator {
         let mut pts: Vec<(f64, f64)> = line.iter().filter_map(|p| pair(p)).collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let d: Vec<String> = pts.iter().map(|(x, y)| format!("{:.1},{:.1}", f.px(*x), f.py(*y))).collect();
-        let _ = writeln!(out, r##"<polyline points="{}" stroke="#888" stroke-width="1" fill="none"/>"##, d.join(" "));
+        let d = points(pts.iter().map(|(x, y)| (f.px(*x), f.py(*y))), 1);
+        c.line(&element("polyline", &[("points", &d), ("stroke", &"#888"), ("stroke-width", &"1"), ("fill", &"none")]));
     }
     if !snap.trajectory.is_empty() {
-        let d: Vec<String> =
-            snap.trajectory.iter().filter_map(|p| pair(p)).map(|(x, y)| format!("{:.1},{:.1}", f.px(x), f.py(y))).collect();
-        let _ = writeln!(out, r##"<polyline points="{}" stroke="#d000d0" stroke-width="2.5" fill="none"/>"##, d.join(" "));
+        let d = points(snap.trajectory.iter().filter_map(|p| pair(p)).map(|(x, y)| (f.px(x), f.py(y))), 1);
+        c.line(&element("polyline", &[("points", &d), ("stroke", &"#d000d0"), ("stroke-width", &"2.5"), ("fill", &"none")]));
     }
     // Data points; support vectors (y · f(x) < 1 for the squared-hinge SVM) circled.
     let mut marks = String::new();
     for (idx, (p, u)) in snap.data.x.iter().zip(&snap.data.unsafe_).enumerate() {
         let Some((x, y)) = pair(p) else { continue };
-        let (cx, cy) = (f.px(x), f.py(y));
+        let (cx, cy) = (Fixed(f.px(x), 1), Fixed(f.py(y), 1));
         if idx < snap.n_real {
-            let _ = write!(marks, r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="2.6" fill="#8b4513"/>"##);
+            marks.push_str(&element("circle", &[("cx", &cx), ("cy", &cy), ("r", &"2.6"), ("fill", &"#8b4513")]));
         } else if *u {
-            let _ = write!(marks, r##"<path d="M{:.1} {:.1}l6 6m0 -6l-6 6" stroke="#d02020" stroke-width="1.2"/>"##, cx - 3.0, cy - 3.0);
+            let d = format!("M{} {}l6 6m0 -6l-6 6", Fixed(cx.0 - 3.0, 1), Fixed(cy.0 - 3.0, 1));
+            marks.push_str(&element("path", &[("d", &d), ("stroke", &"#d02020"), ("stroke-width", &"1.2")]));
         } else {
-            let _ = write!(marks, r##"<path d="M{:.1} {cy:.1}h7m-3.5 -3.5v7" stroke="#208020" stroke-width="1.2"/>"##, cx - 3.5);
+            let d = format!("M{} {cy}h7m-3.5 -3.5v7", Fixed(cx.0 - 3.5, 1));
+            marks.push_str(&element("path", &[("d", &d), ("stroke", &"#208020"), ("stroke-width", &"1.2")]));
         }
         let yv = if *u { 1.0 } else { -1.0 };
         if yv * model.decision(p) < 1.0 {
-            let _ = write!(marks, r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="5" fill="none" stroke="#333" stroke-width="0.8"/>"##);
+            marks.push_str(&element(
+                "circle",
+                &[("cx", &cx), ("cy", &cy), ("r", &"5"), ("fill", &"none"), ("stroke", &"#333"), ("stroke-width", &"0.8")],
+            ));
         }
     }
-    let _ = writeln!(out, "<g>{marks}</g>");
+    c.line(&container("g", &[], &marks));
     // Axes.
     let (fx, fy) = (report.features.first().cloned().unwrap_or_default(), report.features.get(1).cloned().unwrap_or_default());
     let base = f.y0 + TOP + H;
     for t in 0..=4 {
         let a = t as f64 / 4.0;
         let (vx_, vy_) = (lo[0] + a * (hi[0] - lo[0]), lo[1] + a * (hi[1] - lo[1]));
-        let _ =
-            writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle">{vx_:.3}</text>"#, LEFT + a * W, base + 14.0);
-        let _ =
-            writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{vy_:.3}</text>"#, LEFT - 4.0, base - a * H + 4.0);
+        let small = [("font-size", &"11" as &dyn std::fmt::Display)];
+        c.line(&text(&Fixed(LEFT + a * W, 1), &Fixed(base + 14.0, 1), &[small[0], ("text-anchor", &"middle")], &format!("{vx_:.3}")));
+        c.line(&text(&Fixed(LEFT - 4.0, 1), &Fixed(base - a * H + 4.0, 1), &[small[0], ("text-anchor", &"end")], &format!("{vy_:.3}")));
     }
-    let _ = writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="12" text-anchor="middle">{fx}</text>"#, LEFT + W / 2.0, base + 30.0);
-    let _ = writeln!(
-        out,
-        r#"<text x="16" y="{:.1}" font-size="12" text-anchor="middle" transform="rotate(-90 16 {:.1})">{fy}</text>"#,
-        f.y0 + TOP + H / 2.0,
-        f.y0 + TOP + H / 2.0
-    );
+    c.line(&text(&Fixed(LEFT + W / 2.0, 1), &Fixed(base + 30.0, 1), &[("font-size", &"12"), ("text-anchor", &"middle")], &fx));
+    let mid = f.y0 + TOP + H / 2.0;
+    let rotate = format!("rotate(-90 16 {})", Fixed(mid, 1));
+    c.line(&text(&16, &Fixed(mid, 1), &[("font-size", &"12"), ("text-anchor", &"middle"), ("transform", &rotate)], &fy));
 }
 
 /// The picture of a run. Needs exactly two features (one state and one action variable).
-pub fn render(report: &LoopReport) -> Result<String, LearnError> {
+pub fn render(report: &LoopReport) -> Result<String> {
     let (Some((l0, l1)), Some((h0, h1))) = (pair(&report.lo), pair(&report.hi)) else {
-        return Err(LearnError::Setting(format!(
+        return Err(Error::input(format!(
             "--svg draws a 2-D feature space (one state, one action); this spec has {} features",
             report.features.len()
         )));
     };
     let n = report.snapshots.len();
     let total_h = PANEL * n as f64 + 30.0;
-    let mut out = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{total_h:.0}" viewBox="0 0 {:.0} {total_h:.0}" font-family="sans-serif">"#,
-        LEFT + W + 20.0,
-        LEFT + W + 20.0
-    );
-    out.push('\n');
+    let width = Fixed(LEFT + W + 20.0, 0);
+    let view_box = format!("0 0 {width} {}", Fixed(total_h, 0));
+    let mut c = Canvas::new(&[("width", &width), ("height", &Fixed(total_h, 0)), ("viewBox", &view_box), ("font-family", &"sans-serif")]);
     for (k, (snap, it)) in report.snapshots.iter().zip(&report.iterations).enumerate() {
         let e = &it.heldout;
         let prec = e.precision.map_or_else(|| "-".into(), |p| format!("{p:.3}"));
@@ -218,15 +216,15 @@ pub fn render(report: &LoopReport) -> Result<String, LearnError> {
             e.accuracy, e.fn_, it.sizes.real, it.sizes.total, it.n_support
         );
         let f = Frame { lo: [l0, l1], hi: [h0, h1], y0: PANEL * k as f64 };
-        panel(&mut out, &f, &title, &snap.model, report, k);
+        panel(&mut c, &f, &title, &snap.model, report, k);
     }
-    let _ = writeln!(
-        out,
-        r##"<text x="{LEFT}" y="{:.1}" font-size="11">pink: S_i safe; blue: its boundary; dashed: true boundary; brown: X_real; green +: X_sim safe; red ×: X_sim unsafe; circled: support vectors; magenta: policy</text>"##,
-        total_h - 10.0
-    );
-    out.push_str("</svg>\n");
-    Ok(out)
+    c.line(&text(
+        &LEFT,
+        &Fixed(total_h - 10.0, 1),
+        &[("font-size", &"11")],
+        "pink: S_i safe; blue: its boundary; dashed: true boundary; brown: X_real; green +: X_sim safe; red ×: X_sim unsafe; circled: support vectors; magenta: policy",
+    ));
+    Ok(c.finish())
 }
 
 #[cfg(test)]
