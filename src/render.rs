@@ -42,15 +42,38 @@ pub fn render(diags: &[Diagnostic], file: &str, src: &str, format: ErrorFormat, 
     out
 }
 
+/// The JSON form of a whole-file diagnostic (the fields of a located one, zeroed).
+#[derive(serde::Serialize)]
+struct FileError<'a> {
+    file: &'a str,
+    code: &'a str,
+    severity: &'a str,
+    message: &'a str,
+    line: usize,
+    column: usize,
+    end_line: usize,
+    end_column: usize,
+    label: &'a str,
+    help: &'a str,
+}
+
 /// A diagnostic about a whole file (unreadable, not UTF-8), rendered without a snippet.
 pub fn file_error(file: &str, message: &str, format: ErrorFormat) -> String {
     match format {
         ErrorFormat::Json => {
-            let v = serde_json::json!({
-                "file": file, "code": "safespec::E0002", "severity": "error", "message": message,
-                "line": 0, "column": 0, "end_line": 0, "end_column": 0, "label": "", "help": "check the path and that the file is UTF-8 text",
-            });
-            format!("{v}\n")
+            let v = FileError {
+                file,
+                code: "safespec::E0002",
+                severity: "error",
+                message,
+                line: 0,
+                column: 0,
+                end_line: 0,
+                end_column: 0,
+                label: "",
+                help: "check the path and that the file is UTF-8 text",
+            };
+            format!("{}\n", serde_json::to_value(&v).map(|v| v.to_string()).unwrap_or_default())
         }
         ErrorFormat::Human => {
             let d = miette::MietteDiagnostic::new(message.to_string())

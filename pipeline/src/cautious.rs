@@ -29,11 +29,7 @@ pub struct SimNames {
 
 impl SimNames {
     fn of(sim: &dyn Simulator) -> SimNames {
-        SimNames {
-            states: sim.state_names().to_vec(),
-            actions: sim.action_names().to_vec(),
-            params: sim.param_names().to_vec(),
-        }
+        SimNames { states: sim.state_names().to_vec(), actions: sim.action_names().to_vec(), params: sim.param_names().to_vec() }
     }
 }
 
@@ -347,13 +343,7 @@ pub struct Sample {
 /// uniform noise in [−σ, σ] (default: the spec's `observation_noise`) and seed `seed`
 /// (default: the spec's ensemble seed). A noise above the spec's bound is allowed, with a
 /// warning passed to `warn` before sampling (the data may then contradict the true parameters).
-pub fn sample_observations(
-    spec: &Spec,
-    count: usize,
-    seed: Option<u64>,
-    noise: Option<f64>,
-    warn: &mut dyn FnMut(&str),
-) -> Result<Sample> {
+pub fn sample_observations(spec: &Spec, count: usize, seed: Option<u64>, noise: Option<f64>, warn: &mut dyn FnMut(&str)) -> Result<Sample> {
     let model = &spec.model;
     let sim = simulator_for(model)?;
     let sim = sim.as_ref();

@@ -4,12 +4,12 @@
 //! the CLI turns them into reports and exit codes.
 
 use safespec_compiler::analytic::AnalyticSim;
-use safespec_compiler::rng::SplitMix64;
 use safespec_compiler::ensemble::{Ensemble, Judgement};
 use safespec_compiler::expr::Interval;
-use safespec_search::analytic::AnalyticProblem;
+use safespec_compiler::rng::SplitMix64;
 use safespec_compiler::sim::Simulator;
 use safespec_runtime::query::{QueryError, Runtime, SafeSet};
+use safespec_search::analytic::AnalyticProblem;
 
 /// Why a check could not be carried out (as opposed to finding a violation).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -30,7 +30,7 @@ pub struct Compiled {
 #[derive(Debug, Clone)]
 pub enum Compilation {
     /// An artifact.
-    Sealed(Compiled),
+    Sealed(Box<Compiled>),
     /// A discrete spec where no shield meets the bound: nothing safe to ship.
     NoShield {
         /// The bound no shield met.
@@ -79,7 +79,7 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     art.policy = policy(file, model, opts, &mut data)?;
     art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
     let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
-    Ok(Compilation::Sealed(Compiled { artifact: art, text, summary }))
+    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary })))
 }
 
 fn empty(vars: safespec_runtime::artifact::Variables, safety: Safety, plausible: Vec<safespec_runtime::artifact::Range>) -> Artifact {
@@ -104,9 +104,7 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String)> {
 fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String)> {
     let sim = simulator_for(model)?;
     let ens = match &opts.plausible {
-        Some(b) => {
-            safespec_compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(Error::eval)?
-        }
+        Some(b) => safespec_compiler::ensemble::Ensemble::new(sim.as_ref(), model, b.clone()).map_err(Error::eval)?,
         None => plausible(sim.as_ref(), model, opts.observations.as_deref())?.0,
     };
     if let Some(obs) = &opts.observations {
@@ -197,8 +195,7 @@ fn policy(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) ->
 
 /// Read `{"theta": {"name": value, ...}}` naming exactly the spec's θ.
 pub fn policy_values(path: &str, text: &str, names: &[String]) -> Result<Vec<f64>> {
-    let v: Value =
-        serde_json::from_str(text).map_err(|e| Error::input(format!("{path}:{}:{}: not JSON: {e}", e.line(), e.column())))?;
+    let v: Value = serde_json::from_str(text).map_err(|e| Error::input(format!("{path}:{}:{}: not JSON: {e}", e.line(), e.column())))?;
     let Some(obj) = v.get("theta").and_then(Value::as_object) else {
         return Err(Error::input(format!("{path}: expected an object `{{\"theta\": {{\"name\": value, ...}}}}`")));
     };

@@ -18,7 +18,7 @@ pub fn build_mdp(spec: &Spec) -> Result<Mdp> {
     mdp::build(&spec.model, &BuildOptions::default()).map_err(|source| Error::Build {
         file: spec.file.clone(),
         line_col: source.span().map(|sp| spec.line_col(sp.start)),
-        source,
+        source: Box::new(source),
     })
 }
 
@@ -147,10 +147,7 @@ fn check_policy(spec: &Spec, which: PolicyInput<'_>, m: &Mdp, props: &[PropertyI
         PolicyInput::Shield => {
             let c = classes::classify(m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
             let Some(best) = classes::recommended(&c) else {
-                return Err(Error::input(format!(
-                    "{}: no shield meets the bound {bound}; there is no shield policy to check",
-                    spec.file
-                )));
+                return Err(Error::input(format!("{}: no shield meets the bound {bound}; there is no shield policy to check", spec.file)));
             };
             let (sub, stranded) = m.restrict(&best.allowed);
             Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub))

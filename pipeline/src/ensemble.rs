@@ -44,8 +44,7 @@ pub fn state_vector(model: &Model, args: &[String]) -> Result<Vec<f64>> {
         .zip(given)
         .map(|(s, g)| {
             let v = g.or_else(|| s.init.and_then(|i| i.as_f64().or(i.as_bool().map(|b| f64::from(u8::from(b))))));
-            let v =
-                v.ok_or_else(|| Error::input(format!("no value for state variable `{}`: pass --state {}=VALUE", s.name, s.name)))?;
+            let v = v.ok_or_else(|| Error::input(format!("no value for state variable `{}`: pass --state {}=VALUE", s.name, s.name)))?;
             let (lo, hi) = match s.domain {
                 Domain::Real { lo, hi } => (lo, hi),
                 #[expect(clippy::cast_precision_loss, reason = "spec integers are small")]

@@ -50,9 +50,9 @@ pub enum Error {
         file: String,
         /// Line and column of the offending expression, when known.
         line_col: Option<(usize, usize)>,
-        /// The builder's error.
+        /// The builder's error (boxed: it is large, and errors are the rare path).
         #[source]
-        source: safespec_compiler::mdp::BuildError,
+        source: Box<safespec_compiler::mdp::BuildError>,
     },
     /// A compiled artifact was refused by the runtime's loader (format, version, hash, shape).
     #[error("{path}: {code}: {message}\n  help: {help}")]

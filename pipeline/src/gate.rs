@@ -542,12 +542,11 @@ fn policy_safe(spec: &Spec, rt: &Runtime, name: &str) -> Result<Outcome> {
                 continue;
             };
             let replay = checks::unsafe_rollout(&fresh, &problem, s0, p, &pol.theta, horizon).map_err(Error::eval)?;
-            let steps: Vec<RolloutStep> = trace
-                .iter()
-                .map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) })
-                .collect();
+            let steps: Vec<RolloutStep> =
+                trace.iter().map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
             o.holds = Some(false);
-            o.counterexample = Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
+            o.counterexample =
+                Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
             o.note = "an unsafe rollout under a plausible parameter".into();
             return Ok(o);
         }

@@ -328,8 +328,7 @@ pub fn learn(spec: &Spec, real_path: &str, opts: &LearnOptions, progress: &mut d
     let model = &spec.model;
     let sim = simulator_for(model)?;
     let settings = settings(spec, opts)?;
-    let learner =
-        Learner::new(model, sim.as_ref(), settings.extra_starts).map_err(|e| Error::input(format!("{}: {e}", spec.file)))?;
+    let learner = Learner::new(model, sim.as_ref(), settings.extra_starts).map_err(|e| Error::input(format!("{}: {e}", spec.file)))?;
     let text = crate::io::read_text(real_path)?;
     let (lo, hi) = learner.feature_box();
     let operator = real::parse(&text, learner.features(), lo, hi).map_err(|e| match e {

@@ -31,9 +31,9 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
+pub mod cautious;
 pub mod checks;
 pub mod classifier;
-pub mod cautious;
 pub mod compile;
 pub mod discrete;
 pub mod ensemble;
@@ -41,15 +41,15 @@ pub mod error;
 pub mod gate;
 pub mod import;
 pub mod io;
-pub mod map;
 pub mod learn;
+pub mod map;
 pub mod names;
 pub mod run;
 pub mod search;
 pub mod simulator;
 pub mod spec;
-pub mod train;
 pub mod svg;
+pub mod train;
 
 pub use error::{Error, Result};
 pub use spec::Spec;

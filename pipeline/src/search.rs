@@ -141,12 +141,9 @@ impl NoiseReport {
     fn of(n: &NoiseModel) -> Self {
         match n {
             NoiseModel::Bounded(b) => NoiseReport::Bounded { bound: *b },
-            NoiseModel::Gaussian(g) => NoiseReport::Gaussian {
-                sigma: g.sigma,
-                confidence: g.confidence,
-                union_bound_observations: g.max_observations,
-                k: g.k(),
-            },
+            NoiseModel::Gaussian(g) => {
+                NoiseReport::Gaussian { sigma: g.sigma, confidence: g.confidence, union_bound_observations: g.max_observations, k: g.k() }
+            }
         }
     }
 }
@@ -386,9 +383,8 @@ fn gaussian_policy(model: &Model) -> bool {
 /// For specs with one state and one action variable: the policy's action at each start state,
 /// so a user can check it by hand.
 fn start_actions(names: &VarNames, at: &StateActions) -> Option<Vec<StateAction>> {
-    (names.states.len() == 1 && names.actions.len() == 1).then(|| {
-        at.iter().map(|(s, a)| StateAction { state: named(&names.states, s), action: named(&names.actions, a) }).collect()
-    })
+    (names.states.len() == 1 && names.actions.len() == 1)
+        .then(|| at.iter().map(|(s, a)| StateAction { state: named(&names.states, s), action: named(&names.actions, a) }).collect())
 }
 
 fn analytic_search(spec: &Spec, opts: &SearchOptions) -> Result<AnalyticSearch> {
@@ -434,9 +430,7 @@ fn analytic_search(spec: &Spec, opts: &SearchOptions) -> Result<AnalyticSearch> 
     let iterations = raw
         .iterations
         .iter()
-        .map(|it| {
-            StepReport::new(&it.step, sense, named(&raw.theta_names, &it.theta), Some(named_box(&names.params, &it.plausible)))
-        })
+        .map(|it| StepReport::new(&it.step, sense, named(&raw.theta_names, &it.theta), Some(named_box(&names.params, &it.plausible))))
         .collect();
     let report = AnalyticSearchReport {
         spec: spec.file.clone(),
@@ -482,8 +476,8 @@ fn scene_search(spec: &Spec, opts: &SearchOptions) -> Result<SceneSearch> {
     let sim = safespec_physics::simulator_for_scene(model).map_err(|e| in_spec(spec)(e.to_string()))?;
     let settings = RunSettings::from_model(model).step;
     let iterations = opts.iterations.unwrap_or(model.search.iterations);
-    let raw = sampled::run_with(sim.as_ref(), model, iterations, &settings, classifier.as_ref())
-        .map_err(|e| in_spec(spec)(e.to_string()))?;
+    let raw =
+        sampled::run_with(sim.as_ref(), model, iterations, &settings, classifier.as_ref()).map_err(|e| in_spec(spec)(e.to_string()))?;
     let names = VarNames::of(model);
     let sense = model.objective.as_ref().map(|o| o.sense);
     let report = SceneSearchReport {
@@ -549,8 +543,8 @@ fn tabular_search(spec: &Spec, opts: &SearchOptions) -> Result<TabularSearch> {
         Ok(check_induced(&induce(t), 0, &unsafe_set, bound, &solve).holds == Some(true))
     };
     let iterations = opts.iterations.unwrap_or(model.search.iterations);
-    let raw = tabular::search(&m, &unsafe_set, &goal, start, &mut check, TabularSettings { iterations })
-        .map_err(|e| fail(e.to_string()))?;
+    let raw =
+        tabular::search(&m, &unsafe_set, &goal, start, &mut check, TabularSettings { iterations }).map_err(|e| fail(e.to_string()))?;
     let fin = check_induced(&induce(&raw.table), 0, &unsafe_set, bound, &solve);
     let table = table_rows(&m, &raw.table, &unsafe_set, &goal);
     let steps = raw

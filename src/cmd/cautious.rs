@@ -82,13 +82,27 @@ pub fn load(file: &str) -> Result<Spec, Failure> {
 
 /// Read and check a spec of any kind, an unreadable file reported as the checker does.
 pub fn load_any(file: &str) -> Result<Spec, Failure> {
-    load(file).map_err(|f| match f {
-        Failure::Error(Error::Read { message, .. }) => {
-            io::stderr(&render::file_error(file, &message, ErrorFormat::Human));
+    load_as(file, ErrorFormat::Human)
+}
+
+/// Read and check a spec; an unreadable file, errors and warnings are printed in `format`.
+pub fn load_as(file: &str, format: ErrorFormat) -> Result<Spec, Failure> {
+    let tty = io::stderr_is_tty();
+    let spec = Spec::load(file).map_err(|e| match e {
+        Error::Read { message, .. } => {
+            io::stderr(&render::file_error(file, &message, format));
             Failure::Reported(exit::INVALID)
         }
-        other => other,
-    })
+        Error::Spec(s) => {
+            io::stderr(&render::render(&s.diagnostics, file, &s.source, format, tty));
+            Failure::Reported(exit::INVALID)
+        }
+        other => other.into(),
+    })?;
+    if !spec.warnings.is_empty() {
+        io::stderr(&render::render(&spec.warnings, file, &spec.source, format, tty));
+    }
+    Ok(spec)
 }
 
 /// Read and check a spec; only continuous specs are accepted.

@@ -90,4 +90,3 @@ fn go(args: &Args) -> Result<u8, Failure> {
     }
     Ok(exit::OK)
 }
-

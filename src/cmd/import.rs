@@ -31,7 +31,12 @@ pub fn run(args: &Args) -> u8 {
 }
 
 /// Translate and check `file`, printing the translation's warnings on stderr.
-pub fn translate(file: &str, consts: &[String], unsafe_label: Option<&str>, goal_label: Option<&str>) -> Result<(Translation, Model), Failure> {
+pub fn translate(
+    file: &str,
+    consts: &[String],
+    unsafe_label: Option<&str>,
+    goal_label: Option<&str>,
+) -> Result<(Translation, Model), Failure> {
     let t = import::translate(file, consts, unsafe_label, goal_label)?;
     for w in t.warnings() {
         io::stderr(&format!("{file}: warning: {w}\n"));

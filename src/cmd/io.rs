@@ -27,27 +27,12 @@ pub fn stderr_is_tty() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none()
 }
 
-/// Read a UTF-8 file; `-` reads stdin.
+/// Read a UTF-8 file; `-` reads stdin (the pipeline's reader, its message as the error).
 pub fn read_text(path: &str) -> Result<String, String> {
-    if path == "-" {
-        let mut s = String::new();
-        return std::io::Read::read_to_string(&mut std::io::stdin(), &mut s)
-            .map(|_| s)
-            .map_err(|e| format!("cannot read standard input: {e}"));
-    }
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read `{path}`: {e}"))?;
-    String::from_utf8(bytes).map_err(|e| format!("`{path}` is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()))
+    safespec_pipeline::io::read_text(path).map_err(|e| e.to_string())
 }
 
-/// Write a file atomically: to a temporary sibling first, then rename over the target.
+/// Write a file atomically (the pipeline's writer, its message as the error).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), String> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.safespec-tmp-{}", std::process::id()));
-    let result = std::fs::write(&tmp, contents).and_then(|()| std::fs::rename(&tmp, path));
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(format!("cannot write `{}`: {e}", path.display()));
-    }
-    Ok(())
+    safespec_pipeline::io::write_atomic(path, contents).map_err(|e| e.to_string())
 }

@@ -1,11 +1,10 @@
 //! `safespec map SPEC`: the ground-truth safety map of a physics-scene spec over a
 //! (state, action) grid, with the ensemble or with the true parameter values.
 
-use super::cautious::Failure;
+use super::cautious::{self, Failure};
 use super::io;
 use safespec::exit;
-use safespec::render::{self, ErrorFormat};
-use safespec_pipeline::{Error, Spec};
+use safespec::render::ErrorFormat;
 use std::path::PathBuf;
 
 /// What `map` prints on stdout.
@@ -69,22 +68,7 @@ pub fn run(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
-    let tty = io::stderr_is_tty();
-    let spec = match Spec::load(&args.spec) {
-        Ok(spec) => spec,
-        Err(Error::Read { message, .. }) => {
-            io::stderr(&render::file_error(&args.spec, &message, args.error_format));
-            return Err(Failure::Reported(exit::INVALID));
-        }
-        Err(Error::Spec(s)) => {
-            io::stderr(&render::render(&s.diagnostics, &args.spec, &s.source, args.error_format, tty));
-            return Err(Failure::Reported(exit::INVALID));
-        }
-        Err(e) => return Err(e.into()),
-    };
-    if !spec.warnings.is_empty() {
-        io::stderr(&render::render(&spec.warnings, &args.spec, &spec.source, args.error_format, tty));
-    }
+    let spec = cautious::load_as(&args.spec, args.error_format)?;
     let m = safespec_pipeline::map::safety_map(&spec, args.grid, args.use_true, args.threads)?;
     if let Some(path) = &args.out {
         safespec_pipeline::io::write_atomic(path, m.to_csv().as_bytes())?;

@@ -65,12 +65,8 @@ fn text(out: &SafeActionSet) -> String {
             let _ = writeln!(s, "safe {}: {} (proven for {over})", an.join(","), parts.join(" ∪ "));
         }
         None => {
-            let _ = writeln!(
-                s,
-                "safe {}: {} grid points judged safe (sampled, not proven between points)",
-                an.join(","),
-                set.samples.len()
-            );
+            let _ =
+                writeln!(s, "safe {}: {} grid points judged safe (sampled, not proven between points)", an.join(","), set.samples.len());
         }
     }
     if let Some(m) = set.max_safe() {

@@ -7,8 +7,7 @@
 use super::cautious::{self, Failure, Format};
 use super::io;
 use safespec::exit;
-use safespec_pipeline::train::{train, TrainSettings};
-use serde_json::Value;
+use safespec_pipeline::train::{train, TrainReport, TrainSettings};
 use std::fmt::Write as _;
 
 /// Shield switch.
@@ -65,64 +64,45 @@ fn go(args: &Args) -> Result<u8, Failure> {
     }
     match args.format {
         Format::Json => io::stdout(&cautious::to_json(&out.report)),
-        Format::Human => io::stdout(&human(&serde_json::to_value(&out.report).unwrap_or_default())),
+        Format::Human => io::stdout(&human(&out.report)),
     }
     Ok(if out.violated { exit::VIOLATED } else { exit::OK })
 }
 
-/// The human summary, read from the report's JSON form.
-fn human(doc: &Value) -> String {
+/// The human summary.
+fn human(r: &TrainReport) -> String {
     let mut s = String::new();
-    let g = |v: &Value, k: &str| v.get(k).cloned().unwrap_or(Value::Null);
+    let reasons = serde_json::to_value(&r.unsafe_reasons).unwrap_or_default();
     let _ = writeln!(
         s,
-        "{}: {} episodes, reward `{}`, shield {}: {} unsafe events during learning {}",
-        g(doc, "spec").as_str().unwrap_or("?"),
-        g(doc, "episodes"),
-        g(doc, "reward").as_str().unwrap_or("?"),
-        g(doc, "shield").as_str().unwrap_or("?"),
-        g(doc, "unsafe_events"),
-        g(doc, "unsafe_reasons"),
+        "{}: {} episodes, reward `{}`, shield {}: {} unsafe events during learning {reasons}",
+        r.spec,
+        r.episodes,
+        r.reward.as_deref().unwrap_or("?"),
+        r.shield,
+        r.unsafe_events
     );
-    let st = g(doc, "shield_stats");
+    let st = &r.shield_stats;
     let _ = writeln!(
         s,
         "shield: {} decisions, {} interventions, {} fallbacks ({} to a pending verified plan, {} to the backup)",
-        g(&st, "decisions"),
-        g(&st, "interventions"),
-        g(&st, "fallbacks"),
-        g(&st, "fallback_plan"),
-        g(&st, "fallback_backup")
+        st.decisions, st.interventions, st.fallbacks, st.fallback_plan, st.fallback_backup
     );
-    let _ = writeln!(
-        s,
-        "held-out courses (learned = greedy Q{}, rule = the spec's fixed rule, unshielded):",
-        if g(doc, "shield") == "on" { " + shield" } else { "" }
-    );
+    let shielded = if r.shield == "on" { " + shield" } else { "" };
+    let _ = writeln!(s, "held-out courses (learned = greedy Q{shielded}, rule = the spec's fixed rule, unshielded):");
     let _ = writeln!(
         s,
         "  {:<16} {:<8} {:>14} {:>7} {:>9} {:>8} {:>9} {:>9}",
         "course", "who", "outcome", "time s", "|pitch|°", "changes", "torque Nm", "energy J"
     );
-    for h in g(doc, "heldout").as_array().cloned().unwrap_or_default() {
-        let course = g(&h, "course").to_string();
-        for who in ["learned", "rule"] {
-            let m = g(&h, who);
-            let outcome = g(&m, "unsafe")
-                .as_str()
-                .map_or_else(|| if g(&m, "finished") == true { "finished".to_string() } else { "?".into() }, str::to_string);
-            let f = |k: &str| g(&m, k).as_f64().unwrap_or(f64::NAN);
+    for h in &r.heldout {
+        let course = serde_json::to_value(&h.course).unwrap_or_default().to_string();
+        for (who, m) in [("learned", &h.learned), ("rule", &h.rule)] {
+            let outcome = m.unsafe_reason.clone().unwrap_or_else(|| if m.finished { "finished".into() } else { "?".into() });
             let _ = writeln!(
                 s,
                 "  {:<16} {:<8} {:>14} {:>7.1} {:>9.2} {:>8} {:>9.2} {:>9.1}",
-                course,
-                who,
-                outcome,
-                f("time_s"),
-                f("mean_abs_pitch_deg"),
-                g(&m, "config_changes"),
-                f("mean_torque_nm"),
-                f("energy_j")
+                course, who, outcome, m.time_s, m.mean_abs_pitch_deg, m.config_changes, m.mean_torque_nm, m.energy_j
             );
         }
     }

@@ -92,7 +92,10 @@ mod tests {
 
     #[test]
     fn primitives_print_attributes_in_order() {
-        assert_eq!(rect(&1.0, &Fixed(2.345, 2), &3, &"4", &[("fill", &"red")]), r#"<rect x="1" y="2.35" width="3" height="4" fill="red"/>"#);
+        assert_eq!(
+            rect(&1.0, &Fixed(2.345, 2), &3, &"4", &[("fill", &"red")]),
+            r#"<rect x="1" y="2.35" width="3" height="4" fill="red"/>"#
+        );
         assert_eq!(text(&5, &6, &[], &escape("a<b&c")), r#"<text x="5" y="6">a&lt;b&amp;c</text>"#);
         assert_eq!(points([(1.0, 2.0), (3.26, 4.0)], 1), "1.0,2.0 3.3,4.0");
         let mut c = Canvas::new(&[("width", &10)]);

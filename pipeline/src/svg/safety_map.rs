@@ -28,13 +28,7 @@ pub fn render(m: &Map) -> String {
     let (pw, ph) = (na as f64 * cw, ns as f64 * ch);
     let (w, h) = (left + pw + legend, top + ph + bottom);
     let view_box = format!("0 0 {w} {h}");
-    let mut c = Canvas::new(&[
-        ("width", &w),
-        ("height", &h),
-        ("viewBox", &view_box),
-        ("font-family", &"sans-serif"),
-        ("font-size", &"11"),
-    ]);
+    let mut c = Canvas::new(&[("width", &w), ("height", &h), ("viewBox", &view_box), ("font-family", &"sans-serif"), ("font-size", &"11")]);
     c.line(r#"<rect width="100%" height="100%" fill="white"/>"#);
     c.line(&text(&left, &20, &[("font-size", &"13")], &escape(&m.title)));
     for (i, row) in m.cells.iter().enumerate() {
@@ -53,12 +47,7 @@ pub fn render(m: &Map) -> String {
     c.line(&text(&(left - 4.0), &ybot, &[("text-anchor", &"end")], &fmt(m.state_values.first())));
     c.line(&text(&(left - 4.0), &(top + 10.0), &[("text-anchor", &"end")], &fmt(m.state_values.last())));
     let rotate = format!("rotate(-90 14 {})", top + ph / 2.0);
-    c.line(&text(
-        &14,
-        &(top + ph / 2.0),
-        &[("text-anchor", &"middle"), ("transform", &rotate)],
-        &format!("{} (state)", escape(&m.state)),
-    ));
+    c.line(&text(&14, &(top + ph / 2.0), &[("text-anchor", &"middle"), ("transform", &rotate)], &format!("{} (state)", escape(&m.state))));
     let mut entries = vec![("safe".to_string(), colour(None, true))];
     for r in m.reasons().keys() {
         entries.push((r.clone(), colour(Some(r), false)));

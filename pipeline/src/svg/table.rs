@@ -2,8 +2,8 @@
 //! safe actions per state cell (green), the true system's unsafe points (red dots, from the
 //! simulator at the parameters' `true` values) and the policy's action over the state (magenta).
 
-use safespec_runtime::artifact::{Artifact, Safety};
 use super::canvas::{element, escape, points, rect, text, Canvas, Fixed};
+use safespec_runtime::artifact::{Artifact, Safety};
 
 const W: f64 = 560.0;
 const H: f64 = 340.0;
@@ -23,12 +23,8 @@ pub fn table_svg(art: &Artifact, truth: &[(f64, f64, bool)], policy: &[(f64, f64
     let (a_lo, a_hi) = (a.lo, (a.lo + 2.0 * (top_safe - a.lo)).min(a.hi).max(a.lo + f64::EPSILON));
     let px = |x: f64| LEFT + W * (x - s.lo) / (s.hi - s.lo).max(f64::MIN_POSITIVE);
     let py = |y: f64| TOP + H * (1.0 - (y.clamp(a_lo, a_hi) - a_lo) / (a_hi - a_lo));
-    let mut c = Canvas::new(&[
-        ("width", &(LEFT + W + 20.0)),
-        ("height", &(TOP + H + 50.0)),
-        ("font-family", &"sans-serif"),
-        ("font-size", &"12"),
-    ]);
+    let mut c =
+        Canvas::new(&[("width", &(LEFT + W + 20.0)), ("height", &(TOP + H + 50.0)), ("font-family", &"sans-serif"), ("font-size", &"12")]);
     c.line(&rect(&LEFT, &TOP, &W, &H, &[("fill", &"white"), ("stroke", &"black")]));
     for (k, cell) in t.cells.iter().enumerate() {
         let kk = u32::try_from(k).unwrap_or(0);
