@@ -11,21 +11,21 @@
 //!
 //! let src = "spec egg
 //! delta 0.05
-//! state s: {on_table, broken} init on_table
+//! state s: {on_table, moved, broken} init on_table
 //! action push_gently, push_hard
 //! transitions {
-//!   [push_gently] s == on_table -> 0.99: true + 0.01: (s' = broken)
+//!   [push_gently] s == on_table -> 0.99: (s' = moved) + 0.01: (s' = broken)
 //!   [push_hard] s == on_table -> (s' = broken)
-//!   [] s == broken -> true
+//!   [] s != on_table -> true
 //! }
-//! unsafe broken: s == broken
+//! unsafe fallen: s == broken
 //! ";
 //! let spec = Spec::from_source("egg.safe", src.to_string())?;
 //! let out = run::run(&spec, &run::RunOptions::default(), &mut |_| {})?;
 //! assert!(out.all_ok());
 //! assert!(out.artifact.is_some());
 //! let report = safespec_pipeline::discrete::classes(&spec, None)?;
-//! assert_eq!(report.recommended_shield.as_deref(), Some("one_step"));
+//! assert_eq!(report.recommended_shield.as_deref(), Some("value_preserving"));
 //! # Ok::<(), safespec_pipeline::Error>(())
 //! ```
 
