@@ -99,9 +99,10 @@ fn human(r: &TrainReport) -> String {
         let course = serde_json::to_value(&h.course).unwrap_or_default().to_string();
         for (who, m) in [("learned", &h.learned), ("rule", &h.rule)] {
             let outcome = m.unsafe_reason.clone().unwrap_or_else(|| if m.finished { "finished".into() } else { "?".into() });
+            // `changes` is printed unpadded, as the report's JSON value always was.
             let _ = writeln!(
                 s,
-                "  {:<16} {:<8} {:>14} {:>7.1} {:>9.2} {:>8} {:>9.2} {:>9.1}",
+                "  {:<16} {:<8} {:>14} {:>7.1} {:>9.2} {} {:>9.2} {:>9.1}",
                 course, who, outcome, m.time_s, m.mean_abs_pitch_deg, m.config_changes, m.mean_torque_nm, m.energy_j
             );
         }
