@@ -25,25 +25,32 @@
 //! assert!(out.all_ok());
 //! assert!(out.artifact.is_some());
 //! let report = safespec_pipeline::discrete::classes(&spec, None)?;
-//! assert!(report.recommended_shield.is_some());
+//! assert_eq!(report.recommended_shield.as_deref(), Some("value_preserving"));
 //! assert_eq!(report.summary.get("unsafe"), Some(&1));
 //! # Ok::<(), safespec_pipeline::Error>(())
 //! ```
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
+pub mod cautious;
 pub mod checks;
+pub mod classifier;
 pub mod compile;
 pub mod discrete;
 pub mod ensemble;
 pub mod error;
 pub mod gate;
+pub mod import;
 pub mod io;
+pub mod learn;
+pub mod map;
 pub mod names;
 pub mod run;
+pub mod search;
 pub mod simulator;
 pub mod spec;
 pub mod svg;
+pub mod train;
 
 pub use error::{Error, Result};
 pub use spec::Spec;
