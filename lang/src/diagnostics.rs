@@ -14,6 +14,9 @@ pub enum Code {
     Syntax,
     /// E0002: the file is not valid UTF-8 or cannot be read.
     Unreadable,
+    /// E0003: the text nests brackets, operators or `if`s more deeply than the limit
+    /// ([`crate::nesting::MAX_DEPTH`]), directly or after inlining formulas and constants.
+    TooDeep,
     /// E0101: a name is declared twice.
     Duplicate,
     /// E0102: a name is used but never declared.
@@ -92,9 +95,10 @@ pub enum Code {
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 39] = [
+    pub const ALL: [Code; 40] = [
         Code::Syntax,
         Code::Unreadable,
+        Code::TooDeep,
         Code::Duplicate,
         Code::Undefined,
         Code::WrongKind,
@@ -139,6 +143,7 @@ impl Code {
         match self {
             Code::Syntax => "safespec::E0001",
             Code::Unreadable => "safespec::E0002",
+            Code::TooDeep => "safespec::E0003",
             Code::Duplicate => "safespec::E0101",
             Code::Undefined => "safespec::E0102",
             Code::WrongKind => "safespec::E0103",

@@ -2,7 +2,8 @@
 //!
 //! The spec language of safespec, in layers: [`parser`] (pest grammar → [`ast`]), [`checker`]
 //! (names, types, ranges → [`model::Model`]), [`diagnostics`] (stable codes, spans, help lines),
-//! [`fmt`] (canonical formatting that keeps comments) and a reference [`eval`]uator.
+//! [`fmt`] (canonical formatting that keeps comments), a reference [`eval`]uator and the
+//! [`nesting`] limit that keeps hostile input from overflowing the stack of any of them.
 //! This crate knows nothing of compilation, simulation or verification.
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
@@ -13,6 +14,7 @@ pub mod diagnostics;
 pub mod eval;
 pub mod fmt;
 pub mod model;
+pub mod nesting;
 pub mod parser;
 pub mod scenes;
 pub mod suggest;

@@ -636,16 +636,25 @@ impl Model {
 }
 
 /// `a | b | …`, or the literal `false` for no operands.
+///
+/// The operands are combined as a balanced tree (`(a | b) | (c | d)`), so that a spec with
+/// thousands of `unsafe` declarations gives a tree only logarithmically deeper than its deepest
+/// operand (every stage that consumes the tree recurses on it).
 pub fn disjunction(exprs: impl IntoIterator<Item = Expr>) -> Expr {
-    let mut acc: Option<Expr> = None;
-    for e in exprs {
-        acc = Some(match acc {
-            None => e,
-            Some(a) => {
-                let span = a.span.join(e.span);
-                Expr { kind: ExprKind::Binary(BinOp::Or, Box::new(a), Box::new(e)), ty: Type::Bool, span }
-            }
-        });
+    let mut level: Vec<Expr> = exprs.into_iter().collect();
+    while level.len() > 1 {
+        let mut next = Vec::with_capacity(level.len().div_ceil(2));
+        let mut it = level.into_iter();
+        while let Some(a) = it.next() {
+            next.push(match it.next() {
+                Some(b) => {
+                    let span = a.span.join(b.span);
+                    Expr { kind: ExprKind::Binary(BinOp::Or, Box::new(a), Box::new(b)), ty: Type::Bool, span }
+                }
+                None => a,
+            });
+        }
+        level = next;
     }
-    acc.unwrap_or(Expr { kind: ExprKind::Lit(Value::Bool(false)), ty: Type::Bool, span: Span::default() })
+    level.pop().unwrap_or(Expr { kind: ExprKind::Lit(Value::Bool(false)), ty: Type::Bool, span: Span::default() })
 }

@@ -6,6 +6,7 @@ use pest::iterators::Pair;
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 use pest::Parser;
 use safespec_lang::ast::{BinOp, Expr, ExprKind, Ident, Span, UnOp};
+use safespec_lang::nesting::{self, MAX_DEPTH};
 use std::sync::OnceLock;
 
 #[derive(pest_derive::Parser)]
@@ -245,8 +246,43 @@ fn command(p: Pair<'_, Rule>) -> Result<Cmd, PrismError> {
     Ok(Cmd { action, guard, updates, loc: l })
 }
 
+/// The error for an expression nested deeper than [`MAX_DEPTH`] at `start..end`.
+pub fn too_deep(what: &str, start: usize, end: usize) -> PrismError {
+    PrismError::new(
+        format!(
+            "safespec::E0003: {what} nested too deeply: more than {MAX_DEPTH} levels of brackets, operators or `?:` \
+             (help: group long chains in balanced parentheses, e.g. `(a + b) + (c + d)` instead of `a + b + c + d`)"
+        ),
+        start,
+        end,
+    )
+}
+
+/// Run the nesting pre-scan on PRISM text.
+fn scan(src: &str) -> Result<(), PrismError> {
+    nesting::scan(src, nesting::Dialect::Prism).map(|_| ()).map_err(|nesting::ScanError::TooDeep { at, len, brackets }| {
+        if brackets {
+            PrismError::new(
+                format!(
+                    "safespec::E0003: brackets nested too deeply: more than {} brackets or `?:` open at once \
+                     (help: flatten the expression)",
+                    nesting::MAX_NESTING
+                ),
+                at,
+                at + len,
+            )
+        } else {
+            too_deep("expression", at, at + len)
+        }
+    })
+}
+
 /// Parse a whole PRISM file.
+///
+/// The text is first [scanned](safespec_lang::nesting::scan) for nesting deeper than the
+/// recursive stages can take, so that no model overflows the stack.
 pub fn parse_file(src: &str) -> Result<File, PrismError> {
+    scan(src)?;
     let mut pairs = PrismParser::parse(Rule::file, src).map_err(|e| {
         let (s, t) = match e.location {
             pest::error::InputLocation::Pos(p) => (p, p),
@@ -362,6 +398,7 @@ pub fn parse_file(src: &str) -> Result<File, PrismError> {
 
 /// Parse a single expression (for `--const` values).
 pub fn parse_expr(src: &str) -> Result<Expr, PrismError> {
+    scan(src).map_err(|e| PrismError { start: 0, end: 0, ..e })?;
     let mut pairs = PrismParser::parse(Rule::expr, src)
         .map_err(|e| PrismError::new(format!("bad constant value `{src}`: {}", e.variant.message()), 0, 0))?;
     let p = pairs.next().ok_or_else(|| PrismError::new("empty constant value", 0, 0))?;

@@ -6,6 +6,7 @@ use crate::PrismError;
 use safespec_lang::ast::{
     Assignment, BinOp, Branch, Command, Expr, ExprKind, Ident, Item, ItemKind, RewardBody, RewardItem, ScalarType, Span, Spec, VarType,
 };
+use safespec_lang::nesting::MAX_TREE_DEPTH;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 /// The PRISM model type.
@@ -297,7 +298,7 @@ pub fn import(
     let mut overrides: HashMap<&str, &str> = consts.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     for c in &file.consts {
         let value = match overrides.remove(c.name.as_str()) {
-            Some(text) => parse::parse_expr(text)?,
+            Some(text) => const_value(&c.name, text)?,
             None => match &c.value {
                 Some(v) => v.clone(),
                 None => {
@@ -427,7 +428,61 @@ pub fn import(
             body: RewardBody::Struct(items_r),
         }));
     }
+    // Synchronised products (`g1 & g2 & …`, `p1 * p2 * …`) and label expansion make trees
+    // deeper than any expression of the source: bound them before anything recurses on them.
+    if let Some(depth) = items.iter().map(item_depth).max().filter(|d| *d > MAX_TREE_DEPTH) {
+        return Err(parse::too_deep(&format!("after synchronising modules and expanding labels, an expression ({depth} levels) is"), 0, 0));
+    }
     Ok(Imported { spec: Spec { name: Ident::synthetic("imported"), items }, labels, model_type, warnings })
+}
+
+/// A `--const NAME=VALUE` override: a number or a constant expression over numbers (`-3`,
+/// `1/3`, `true`), never a name.
+fn const_value(name: &str, text: &str) -> Result<Expr, PrismError> {
+    let not_number = || PrismError::new(format!("--const {name}={text}: `{text}` is not a number"), 0, 0);
+    let e = parse::parse_expr(text).map_err(|e| if e.message.starts_with("safespec::E0003") { e } else { not_number() })?;
+    let mut stack = vec![&e];
+    while let Some(x) = stack.pop() {
+        match &x.kind {
+            ExprKind::Var(_) | ExprKind::Primed(_) | ExprKind::UnsafeAtom | ExprKind::GoalAtom => return Err(not_number()),
+            ExprKind::Unary(_, a) => stack.push(a),
+            ExprKind::Binary(_, a, b) => stack.extend([&**a, &**b]),
+            ExprKind::Call(_, args) => stack.extend(args.iter()),
+            ExprKind::If(c, a, b) => stack.extend([&**c, &**a, &**b]),
+            ExprKind::Number { .. } | ExprKind::Bool(_) => {}
+        }
+    }
+    Ok(e)
+}
+
+/// The depth of the deepest expression of an item the import produces.
+fn item_depth(it: &Item) -> usize {
+    let d = safespec_lang::nesting::expr_depth;
+    match &it.kind {
+        ItemKind::Const { value, .. } | ItemKind::Formula { value, .. } => d(value),
+        ItemKind::State { ty, init, .. } => {
+            let range = match ty {
+                VarType::Int { lo, hi } | VarType::Real { lo, hi } => d(lo).max(d(hi)),
+                _ => 0,
+            };
+            range.max(init.as_ref().map_or(0, d))
+        }
+        ItemKind::Transitions { commands } => commands
+            .iter()
+            .map(|c| {
+                let branches = c.branches.iter().map(|b| {
+                    let updates = b.updates.iter().map(|u| d(&u.value)).max().unwrap_or(0);
+                    updates.max(b.prob.as_ref().map_or(0, d))
+                });
+                branches.max().unwrap_or(0).max(d(&c.guard))
+            })
+            .max()
+            .unwrap_or(0),
+        ItemKind::Label { pred, .. } | ItemKind::Unsafe { pred, .. } | ItemKind::Goal { pred, .. } => d(pred),
+        ItemKind::Reward { body: RewardBody::Struct(items), .. } => items.iter().map(|i| d(&i.guard).max(d(&i.value))).max().unwrap_or(0),
+        ItemKind::Reward { body: RewardBody::Expr(e), .. } => d(e),
+        _ => 0,
+    }
 }
 
 /// Replace `"label"` references inside label bodies by the label's expression.

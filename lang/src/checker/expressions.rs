@@ -10,6 +10,7 @@ use crate::ast::{self, BinOp, Span, UnOp};
 use crate::diagnostics::{Code, Diagnostic};
 use crate::eval::{eval, Env, EvalErrorKind};
 use crate::model::*;
+use crate::nesting::MAX_TREE_DEPTH;
 use crate::suggest::suggest_or;
 
 impl<'a> Checker<'a> {
@@ -74,104 +75,35 @@ impl<'a> Checker<'a> {
     }
 
     /// Type `e` in context `ctx` and fold it; `None` after an error (already reported).
+    ///
+    /// Counts its own recursion (which also runs through inlined formulas, predicates and
+    /// constants): past [`MAX_TREE_DEPTH`] levels the expression is refused with `E0003`, so that
+    /// neither this checker nor any later stage recursing on the typed tree overflows the stack.
     pub(super) fn expr(&mut self, e: &ast::Expr, ctx: Ctx) -> Option<Expr> {
+        if self.depth >= MAX_TREE_DEPTH {
+            self.error(
+                Code::TooDeep,
+                e.span,
+                format!("expression nested too deeply after inlining formulas, predicates and constants (more than {MAX_TREE_DEPTH} levels)"),
+                "the nesting limit is exceeded here",
+                "formulas and predicates are inlined where they are used: shorten the chain of definitions, or group long chains in balanced parentheses",
+            );
+            return None;
+        }
+        self.depth += 1;
+        let r = self.expr_node(e, ctx);
+        self.depth -= 1;
+        r
+    }
+
+    fn expr_node(&mut self, e: &ast::Expr, ctx: Ctx) -> Option<Expr> {
         let span = e.span;
         let typed = match &e.kind {
-            ast::ExprKind::Number { text, value, is_int } => {
-                if *is_int {
-                    match text.parse::<i64>() {
-                        Ok(k) => lit(Value::Int(k), span),
-                        Err(_) => {
-                            self.error(
-                                Code::ConstEval,
-                                span,
-                                format!("integer literal {text} is too large"),
-                                "too large",
-                                "use a real literal (with a decimal point)",
-                            );
-                            return None;
-                        }
-                    }
-                } else if value.is_finite() {
-                    lit(Value::Real(*value), span)
-                } else {
-                    self.error(
-                        Code::ConstEval,
-                        span,
-                        format!("number {text} is not finite"),
-                        "overflows to infinity",
-                        "use a smaller number",
-                    );
-                    return None;
-                }
-            }
+            ast::ExprKind::Number { text, value, is_int } => self.number(text, *value, *is_int, span)?,
             ast::ExprKind::Bool(b) => lit(Value::Bool(*b), span),
             ast::ExprKind::Var(name) => return self.var(name, span, ctx),
-            ast::ExprKind::Primed(name) => {
-                let sym = self.symbols.get(name).copied();
-                match sym {
-                    None => {
-                        self.undefined(name, span, "primed variable");
-                        return None;
-                    }
-                    Some((Sym::State(i), _)) => {
-                        self.used.insert(name.clone());
-                        if !ctx.next {
-                            self.error(
-                                Code::PrimeNotAllowed,
-                                span,
-                                format!("next-state value `{name}'` cannot be used in {}", ctx.what),
-                                "primed variable not allowed here",
-                                "primes mark next-state values: they appear on the left of updates and dynamics, and in rewards of continuous models",
-                            );
-                            return None;
-                        }
-                        Expr { kind: ExprKind::Next(i), ty: self.states.get(i).map(|s| s.ty).unwrap_or(Type::Real), span }
-                    }
-                    Some((sym, _)) => {
-                        self.error(
-                            Code::PrimeNonState,
-                            span,
-                            format!("`{name}` is {} and has no next value", sym.describe()),
-                            "only state variables can be primed",
-                            format!("remove the prime: write `{name}`"),
-                        );
-                        return None;
-                    }
-                }
-            }
-            ast::ExprKind::UnsafeAtom | ast::ExprKind::GoalAtom => {
-                let kind = if matches!(e.kind, ast::ExprKind::UnsafeAtom) { PredKind::Unsafe } else { PredKind::Goal };
-                let word = if kind == PredKind::Unsafe { "unsafe" } else { "goal" };
-                if !ctx.atoms {
-                    self.error(
-                        Code::WrongKind,
-                        span,
-                        format!("`{word}` as a value can only be used in properties"),
-                        "not allowed here",
-                        format!("refer to a named {word} predicate instead, or move this into `verify {{ … }}`"),
-                    );
-                    return None;
-                }
-                let idxs: Vec<usize> = self.preds.iter().enumerate().filter(|(_, p)| p.0 == kind).map(|(i, _)| i).collect();
-                if idxs.is_empty() {
-                    self.error(
-                        Code::Undefined,
-                        span,
-                        format!("the spec declares no `{word}` predicate"),
-                        format!("no {word} declared"),
-                        format!("add e.g. `{word} x > 1` to the spec"),
-                    );
-                    return None;
-                }
-                let mut parts = Vec::new();
-                for i in idxs {
-                    parts.push(self.pred(i, ctx)?);
-                }
-                let mut d = disjunction(parts);
-                d.span = span;
-                d
-            }
+            ast::ExprKind::Primed(name) => self.primed(name, span, ctx)?,
+            ast::ExprKind::UnsafeAtom | ast::ExprKind::GoalAtom => self.atom(&e.kind, span, ctx)?,
             ast::ExprKind::Unary(op, operand) => {
                 let operand = self.expr(operand, ctx)?;
                 match op {
@@ -195,105 +127,208 @@ impl<'a> Checker<'a> {
                 let (lhs, rhs) = (lhs?, rhs?);
                 self.binary(*op, lhs, rhs, span)?
             }
-            ast::ExprKind::Call(f, args) => {
-                let Some(func) = Func::from_name(&f.name) else {
-                    let help = suggest_or(&f.name, Func::ALL.iter().map(|(_, n)| *n), || {
-                        format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
-                    });
-                    self.error(Code::UnknownFunction, f.span, format!("unknown function `{}`", f.name), "not a built-in function", help);
-                    // Still check the arguments: their own errors and uses count.
-                    for a in args {
-                        let _ = self.expr(a, ctx);
-                    }
-                    return None;
-                };
-                let (min, max) = func.arity();
-                if args.len() < min || max.is_some_and(|m| args.len() > m) {
-                    let want = match max {
-                        Some(m) if m == min => format!("{min}"),
-                        Some(m) => format!("{min} to {m}"),
-                        None => format!("at least {min}"),
-                    };
-                    self.error(
-                        Code::Arity,
-                        span,
-                        format!("`{}` takes {want} argument(s) but {} were given", f.name, args.len()),
-                        format!("{} argument(s)", args.len()),
-                        format!("call it as `{}` with {want} argument(s)", f.name),
-                    );
-                    for a in args {
-                        let _ = self.expr(a, ctx);
-                    }
-                    return None;
-                }
-                let mut typed = Vec::new();
-                let mut ok = true;
-                for a in args {
-                    match self.expr(a, ctx) {
-                        Some(t) => {
-                            ok &= self.expect_num(&t, &format!("an argument of `{}`", f.name));
-                            typed.push(t);
-                        }
-                        None => ok = false,
-                    }
-                }
-                if !ok {
-                    return None;
-                }
-                let all_int = typed.iter().all(|t| t.ty == Type::Int);
-                let ty = match func {
-                    Func::Min | Func::Max | Func::Abs | Func::Pow => {
-                        if all_int {
-                            Type::Int
-                        } else {
-                            Type::Real
-                        }
-                    }
-                    Func::Floor | Func::Ceil => Type::Int,
-                    Func::Mod => {
-                        if !all_int {
-                            self.error(
-                                Code::TypeMismatch,
-                                span,
-                                "`mod` needs integer arguments",
-                                "non-integer argument",
-                                "round the arguments with floor() first",
-                            );
-                            return None;
-                        }
-                        Type::Int
-                    }
-                    _ => Type::Real,
-                };
-                Expr { kind: ExprKind::Call(func, typed), ty, span }
-            }
-            ast::ExprKind::If(cond, then_branch, else_branch) => {
-                let cond = self.expr(cond, ctx);
-                let then_branch = self.expr(then_branch, ctx);
-                let else_branch = self.expr(else_branch, ctx);
-                let (cond, then_branch, else_branch) = (cond?, then_branch?, else_branch?);
-                if !self.expect_ty(&cond, Type::Bool, "the condition of `if`") {
-                    return None;
-                }
-                let ty = if then_branch.ty == else_branch.ty {
-                    then_branch.ty
-                } else if is_num(then_branch.ty) && is_num(else_branch.ty) {
-                    Type::Real
-                } else {
-                    let (then_type, else_type) = (type_name(then_branch.ty, &self.enums), type_name(else_branch.ty, &self.enums));
-                    self.error(
-                        Code::TypeMismatch,
-                        else_branch.span,
-                        format!("the branches of `if` have different types: {then_type} and {else_type}"),
-                        format!("this is {else_type}"),
-                        format!("make both branches {then_type}"),
-                    );
-                    return None;
-                };
-                Expr { kind: ExprKind::If(Box::new(cond), Box::new(then_branch), Box::new(else_branch)), ty, span }
-            }
+            ast::ExprKind::Call(f, args) => self.call(f, args, span, ctx)?,
+            ast::ExprKind::If(cond, then_branch, else_branch) => self.if_expr(cond, then_branch, else_branch, span, ctx)?,
         };
         self.fold(typed)
+    }
+
+    // The arms below live in their own functions so that the frame of the recursive `expr_node`
+    // stays small in unoptimised builds (stack per nesting level, see `crate::nesting`).
+
+    fn number(&mut self, text: &str, value: f64, is_int: bool, span: Span) -> Option<Expr> {
+        Some(if is_int {
+            match text.parse::<i64>() {
+                Ok(k) => lit(Value::Int(k), span),
+                Err(_) => {
+                    self.error(
+                        Code::ConstEval,
+                        span,
+                        format!("integer literal {text} is too large"),
+                        "too large",
+                        "use a real literal (with a decimal point)",
+                    );
+                    return None;
+                }
+            }
+        } else if value.is_finite() {
+            lit(Value::Real(value), span)
+        } else {
+            self.error(
+                Code::ConstEval,
+                span,
+                format!("number {text} is not finite"),
+                "overflows to infinity",
+                "use a smaller number",
+            );
+            return None;
+        })
+    }
+
+    fn primed(&mut self, name: &str, span: Span, ctx: Ctx) -> Option<Expr> {
+        let sym = self.symbols.get(name).copied();
+        match sym {
+            None => {
+                self.undefined(name, span, "primed variable");
+                return None;
+            }
+            Some((Sym::State(i), _)) => {
+                self.used.insert(name.to_string());
+                if !ctx.next {
+                    self.error(
+                        Code::PrimeNotAllowed,
+                        span,
+                        format!("next-state value `{name}'` cannot be used in {}", ctx.what),
+                        "primed variable not allowed here",
+                        "primes mark next-state values: they appear on the left of updates and dynamics, and in rewards of continuous models",
+                    );
+                    return None;
+                }
+                Some(Expr { kind: ExprKind::Next(i), ty: self.states.get(i).map(|s| s.ty).unwrap_or(Type::Real), span })
+            }
+            Some((sym, _)) => {
+                self.error(
+                    Code::PrimeNonState,
+                    span,
+                    format!("`{name}` is {} and has no next value", sym.describe()),
+                    "only state variables can be primed",
+                    format!("remove the prime: write `{name}`"),
+                );
+                return None;
+            }
+        }
+    }
+
+    fn atom(&mut self, kind: &ast::ExprKind, span: Span, ctx: Ctx) -> Option<Expr> {
+        let kind = if matches!(kind, ast::ExprKind::UnsafeAtom) { PredKind::Unsafe } else { PredKind::Goal };
+        let word = if kind == PredKind::Unsafe { "unsafe" } else { "goal" };
+        if !ctx.atoms {
+            self.error(
+                Code::WrongKind,
+                span,
+                format!("`{word}` as a value can only be used in properties"),
+                "not allowed here",
+                format!("refer to a named {word} predicate instead, or move this into `verify {{ … }}`"),
+            );
+            return None;
+        }
+        let idxs: Vec<usize> = self.preds.iter().enumerate().filter(|(_, p)| p.0 == kind).map(|(i, _)| i).collect();
+        if idxs.is_empty() {
+            self.error(
+                Code::Undefined,
+                span,
+                format!("the spec declares no `{word}` predicate"),
+                format!("no {word} declared"),
+                format!("add e.g. `{word} x > 1` to the spec"),
+            );
+            return None;
+        }
+        let mut parts = Vec::new();
+        for i in idxs {
+            parts.push(self.pred(i, ctx)?);
+        }
+        let mut d = disjunction(parts);
+        d.span = span;
+        Some(d)
+    }
+
+    fn call(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span, ctx: Ctx) -> Option<Expr> {
+        let Some(func) = Func::from_name(&f.name) else {
+            let help = suggest_or(&f.name, Func::ALL.iter().map(|(_, n)| *n), || {
+                format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
+            });
+            self.error(Code::UnknownFunction, f.span, format!("unknown function `{}`", f.name), "not a built-in function", help);
+            // Still check the arguments: their own errors and uses count.
+            for a in args {
+                let _ = self.expr(a, ctx);
+            }
+            return None;
+        };
+        let (min, max) = func.arity();
+        if args.len() < min || max.is_some_and(|m| args.len() > m) {
+            let want = match max {
+                Some(m) if m == min => format!("{min}"),
+                Some(m) => format!("{min} to {m}"),
+                None => format!("at least {min}"),
+            };
+            self.error(
+                Code::Arity,
+                span,
+                format!("`{}` takes {want} argument(s) but {} were given", f.name, args.len()),
+                format!("{} argument(s)", args.len()),
+                format!("call it as `{}` with {want} argument(s)", f.name),
+            );
+            for a in args {
+                let _ = self.expr(a, ctx);
+            }
+            return None;
+        }
+        let mut typed = Vec::new();
+        let mut ok = true;
+        for a in args {
+            match self.expr(a, ctx) {
+                Some(t) => {
+                    ok &= self.expect_num(&t, &format!("an argument of `{}`", f.name));
+                    typed.push(t);
+                }
+                None => ok = false,
+            }
+        }
+        if !ok {
+            return None;
+        }
+        let all_int = typed.iter().all(|t| t.ty == Type::Int);
+        let ty = match func {
+            Func::Min | Func::Max | Func::Abs | Func::Pow => {
+                if all_int {
+                    Type::Int
+                } else {
+                    Type::Real
+                }
+            }
+            Func::Floor | Func::Ceil => Type::Int,
+            Func::Mod => {
+                if !all_int {
+                    self.error(
+                        Code::TypeMismatch,
+                        span,
+                        "`mod` needs integer arguments",
+                        "non-integer argument",
+                        "round the arguments with floor() first",
+                    );
+                    return None;
+                }
+                Type::Int
+            }
+            _ => Type::Real,
+        };
+        Some(Expr { kind: ExprKind::Call(func, typed), ty, span })
+    }
+
+    fn if_expr(&mut self, cond: &ast::Expr, then_branch: &ast::Expr, else_branch: &ast::Expr, span: Span, ctx: Ctx) -> Option<Expr> {
+        let cond = self.expr(cond, ctx);
+        let then_branch = self.expr(then_branch, ctx);
+        let else_branch = self.expr(else_branch, ctx);
+        let (cond, then_branch, else_branch) = (cond?, then_branch?, else_branch?);
+        if !self.expect_ty(&cond, Type::Bool, "the condition of `if`") {
+            return None;
+        }
+        let ty = if then_branch.ty == else_branch.ty {
+            then_branch.ty
+        } else if is_num(then_branch.ty) && is_num(else_branch.ty) {
+            Type::Real
+        } else {
+            let (then_type, else_type) = (type_name(then_branch.ty, &self.enums), type_name(else_branch.ty, &self.enums));
+            self.error(
+                Code::TypeMismatch,
+                else_branch.span,
+                format!("the branches of `if` have different types: {then_type} and {else_type}"),
+                format!("this is {else_type}"),
+                format!("make both branches {then_type}"),
+            );
+            return None;
+        };
+        Some(Expr { kind: ExprKind::If(Box::new(cond), Box::new(then_branch), Box::new(else_branch)), ty, span })
     }
 
     /// Type a binary operation from its already typed operands.

@@ -170,6 +170,8 @@ struct Checker<'a> {
     thetas: Vec<String>,
     kind: ModelKind,
     kind_known: bool,
+    /// Current recursion depth of expression typing (bounded by `nesting::MAX_TREE_DEPTH`).
+    depth: usize,
 }
 
 /// A type as named in messages (`real`, enum `mode`).
@@ -213,6 +215,7 @@ impl<'a> Checker<'a> {
             thetas: Vec::new(),
             kind: ModelKind::Discrete,
             kind_known: true,
+            depth: 0,
         }
     }
 
