@@ -81,6 +81,10 @@ impl<'a> Checker<'a> {
     /// neither this checker nor any later stage recursing on the typed tree overflows the stack.
     pub(super) fn expr(&mut self, e: &ast::Expr, ctx: Ctx) -> Option<Expr> {
         if self.depth >= MAX_TREE_DEPTH {
+            // Once is enough: every formula along a too-long chain would repeat it.
+            if std::mem::replace(&mut self.too_deep_reported, true) {
+                return None;
+            }
             self.error(
                 Code::TooDeep,
                 e.span,

@@ -172,6 +172,8 @@ struct Checker<'a> {
     kind_known: bool,
     /// Current recursion depth of expression typing (bounded by `nesting::MAX_TREE_DEPTH`).
     depth: usize,
+    /// Whether an `E0003` has been reported (it is reported once).
+    too_deep_reported: bool,
 }
 
 /// A type as named in messages (`real`, enum `mode`).
@@ -216,6 +218,7 @@ impl<'a> Checker<'a> {
             kind: ModelKind::Discrete,
             kind_known: true,
             depth: 0,
+            too_deep_reported: false,
         }
     }
 
@@ -275,6 +278,11 @@ impl<'a> Checker<'a> {
 
     /// Warn about parameters, constants and formulas that are declared but never used.
     fn warn_unused(&mut self) {
+        // Past the nesting limit the rest of a chain of definitions was never visited: its
+        // names would be reported as unused although they are not.
+        if self.too_deep_reported {
+            return;
+        }
         let mut unused = Vec::new();
         for (name, (sym, span)) in &self.symbols {
             if matches!(sym, Sym::Param(_) | Sym::Const(_) | Sym::Formula(_)) && !self.used.contains(name) {
