@@ -51,7 +51,9 @@ fn has_long_line(d: &Diagnostic, src: &str) -> bool {
         let end = src.as_bytes().get(offset..).and_then(|b| b.iter().position(|&c| c == b'\n')).map_or(src.len(), |i| offset + i);
         end - start
     };
-    std::iter::once(d.span).chain(d.related.iter().map(|r| r.span)).any(|s| line_len(s.start) > MAX_SNIPPET_LINE || line_len(s.end) > MAX_SNIPPET_LINE)
+    std::iter::once(d.span)
+        .chain(d.related.iter().map(|r| r.span))
+        .any(|s| line_len(s.start) > MAX_SNIPPET_LINE || line_len(s.end) > MAX_SNIPPET_LINE)
 }
 
 /// The miette rendering with a source snippet, or `None` when miette fails (or panics).

@@ -95,50 +95,72 @@ impl<'a> Checker<'a> {
             return None;
         }
         self.depth += 1;
-        let r = self.expr_node(e, ctx);
+        let typed = self.expr_node(e, ctx);
         self.depth -= 1;
-        r
+        self.fold(typed?)
     }
 
+    /// One node: a dispatcher with a small frame, since it is on the stack once per level.
     fn expr_node(&mut self, e: &ast::Expr, ctx: Ctx) -> Option<Expr> {
         let span = e.span;
-        let typed = match &e.kind {
-            ast::ExprKind::Number { text, value, is_int } => self.number(text, *value, *is_int, span)?,
-            ast::ExprKind::Bool(b) => lit(Value::Bool(*b), span),
-            ast::ExprKind::Var(name) => return self.var(name, span, ctx),
-            ast::ExprKind::Primed(name) => self.primed(name, span, ctx)?,
-            ast::ExprKind::UnsafeAtom | ast::ExprKind::GoalAtom => self.atom(&e.kind, span, ctx)?,
-            ast::ExprKind::Unary(op, operand) => {
-                let operand = self.expr(operand, ctx)?;
-                match op {
-                    UnOp::Neg => {
-                        if !self.expect_num(&operand, "the operand of `-`") {
-                            return None;
-                        }
-                        Expr { ty: operand.ty, kind: ExprKind::Unary(UnOp::Neg, Box::new(operand)), span }
-                    }
-                    UnOp::Not => {
-                        if !self.expect_ty(&operand, Type::Bool, "the operand of `!`") {
-                            return None;
-                        }
-                        Expr { ty: Type::Bool, kind: ExprKind::Unary(UnOp::Not, Box::new(operand)), span }
-                    }
-                }
-            }
-            ast::ExprKind::Binary(op, lhs, rhs) => {
-                let lhs = self.expr(lhs, ctx);
-                let rhs = self.expr(rhs, ctx);
-                let (lhs, rhs) = (lhs?, rhs?);
-                self.binary(*op, lhs, rhs, span)?
-            }
-            ast::ExprKind::Call(f, args) => self.call(f, args, span, ctx)?,
-            ast::ExprKind::If(cond, then_branch, else_branch) => self.if_expr(cond, then_branch, else_branch, span, ctx)?,
-        };
-        self.fold(typed)
+        match &e.kind {
+            ast::ExprKind::Number { text, value, is_int } => self.number(text, *value, *is_int, span),
+            ast::ExprKind::Bool(b) => Some(lit(Value::Bool(*b), span)),
+            ast::ExprKind::Var(name) => self.var(name, span, ctx),
+            ast::ExprKind::Primed(name) => self.primed(name, span, ctx),
+            ast::ExprKind::UnsafeAtom | ast::ExprKind::GoalAtom => self.atom(&e.kind, span, ctx),
+            ast::ExprKind::Unary(op, operand) => self.unary_node(*op, operand, span, ctx),
+            ast::ExprKind::Binary(op, lhs, rhs) => self.binary_node(*op, lhs, rhs, span, ctx),
+            ast::ExprKind::Call(f, args) => self.call_node(f, args, span, ctx),
+            ast::ExprKind::If(cond, then_branch, else_branch) => self.if_node(cond, then_branch, else_branch, span, ctx),
+        }
     }
 
-    // The arms below live in their own functions so that the frame of the recursive `expr_node`
-    // stays small in unoptimised builds (stack per nesting level, see `crate::nesting`).
+    fn unary_node(&mut self, op: UnOp, operand: &ast::Expr, span: Span, ctx: Ctx) -> Option<Expr> {
+        let operand = self.expr(operand, ctx)?;
+        self.unary(op, operand, span)
+    }
+
+    fn binary_node(&mut self, op: BinOp, lhs: &ast::Expr, rhs: &ast::Expr, span: Span, ctx: Ctx) -> Option<Expr> {
+        let lhs = self.expr(lhs, ctx);
+        let rhs = self.expr(rhs, ctx);
+        self.binary(op, lhs?, rhs?, span)
+    }
+
+    fn call_node(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span, ctx: Ctx) -> Option<Expr> {
+        // Every argument is typed (its own errors and uses count) even when the call itself is
+        // wrong.
+        let typed = args.iter().map(|a| self.expr(a, ctx)).collect();
+        self.call(f, typed, span)
+    }
+
+    fn if_node(&mut self, cond: &ast::Expr, then_branch: &ast::Expr, else_branch: &ast::Expr, span: Span, ctx: Ctx) -> Option<Expr> {
+        let cond = self.expr(cond, ctx);
+        let then_branch = self.expr(then_branch, ctx);
+        let else_branch = self.expr(else_branch, ctx);
+        self.if_expr(cond?, then_branch?, else_branch?, span)
+    }
+
+    fn unary(&mut self, op: UnOp, operand: Expr, span: Span) -> Option<Expr> {
+        match op {
+            UnOp::Neg => {
+                if !self.expect_num(&operand, "the operand of `-`") {
+                    return None;
+                }
+                Some(Expr { ty: operand.ty, kind: ExprKind::Unary(UnOp::Neg, Box::new(operand)), span })
+            }
+            UnOp::Not => {
+                if !self.expect_ty(&operand, Type::Bool, "the operand of `!`") {
+                    return None;
+                }
+                Some(Expr { ty: Type::Bool, kind: ExprKind::Unary(UnOp::Not, Box::new(operand)), span })
+            }
+        }
+    }
+
+    // The node kinds below live in their own functions, and those that recurse do so before
+    // calling them, so that only small frames sit on the stack per nesting level in unoptimised
+    // builds (see `crate::nesting`).
 
     fn number(&mut self, text: &str, value: f64, is_int: bool, span: Span) -> Option<Expr> {
         Some(if is_int {
@@ -158,13 +180,7 @@ impl<'a> Checker<'a> {
         } else if value.is_finite() {
             lit(Value::Real(value), span)
         } else {
-            self.error(
-                Code::ConstEval,
-                span,
-                format!("number {text} is not finite"),
-                "overflows to infinity",
-                "use a smaller number",
-            );
+            self.error(Code::ConstEval, span, format!("number {text} is not finite"), "overflows to infinity", "use a smaller number");
             return None;
         })
     }
@@ -236,16 +252,13 @@ impl<'a> Checker<'a> {
         Some(d)
     }
 
-    fn call(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span, ctx: Ctx) -> Option<Expr> {
+    /// A call whose arguments are already typed (`None`: an argument had an error).
+    fn call(&mut self, f: &ast::Ident, args: Vec<Option<Expr>>, span: Span) -> Option<Expr> {
         let Some(func) = Func::from_name(&f.name) else {
             let help = suggest_or(&f.name, Func::ALL.iter().map(|(_, n)| *n), || {
                 format!("available functions: {}", Func::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
             });
             self.error(Code::UnknownFunction, f.span, format!("unknown function `{}`", f.name), "not a built-in function", help);
-            // Still check the arguments: their own errors and uses count.
-            for a in args {
-                let _ = self.expr(a, ctx);
-            }
             return None;
         };
         let (min, max) = func.arity();
@@ -262,15 +275,12 @@ impl<'a> Checker<'a> {
                 format!("{} argument(s)", args.len()),
                 format!("call it as `{}` with {want} argument(s)", f.name),
             );
-            for a in args {
-                let _ = self.expr(a, ctx);
-            }
             return None;
         }
         let mut typed = Vec::new();
         let mut ok = true;
         for a in args {
-            match self.expr(a, ctx) {
+            match a {
                 Some(t) => {
                     ok &= self.expect_num(&t, &format!("an argument of `{}`", f.name));
                     typed.push(t);
@@ -309,11 +319,8 @@ impl<'a> Checker<'a> {
         Some(Expr { kind: ExprKind::Call(func, typed), ty, span })
     }
 
-    fn if_expr(&mut self, cond: &ast::Expr, then_branch: &ast::Expr, else_branch: &ast::Expr, span: Span, ctx: Ctx) -> Option<Expr> {
-        let cond = self.expr(cond, ctx);
-        let then_branch = self.expr(then_branch, ctx);
-        let else_branch = self.expr(else_branch, ctx);
-        let (cond, then_branch, else_branch) = (cond?, then_branch?, else_branch?);
+    /// An `if` whose branches are already typed.
+    fn if_expr(&mut self, cond: Expr, then_branch: Expr, else_branch: Expr, span: Span) -> Option<Expr> {
         if !self.expect_ty(&cond, Type::Bool, "the condition of `if`") {
             return None;
         }
