@@ -190,7 +190,7 @@ impl<'a> Checker<'a> {
         match sym {
             None => {
                 self.undefined(name, span, "primed variable");
-                return None;
+                None
             }
             Some((Sym::State(i), _)) => {
                 self.used.insert(name.to_string());
@@ -214,7 +214,7 @@ impl<'a> Checker<'a> {
                     "only state variables can be primed",
                     format!("remove the prime: write `{name}`"),
                 );
-                return None;
+                None
             }
         }
     }
