@@ -17,9 +17,10 @@ use crate::ast::{Expr, ExprKind};
 
 /// The deepest nesting accepted, in the units of [`scan`] and [`expr_depth`].
 ///
-/// Chosen so that the deepest accepted input is checked, formatted, evaluated and lowered on a
-/// 2 MiB thread (the test harness default) in an unoptimised build with room to spare; the
-/// unoptimised checker uses about 2–3 KiB of stack per level (see the tests at the limit).
+/// Chosen so that the deepest accepted input is parsed, checked and formatted on a 2 MiB thread
+/// (the test harness default) in an unoptimised build with room to spare: measured, every
+/// driver at the limit (chains, prefix runs, brackets, calls, `if`s, 64 calls around a 195-term
+/// chain, formula chains at the checker's limit) fits in 768 KiB; see `tests/hostile.rs`.
 pub const MAX_DEPTH: usize = 256;
 
 /// The most brackets and `if`s (PRISM: `?:`) open at once.
