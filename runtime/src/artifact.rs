@@ -206,6 +206,13 @@ pub enum ArtifactError {
     Invalid(String),
     /// The embedded classifier is invalid.
     Classifier(SvmError),
+    /// The signature is not a signature file (or 64 raw bytes); see [`crate::signed`].
+    SignatureMalformed(String),
+    /// The public key is not a public key file (or 32 raw bytes of an Ed25519 key).
+    PublicKeyMalformed(String),
+    /// The signature does not verify: the artifact's bytes were changed after signing, the
+    /// signature was forged or damaged, or another key signed it.
+    SignatureInvalid,
 }
 
 impl ArtifactError {
@@ -220,6 +227,9 @@ impl ArtifactError {
             ArtifactError::NotCanonical { .. } => "safespec::A0006",
             ArtifactError::Invalid(_) => "safespec::A0007",
             ArtifactError::Classifier(_) => "safespec::A0008",
+            ArtifactError::SignatureMalformed(_) => "safespec::A0009",
+            ArtifactError::PublicKeyMalformed(_) => "safespec::A0010",
+            ArtifactError::SignatureInvalid => "safespec::A0011",
         }
     }
 
@@ -229,6 +239,15 @@ impl ArtifactError {
             ArtifactError::SchemaVersion(_) => "recompile the artifact with this safespec version (`safespec compile`)",
             ArtifactError::HashMismatch { .. } | ArtifactError::NotCanonical { .. } => {
                 "the artifact was modified after `safespec compile`; recompile it instead of editing it"
+            }
+            ArtifactError::SignatureMalformed(_) => {
+                "use the `.sig` file that `safespec verify SPEC --artifact A --sign KEY` wrote for this artifact"
+            }
+            ArtifactError::PublicKeyMalformed(_) => {
+                "use the `safespec.pub` file written by `safespec keygen` (never the secret `safespec.key`)"
+            }
+            ArtifactError::SignatureInvalid => {
+                "load only artifacts that passed `safespec verify --sign` with the matching key; re-run the gate to sign this one"
             }
             _ => "regenerate the artifact with `safespec compile`",
         }
@@ -252,6 +271,11 @@ impl std::fmt::Display for ArtifactError {
             }
             ArtifactError::Invalid(s) => write!(f, "inconsistent artifact: {s}"),
             ArtifactError::Classifier(e) => write!(f, "embedded classifier: {e}"),
+            ArtifactError::SignatureMalformed(s) => write!(f, "malformed signature: {s}"),
+            ArtifactError::PublicKeyMalformed(s) => write!(f, "malformed public key: {s}"),
+            ArtifactError::SignatureInvalid => {
+                write!(f, "the signature does not match the artifact's bytes under this public key (modified, forged or signed by another key)")
+            }
         }
     }
 }
