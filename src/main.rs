@@ -46,6 +46,8 @@ enum Command {
     Search(cmd::search::Args),
     /// Write the artifact a robot runtime loads: safety function, shield, policy, provenance.
     Compile(cmd::compile::Args),
+    /// Write an Ed25519 key pair for signing artifacts that pass `verify --artifact --sign`.
+    Keygen(cmd::keygen::Args),
     /// The main job: check, then verify + shield (discrete) or ensemble + safe search + re-check (continuous).
     Run(cmd::run::Args),
     /// Shielded Q-learning over flipper configurations (`simulate traverse` specs) and a
@@ -79,6 +81,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd::run::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Compile(a) => cmd::compile::run(a),
+        Command::Keygen(a) => cmd::keygen::run(a),
     };
     ExitCode::from(code)
 }

@@ -90,6 +90,46 @@ pub enum Error {
     #[error("{0}")]
     #[diagnostic(code(safespec::E0507))]
     Input(String),
+    /// A key file (`safespec keygen`) is missing, unreadable or malformed, or a key could not
+    /// be generated.
+    #[error("{path}: safespec::E0509: {message}\n  help: keys come from `safespec keygen --out DIR`: sign with `DIR/safespec.key`, trust `DIR/safespec.pub`")]
+    #[diagnostic(code(safespec::E0509))]
+    Key {
+        /// The key file.
+        path: String,
+        /// What is wrong with it (never its contents).
+        message: String,
+    },
+    /// `keygen` would replace an existing key file.
+    #[error("{path}: safespec::E0510: a key file is already there; refusing to overwrite it\n  help: pass `--force` to replace the key pair (artifacts signed with the old key will not verify under the new public key)")]
+    #[diagnostic(code(safespec::E0510))]
+    KeyExists {
+        /// The existing file.
+        path: String,
+    },
+    /// A trusted key was given but the artifact has no signature file.
+    #[error("{path}: safespec::E0511: no signature for `{artifact}`: with a trusted key only signed artifacts are accepted\n  help: sign it in CI with `safespec verify SPEC --artifact A --sign KEY` (writes `A.sig`), or name the signature with `--signature FILE`")]
+    #[diagnostic(code(safespec::E0511))]
+    SignatureMissing {
+        /// Where the signature was looked for.
+        path: String,
+        /// The artifact it should sign.
+        artifact: String,
+    },
+    /// A signature or public key was refused by the runtime's verifier (malformed, forged,
+    /// another key's, or the artifact's bytes changed after signing).
+    #[error("{path}: {code}: {message}\n  help: {help}")]
+    #[diagnostic(code(safespec::E0512))]
+    Signature {
+        /// The signature file.
+        path: String,
+        /// The runtime's stable code (`safespec::A0009` … `A0011`).
+        code: &'static str,
+        /// The runtime's message.
+        message: String,
+        /// How to fix it.
+        help: &'static str,
+    },
 }
 
 /// `file:line:col` or `file`.

@@ -18,6 +18,26 @@ pub fn read_text(path: &str) -> Result<String> {
         .map_err(|e| read_err(format!("`{path}` is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to())))
 }
 
+/// Read a file's exact bytes (for signatures, which cover bytes, not text); `-` reads standard
+/// input.
+pub fn read_bytes(path: &str) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    let result = if path == "-" {
+        std::io::Read::read_to_end(&mut std::io::stdin(), &mut bytes).map(|_| ())
+    } else {
+        std::fs::read(path).map(|b| bytes = b)
+    };
+    result.map(|()| bytes).map_err(|e| Error::Read { path: path.to_string(), message: format!("cannot read `{path}`: {e}") })
+}
+
+/// The bytes read from `path` as UTF-8 text, with the same error as [`read_text`].
+pub fn utf8<'a>(path: &str, bytes: &'a [u8]) -> Result<&'a str> {
+    std::str::from_utf8(bytes).map_err(|e| Error::Read {
+        path: path.to_string(),
+        message: format!("`{path}` is not UTF-8 text (invalid byte at offset {})", e.valid_up_to()),
+    })
+}
+
 /// Write a file atomically: to a temporary sibling first, then rename over the target.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));

@@ -2,9 +2,10 @@
 //!
 //! The safespec pipeline as a library: load a spec ([`Spec`]), pick its simulator
 //! ([`simulator::simulator_for`]), [`run`] the main job, [`compile`] the artifact, [`gate`] it
-//! as CI does, and analyse discrete specs ([`discrete`]: properties, safety classes, the
-//! recommended shield). Every call returns a typed report (`Serialize`) or an [`Error`]; the
-//! `safespec` command line, the Python package and the language server are thin shells over it.
+//! as CI does, [`sign`] the artifacts that pass it, and analyse discrete specs ([`discrete`]:
+//! properties, safety classes, the recommended shield). Every call returns a typed report
+//! (`Serialize`) or an [`Error`]; the `safespec` command line, the Python package and the
+//! language server are thin shells over it.
 //!
 //! ```
 //! use safespec_pipeline::{run, Spec};
@@ -41,6 +42,7 @@ pub mod gate;
 pub mod io;
 pub mod names;
 pub mod run;
+pub mod sign;
 pub mod simulator;
 pub mod spec;
 pub mod svg;

@@ -8,6 +8,7 @@ pub mod compile;
 pub mod fmt;
 pub mod import;
 pub mod io;
+pub mod keygen;
 pub mod learn;
 pub mod map;
 pub mod prune;

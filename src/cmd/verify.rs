@@ -75,6 +75,19 @@ pub struct Args {
     /// by the cautious ensemble over the artifact's plausible box. 0 = no search.
     #[arg(long, value_name = "N", requires = "artifact", default_value_t = 0)]
     pub falsify: usize,
+    /// With --artifact: when every check holds (verdict `holds`), sign the artifact file's exact
+    /// bytes with this secret key (`safespec keygen`) and write the detached signature to
+    /// `ARTIFACT.sig` (or `--signature`), atomically. A violated or unknown verdict, or any
+    /// input error, writes no signature (and removes a stale one at that path).
+    #[arg(long, value_name = "KEY", requires = "artifact")]
+    pub sign: Option<String>,
+    /// With --artifact: accept only an artifact signed by this public key (`safespec.pub`);
+    /// a missing, malformed or forged signature is exit 2 before any other check.
+    #[arg(long, value_name = "PUB", requires = "artifact")]
+    pub trusted_key: Option<String>,
+    /// With --sign or --trusted-key: the signature file (default `ARTIFACT.sig`).
+    #[arg(long, value_name = "FILE", requires = "artifact")]
+    pub signature: Option<String>,
     /// With --prism and --goal: compute only the reach-avoid maximum (the other fields are
     /// printed as null). For benchmarks.
     #[arg(long, requires = "goal")]

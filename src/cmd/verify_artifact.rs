@@ -1,12 +1,14 @@
 //! `safespec verify SPEC --artifact A`: the CI gate ([`safespec_pipeline::gate`]) rendered as
 //! text, JSON or JUnit XML; exit 0 all hold, 1 a property is violated or undecided, 2 invalid
-//! input (including a tampered artifact).
+//! input (including a tampered artifact). With `--trusted-key` the artifact's signature is
+//! checked first; with `--sign` a holding artifact is signed ([`safespec_pipeline::sign`]).
 
 use super::cautious::{to_json, Failure};
 use super::io;
 use super::verify::{Args, VerifyFormat as Format};
 use safespec::exit;
 use safespec_pipeline::gate::{self, GateReport, Outcome, Settings, Verdict};
+use safespec_pipeline::sign::{self, SignOutcome};
 use safespec_pipeline::Spec;
 
 /// Run the artifact verification of `spec` against the artifact at `path`.
@@ -15,16 +17,44 @@ pub fn run(args: &Args, path: &str, spec: &Spec) -> u8 {
 }
 
 fn go(args: &Args, path: &str, spec: &Spec) -> Result<u8, Failure> {
-    let text = safespec_pipeline::io::read_text(path)?;
+    // One read: the bytes whose signature is checked are the bytes gated and signed.
+    let bytes = safespec_pipeline::io::read_bytes(path)?;
+    let signature = match (&args.sign, &args.trusted_key) {
+        (None, None) => None,
+        _ => {
+            let inputs: Vec<&str> = [Some(spec.file.as_str()), args.heldout.as_deref(), args.sign.as_deref(), args.trusted_key.as_deref()]
+                .into_iter()
+                .flatten()
+                .collect();
+            Some(sign::signature_target(path, args.signature.as_deref(), &inputs)?)
+        }
+    };
+    if let (Some(trusted), Some(sig)) = (&args.trusted_key, &signature) {
+        sign::check_signature(sig, path, &bytes, &sign::read_public_key(trusted)?)?;
+    }
+    // Read the secret key before the gate runs: a bad key is exit 2 without a long check first.
+    let key = args.sign.as_deref().map(sign::read_secret_key).transpose()?;
+    let text = safespec_pipeline::io::utf8(path, &bytes)?;
     let settings =
         Settings { heldout: args.heldout.clone(), heldout_grid: args.heldout_grid, epsilon: args.epsilon, falsify: args.falsify };
-    let report = gate::gate(spec, path, &text, &settings)?;
+    let report = gate::gate(spec, path, text, &settings)?;
     match args.format {
         Format::Json => io::stdout(&to_json(&report)),
         Format::Junit => io::stdout(&junit(&report)),
         Format::Text => io::stdout(&text_report(spec, &report)),
     }
-    Ok(if report.verdict == Verdict::Holds { exit::OK } else { exit::VIOLATED })
+    let holds = report.verdict == Verdict::Holds;
+    if let (Some(key), Some(sig)) = (&key, &signature) {
+        match sign::sign_if_holds(holds, key, sig, &bytes)? {
+            SignOutcome::Signed { path: p } => io::stderr(&format!("signed: {p} (public key {})\n", key.public_key().hex())),
+            SignOutcome::Refused { path: p, removed_stale } => io::stderr(&format!(
+                "not signed: the verdict is {}, not holds{}\n",
+                report.verdict.as_str(),
+                if removed_stale { format!(" (removed the stale signature {p})") } else { String::new() }
+            )),
+        }
+    }
+    Ok(if holds { exit::OK } else { exit::VIOLATED })
 }
 
 /// An outcome's figures as `key=value` pairs, keys sorted (as in the JSON).
