@@ -236,8 +236,12 @@ pub fn check_signature(signature: &str, artifact: &str, bytes: &[u8], key: &Publ
         }
         Err(e) => return Err(Error::Read { path: signature.into(), message: format!("cannot read `{signature}`: {e}") }),
     };
-    signed::verify_signature(bytes, &sig, key.as_bytes())
-        .map_err(|e| Error::Signature { path: signature.into(), code: e.code(), message: e.to_string(), help: e.help() })
+    signed::verify_signature(bytes, &sig, key.as_bytes()).map_err(|e| Error::Signature {
+        path: signature.into(),
+        code: e.code(),
+        message: e.to_string(),
+        help: e.help(),
+    })
 }
 
 /// The signature file of the artifact at `artifact`: `explicit` (`--signature`) or
@@ -251,10 +255,8 @@ pub fn signature_target(artifact: &str, explicit: Option<&str>, inputs: &[&str])
         }
         None => signature_path(artifact),
     };
-    let same = |other: &str| {
-        other == target
-            || matches!((std::fs::canonicalize(other), std::fs::canonicalize(&target)), (Ok(a), Ok(b)) if a == b)
-    };
+    let same =
+        |other: &str| other == target || matches!((std::fs::canonicalize(other), std::fs::canonicalize(&target)), (Ok(a), Ok(b)) if a == b);
     if let Some(clash) = std::iter::once(artifact).chain(inputs.iter().copied()).find(|p| *p != "-" && same(p)) {
         return Err(Error::input(format!("the signature file `{target}` is the input `{clash}`; name another with `--signature FILE`")));
     }

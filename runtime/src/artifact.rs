@@ -274,7 +274,10 @@ impl std::fmt::Display for ArtifactError {
             ArtifactError::SignatureMalformed(s) => write!(f, "malformed signature: {s}"),
             ArtifactError::PublicKeyMalformed(s) => write!(f, "malformed public key: {s}"),
             ArtifactError::SignatureInvalid => {
-                write!(f, "the signature does not match the artifact's bytes under this public key (modified, forged or signed by another key)")
+                write!(
+                    f,
+                    "the signature does not match the artifact's bytes under this public key (modified, forged or signed by another key)"
+                )
             }
         }
     }
