@@ -52,6 +52,7 @@ pub mod sign;
 pub mod simulator;
 pub mod spec;
 pub mod svg;
+pub mod text;
 pub mod train;
 
 pub use error::{Error, Result};

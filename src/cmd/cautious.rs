@@ -5,18 +5,8 @@ use super::io;
 use safespec::exit;
 use safespec::render::{self, ErrorFormat};
 pub use safespec_pipeline::io::to_json;
-pub use safespec_pipeline::names::{box_text, named_text};
+pub use safespec_pipeline::names::named_text;
 use safespec_pipeline::{Error, Spec};
-
-/// Output format of the data written to stdout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// Readable text.
-    #[default]
-    Human,
-    /// One JSON document.
-    Json,
-}
 
 /// A failure that ends the command: a pipeline error (exit 2), or an exit code whose cause was
 /// already reported.

@@ -2,10 +2,10 @@
 //! verified worst-case guarantee.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
-use super::verify::Format;
 use safespec::exit;
-use safespec_pipeline::discrete::{self, ClassesReport};
+use safespec_pipeline::discrete;
 
 /// Arguments of `classes`.
 #[derive(Debug, clap::Args)]
@@ -17,7 +17,7 @@ pub struct Args {
     #[arg(long)]
     pub bound: Option<f64>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -31,26 +31,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     let report = discrete::classes(&spec, args.bound)?;
     match args.format {
         Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
-        Format::Text => io::stdout(&text(&report)),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::classes(&report)),
     }
     Ok(exit::OK)
-}
-
-fn text(r: &ClassesReport) -> String {
-    let mut out = format!("spec {}: {} states, delta {}, bound {}\n", r.spec, r.states, r.delta, r.bound);
-    for (k, v) in &r.summary {
-        out.push_str(&format!("  {k:<9} {v}\n"));
-    }
-    out.push_str("shield             allowed  blocked  worst Pmax(F unsafe)  best reach-avoid  meets bound\n");
-    for s in std::iter::once(&r.unshielded).chain(&r.shields) {
-        let ra = s.best_reach_avoid.map_or("-".to_string(), |i| format!("{:.6}", i.value));
-        out.push_str(&format!(
-            "  {:<16} {:>7}  {:>7}  {:>20.6}  {:>16}  {}\n",
-            s.name, s.allowed_choices, s.blocked_choices, s.worst_pmax_unsafe.value, ra, s.meets_bound
-        ));
-    }
-    if let Some(n) = &r.recommended_shield {
-        out.push_str(&format!("recommended: {n}\n"));
-    }
-    out
 }

@@ -2,6 +2,7 @@
 //! that does not come from a spec's simulator.
 
 use super::cautious::Failure;
+use super::format::Format;
 use super::io;
 use safespec::exit;
 use safespec::learn::{KernelChoice, MarginRule, TrainConfig};
@@ -41,16 +42,6 @@ pub enum KernelArg {
     Rbf,
     /// a · b on standardised features.
     Linear,
-}
-
-/// Output formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// Human-readable lines.
-    #[default]
-    Text,
-    /// One JSON object.
-    Json,
 }
 
 /// Arguments of `classifier train`.
@@ -99,7 +90,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Report format (stdout).
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -116,7 +107,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub fn_bound: Option<f64>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -154,7 +145,7 @@ fn train(a: &TrainArgs) -> Result<u8, Failure> {
     let (sm, r) = (&fit.summary, &fit.summary.report);
     match a.format {
         Format::Json => io::stdout(&json_line(sm)),
-        Format::Text => {
+        Format::Text | Format::Junit | Format::Csv => {
             let bound = sm.calibration_fn_rate_bound_95.map(|b| format!("{b:.4}")).unwrap_or_else(|| "none (no calibration split)".into());
             io::stdout(&format!(
                 "wrote {}\n  train {} points, calibration {} ({} unsafe)\n  centres {}, support vectors {}, fit {:.3} s\n  threshold {:.6} (margin {:.6}); training FN {}\n  95% FN-rate bound from calibration: {bound}\n",
@@ -179,7 +170,7 @@ fn eval(a: &EvalArgs) -> Result<u8, Failure> {
     let (r, ev) = (&out.report, &out.evaluation);
     match a.format {
         Format::Json => io::stdout(&json_line(r)),
-        Format::Text => {
+        Format::Text | Format::Junit | Format::Csv => {
             let prec = ev.precision.map(|p| format!("{p:.4}")).unwrap_or_else(|| "undefined (nothing classified unsafe)".into());
             let mut s = format!(
                 "fn {}  fp {}  tp {}  tn {}\naccuracy {:.4}  precision {prec}\nsupport vectors {}, centres {} (fit time: see `classifier train`)\n",

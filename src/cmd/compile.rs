@@ -3,8 +3,8 @@
 //! discrete shield), the policy parameters and provenance — content-hashed and versioned.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
-use super::verify::Format;
 use safespec::exit;
 use safespec_pipeline::compile::{build, Compilation, Options};
 use serde::Serialize;
@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: Option<String>,
     /// Summary format: `text` (one line on stderr) or `json` (on stdout; needs `--out`).
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -83,7 +83,9 @@ fn go(args: &Args) -> Result<u8, Failure> {
             let doc = Summary { artifact: out, content_sha256: &art.content_sha256, spec: &art.spec.name, summary: &summary };
             match args.format {
                 Format::Json => io::stdout(&cautious::to_json(&doc)),
-                Format::Text => io::stderr(&format!("wrote {out}: {summary} (sha256 {})\n", art.content_sha256)),
+                Format::Text | Format::Junit | Format::Csv => {
+                    io::stderr(&format!("wrote {out}: {summary} (sha256 {})\n", art.content_sha256))
+                }
             }
         }
         None => {

@@ -2,8 +2,8 @@
 //! ([`safespec_pipeline::sign::keygen`]).
 
 use super::cautious::{to_json, Failure};
+use super::format::Format;
 use super::io;
-use super::verify::Format;
 use safespec::exit;
 use std::path::Path;
 
@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long)]
     pub force: bool,
     /// Output format of the summary on stdout.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -34,7 +34,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     let r = safespec_pipeline::sign::keygen(Path::new(&args.out), args.force)?;
     match args.format {
         Format::Json => io::stdout(&to_json(&r)),
-        Format::Text => io::stdout(&format!(
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&format!(
             "secret key: {} (mode 0600; keep it secret)\npublic key: {}\nfingerprint: {}\n",
             r.secret_key, r.public_key, r.public_key_hex
         )),

@@ -3,21 +3,11 @@
 //! figures. The loop lives in `safespec_learn::algorithm`; this is the shell.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
-use safespec::learn::algorithm::LoopReport;
 use safespec_pipeline::learn::{learn, LearnOptions};
 use std::path::PathBuf;
-
-/// Output formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// One line per model.
-    #[default]
-    Text,
-    /// One JSON document (byte-identical for the same inputs and seed: no timing in it).
-    Json,
-}
 
 /// Feature standardisation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -98,7 +88,7 @@ pub struct Args {
     #[arg(long)]
     pub no_initial_sim: bool,
     /// Output format (stdout).
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -138,39 +128,7 @@ fn go(a: &Args) -> Result<u8, Failure> {
     io::stderr(&format!("learn: done in {:.1} s\n", start.elapsed().as_secs_f64()));
     match a.format {
         Format::Json => io::stdout(&cautious::to_json(&learned.report)),
-        Format::Text => io::stdout(&text_report(&learned.raw)),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::learn(&learned.raw)),
     }
     Ok(if learned.violated() { exit::VIOLATED } else { exit::OK })
-}
-
-fn text_report(r: &LoopReport) -> String {
-    let mut s =
-        format!("held-out: {} points ({} unsafe) labelled by the true-parameter simulator\n", r.heldout.len(), r.heldout.n_unsafe());
-    for it in &r.iterations {
-        let e = &it.heldout;
-        let prec = e.precision.map_or_else(|| "-".into(), |p| format!("{p:.3}"));
-        let pol = it.policy.as_ref().map_or_else(
-            || "operator data".into(),
-            |p| {
-                let th: Vec<String> = p.theta.iter().map(|(n, v)| format!("{n}={v:.3}")).collect();
-                format!("policy {} (reach {:.2}, {} visited)", th.join(" "), p.reach, p.visited.len())
-            },
-        );
-        s.push_str(&format!(
-            "S{}: FN {} FP {} TP {} TN {}  accuracy {:.3}  precision {prec}  | train {} (real {}, sim safe {}, sim unsafe {}), {} SV, falsified {} | {pol}\n",
-            it.iteration,
-            e.fn_,
-            e.fp,
-            e.tp,
-            e.tn,
-            e.accuracy,
-            it.n_train,
-            it.sizes.real,
-            it.sizes.sim_safe,
-            it.sizes.sim_unsafe,
-            it.n_support,
-            it.falsified
-        ));
-    }
-    s
 }

@@ -2,22 +2,11 @@
 //! (state, action) grid, with the ensemble or with the true parameter values.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
 use safespec::render::ErrorFormat;
 use std::path::PathBuf;
-
-/// What `map` prints on stdout.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// A short summary: counts, reasons, the height above which nothing is safe.
-    #[default]
-    Text,
-    /// One CSV line per cell (verdict, reason, margins).
-    Csv,
-    /// `{"state", "action", "state_values", "action_values", "safe", "reason"}`.
-    Json,
-}
 
 /// Arguments of `map`.
 #[derive(Debug, clap::Args)]
@@ -43,7 +32,7 @@ pub struct Args {
     #[arg(long)]
     pub svg: Option<PathBuf>,
     /// What to print on stdout.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_csv_json(), default_value = "text")]
     pub format: Format,
     /// Worker threads (default: all cores). The map does not depend on it.
     #[arg(long)]
@@ -77,7 +66,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         safespec_pipeline::io::write_atomic(path, safespec_pipeline::svg::safety_map::render(&m).as_bytes())?;
     }
     match args.format {
-        Format::Text => io::stdout(&m.summary()),
+        Format::Text | Format::Junit => io::stdout(&m.summary()),
         Format::Csv => io::stdout(&m.to_csv()),
         Format::Json => io::stdout(&m.to_json()),
     }

@@ -6,6 +6,7 @@ pub mod classes;
 pub mod classifier;
 pub mod compile;
 pub mod fmt;
+pub mod format;
 pub mod import;
 pub mod io;
 pub mod keygen;

@@ -1,7 +1,8 @@
 //! `safespec prune SPEC --observations obs.csv`: the plausible parameter set after the observed
 //! transitions (count of instances and bounding box per parameter).
 
-use super::cautious::{self, Failure, Format};
+use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
 use std::fmt::Write as _;
@@ -16,7 +17,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub observations: String,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -32,7 +33,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     let r = &out.report;
     io::stdout(&match args.format {
         Format::Json => cautious::to_json(r),
-        Format::Human => {
+        Format::Text | Format::Junit | Format::Csv => {
             let mut s = String::new();
             let _ = writeln!(s, "observations: {} (noise {})", r.observations, r.observation_noise);
             let _ = writeln!(s, "plausible instances: {}", r.plausible_instances);

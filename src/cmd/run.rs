@@ -6,8 +6,8 @@
 //! the policy.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
-use super::verify::Format;
 use safespec::exit;
 use safespec_pipeline::run::{self as pipeline, RunOptions, RunOutput};
 use std::path::Path;
@@ -39,7 +39,7 @@ pub struct Args {
     #[arg(long, default_value_t = 12)]
     pub gate_grid: u32,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -71,7 +71,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     let all_ok = out.all_ok();
     match args.format {
         Format::Json => io::stdout(&cautious::to_json(&out.report)),
-        Format::Text => {
+        Format::Text | Format::Junit | Format::Csv => {
             let mut s = format!("safespec run {}\n", args.spec);
             for r in &out.report.stages {
                 s.push_str(&format!("  {:<10} {:<9} {}\n", r.stage, if r.ok { "ok" } else { "VIOLATED" }, r.summary));

@@ -5,7 +5,8 @@
 //! or from a learned classifier (`--classifier`). Discrete specs get a tabular policy improved
 //! by safe policy-improvement steps, each checked exactly by the verifier.
 
-use super::cautious::{self, named_text, Failure, Format};
+use super::cautious::{self, named_text, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
 use safespec_pipeline::search::{self, AnalyticSearch, SceneSearch, SearchOptions, SearchOutcome, TabularSearch};
@@ -55,7 +56,7 @@ pub struct Args {
     #[arg(long)]
     pub out: Option<String>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -91,7 +92,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
             SearchOutcome::Scene(s) => cautious::to_json(&s.report),
             SearchOutcome::Tabular(t) => cautious::to_json(&t.report),
         }),
-        Format::Human => io::stdout(&text),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&text),
     }
     Ok(if outcome.violated() { exit::VIOLATED } else { exit::OK })
 }

@@ -1,11 +1,11 @@
 //! `safespec simulate SPEC --state x=1 --action u=0.5`: one step of every plausible instance and
 //! the ensemble's verdict.
 
-use super::cautious::{self, box_text, named_text, Failure, Format};
+use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
-use safespec_pipeline::cautious::{simulate, Simulation};
-use std::fmt::Write as _;
+use safespec_pipeline::cautious::simulate;
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub observations: Option<String>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -36,42 +36,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     let out = simulate(&spec, &args.state, &args.action, args.observations.as_deref())?;
     io::stdout(&match args.format {
         Format::Json => cautious::to_json(&out.report),
-        Format::Human => text(&out),
+        Format::Text | Format::Junit | Format::Csv => safespec_pipeline::text::simulation(&out),
     });
     Ok(if out.report.verdict.safe { exit::OK } else { exit::VIOLATED })
-}
-
-fn text(out: &Simulation) -> String {
-    let (sn, pn) = (&out.names.states, &out.names.params);
-    let v = &out.report.verdict;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "verdict: {} ({}; {} of {} instances safe)",
-        if v.safe { "safe" } else { "unsafe" },
-        v.mode,
-        v.safe_instances,
-        v.instances
-    );
-    if let Some((p, why)) = &out.witness {
-        let _ = writeln!(s, "witness: {} ({why})", named_text(pn, p));
-    }
-    if let Some(b) = &out.undecided {
-        let _ = writeln!(s, "undecided: {} (treated as unsafe)", box_text(pn, b));
-    }
-    let _ = writeln!(s, "plausible parameters: {}", box_text(pn, &out.bounds));
-    for (p, o) in out.instances.iter().zip(&out.outcomes) {
-        match o {
-            Ok(o) => {
-                let next: Vec<String> = sn.iter().zip(&o.next).map(|(n, v)| format!("{n}'={v}")).collect();
-                let status = o.violation.as_ref().map_or("safe".to_string(), |v| format!("UNSAFE ({v})"));
-                let margin = o.margin.map_or(String::new(), |m| format!("  margin={m}"));
-                let _ = writeln!(s, "  {}  {}  reward={}{margin}  {status}", named_text(pn, p), next.join(" "), o.reward);
-            }
-            Err(e) => {
-                let _ = writeln!(s, "  {}  ERROR: {e} (counted unsafe)", named_text(pn, p));
-            }
-        }
-    }
-    s
 }

@@ -4,11 +4,11 @@
 //! rule (`policy { c = … }`, the "manual control" stand-in, unshielded), and optionally an SVG
 //! of pitch, roll and configuration along one held-out traversal (the seed's Figure 13).
 
-use super::cautious::{self, Failure, Format};
+use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
-use safespec_pipeline::train::{train, TrainReport, TrainSettings};
-use std::fmt::Write as _;
+use safespec_pipeline::train::{train, TrainSettings};
 
 /// Shield switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -42,7 +42,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub svg: Option<String>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
 }
 
@@ -64,48 +64,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
     }
     match args.format {
         Format::Json => io::stdout(&cautious::to_json(&out.report)),
-        Format::Human => io::stdout(&human(&out.report)),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::train(&out.report)),
     }
     Ok(if out.violated { exit::VIOLATED } else { exit::OK })
-}
-
-/// The human summary.
-fn human(r: &TrainReport) -> String {
-    let mut s = String::new();
-    let reasons = serde_json::to_value(&r.unsafe_reasons).unwrap_or_default();
-    let _ = writeln!(
-        s,
-        "{}: {} episodes, reward `{}`, shield {}: {} unsafe events during learning {reasons}",
-        r.spec,
-        r.episodes,
-        r.reward.as_deref().unwrap_or("?"),
-        r.shield,
-        r.unsafe_events
-    );
-    let st = &r.shield_stats;
-    let _ = writeln!(
-        s,
-        "shield: {} decisions, {} interventions, {} fallbacks ({} to a pending verified plan, {} to the backup)",
-        st.decisions, st.interventions, st.fallbacks, st.fallback_plan, st.fallback_backup
-    );
-    let shielded = if r.shield == "on" { " + shield" } else { "" };
-    let _ = writeln!(s, "held-out courses (learned = greedy Q{shielded}, rule = the spec's fixed rule, unshielded):");
-    let _ = writeln!(
-        s,
-        "  {:<16} {:<8} {:>14} {:>7} {:>9} {:>8} {:>9} {:>9}",
-        "course", "who", "outcome", "time s", "|pitch|°", "changes", "torque Nm", "energy J"
-    );
-    for h in &r.heldout {
-        let course = serde_json::to_value(&h.course).unwrap_or_default().to_string();
-        for (who, m) in [("learned", &h.learned), ("rule", &h.rule)] {
-            let outcome = m.unsafe_reason.clone().unwrap_or_else(|| if m.finished { "finished".into() } else { "?".into() });
-            // `changes` is printed unpadded, as the report's JSON value always was.
-            let _ = writeln!(
-                s,
-                "  {:<16} {:<8} {:>14} {:>7.1} {:>9.2} {} {:>9.2} {:>9.1}",
-                course, who, outcome, m.time_s, m.mean_abs_pitch_deg, m.config_changes, m.mean_torque_nm, m.energy_j
-            );
-        }
-    }
-    s
 }

@@ -4,33 +4,12 @@
 //! explicit MDP and checked exactly; continuous specs take a separate branch.
 
 use super::cautious::{self, Failure};
+use super::format::Format;
 use super::io;
 use safespec::exit;
-use safespec_pipeline::discrete::{self, PolicyInput, PrismReport, VerifyReport};
+use safespec_pipeline::discrete::{self, PolicyInput, PrismReport};
 use safespec_pipeline::Spec;
 use safespec_verifier::solve::SolveOptions;
-
-/// Output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Format {
-    /// A table for humans.
-    #[default]
-    Text,
-    /// One JSON object.
-    Json,
-}
-
-/// Output format of `verify`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum VerifyFormat {
-    /// A table for humans.
-    #[default]
-    Text,
-    /// One JSON object.
-    Json,
-    /// JUnit XML for CI systems (with `--artifact`): one test case per property.
-    Junit,
-}
 
 /// Arguments of `verify`.
 #[derive(Debug, clap::Args)]
@@ -55,8 +34,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1e-6)]
     pub epsilon: f64,
     /// Output format (`junit` needs `--artifact`).
-    #[arg(long, value_enum, default_value_t)]
-    pub format: VerifyFormat,
+    #[arg(long, value_parser = super::format::text_json_junit(), default_value = "text")]
+    pub format: Format,
     /// Check a compiled artifact (`safespec compile`) against the spec: held-out false
     /// negatives of its safety function, its policy under every plausible parameter, and (discrete
     /// specs) the properties and its shield. A tampered artifact is rejected (exit 2).
@@ -114,7 +93,7 @@ pub fn run(args: &Args) -> u8 {
     if !(args.epsilon > 0.0 && args.epsilon < 1.0) {
         return fail("--epsilon must be in (0, 1)");
     }
-    if args.format == VerifyFormat::Junit && args.artifact.is_none() {
+    if args.format == Format::Junit && args.artifact.is_none() {
         return fail("`--format junit` reports the properties of an artifact check: add `--artifact FILE`");
     }
     let opts = SolveOptions { epsilon: args.epsilon, ..SolveOptions::default() };
@@ -148,8 +127,8 @@ fn run_discrete(args: &Args, spec: &Spec, opts: &SolveOptions) -> Result<u8, Fai
     };
     let report = discrete::verify(spec, policy, opts)?;
     match args.format {
-        VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
-        VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&text_report(&report)),
+        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::verify(&report)),
     }
     // Timing goes to stderr with --stats, never into the report: same input, same bytes.
     if args.stats {
@@ -159,56 +138,6 @@ fn run_discrete(args: &Args, spec: &Spec, opts: &SolveOptions) -> Result<u8, Fai
         }
     }
     Ok(if report.holds == Some(true) { exit::OK } else { exit::VIOLATED })
-}
-
-fn text_report(r: &VerifyReport) -> String {
-    let mut out = format!(
-        "spec {}: {} states, {} choices, {} transitions{}\n",
-        r.spec,
-        r.states,
-        r.choices,
-        r.transitions,
-        if r.deadlocks > 0 { format!(" ({} deadlock states given self-loops)", r.deadlocks) } else { String::new() }
-    );
-    for p in &r.properties {
-        let verdict = match p.holds {
-            Some(true) => "holds",
-            Some(false) => "VIOLATED",
-            None => "unknown",
-        };
-        let val = match (p.value, p.lower, p.upper) {
-            (Some(v), Some(l), Some(u)) => format!("{v:.9} in [{l:.9}, {u:.9}]"),
-            (Some(v), Some(l), None) => format!("{v:.9} (>= {l:.9})"),
-            _ => p.note.clone().unwrap_or_default(),
-        };
-        out.push_str(&format!("  {:<24} {:<9} {}  {}\n", p.name, verdict, p.formula, val));
-    }
-    if let Some(pr) = &r.policy {
-        let verdict = match pr.holds {
-            Some(true) => "holds",
-            Some(false) => "VIOLATED",
-            None => "unknown",
-        };
-        let iv = &pr.pmax_unsafe;
-        out.push_str(&format!(
-            "  {:<24} {:<9} Pmax(F unsafe) <= {} under the policy  {:.9} in [{:.9}, {:.9}] ({} states left open)\n",
-            "policy", verdict, pr.bound, iv.value, iv.lower, iv.upper, pr.open_states
-        ));
-        if let Some(path) = &pr.counterexample {
-            out.push_str(&format!(
-                "  counterexample (probability {:.9}, replayed {}):\n",
-                pr.counterexample_probability.unwrap_or(f64::NAN),
-                pr.replayed_probability.map_or("FAILED".to_string(), |p| format!("{p:.9}"))
-            ));
-            for s in path {
-                match &s.action {
-                    Some(a) => out.push_str(&format!("    {}  --{a} ({})-->\n", s.state, s.probability)),
-                    None => out.push_str(&format!("    {}  (unsafe)\n", s.state)),
-                }
-            }
-        }
-    }
-    out
 }
 
 fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
@@ -235,8 +164,10 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         io::stderr(&format!("build_seconds {t_build:.3}\ncheck_seconds {t_check:.3}\nmdp_bytes {}\n", m.heap_bytes()));
     }
     match args.format {
-        VerifyFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string(&report).unwrap_or_default())),
-        VerifyFormat::Text | VerifyFormat::Junit => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string(&report).unwrap_or_default())),
+        Format::Text | Format::Junit | Format::Csv => {
+            io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default()))
+        }
     }
     exit::OK
 }
