@@ -13,7 +13,8 @@
 //! its precedence. It never underestimates the tree depth: every tree node on a root-to-leaf
 //! path is either an operator of a run on that path or a bracket/`if` that encloses the rest.
 
-use crate::ast::{Expr, ExprKind};
+use crate::ast::{Expr, ExprKind, Span};
+use crate::diagnostics::{Code, Diagnostic};
 
 /// The deepest nesting accepted, in the units of [`scan`] and [`expr_depth`].
 ///
@@ -441,6 +442,35 @@ pub fn expr_depth(e: &Expr) -> usize {
         }
     }
     deepest
+}
+
+/// Run the nesting pre-scan; a text nested too deeply is an `E0003` at the offending token.
+pub(crate) fn checked_scan(src: &str) -> Result<Scanned, Diagnostic> {
+    scan(src, Dialect::Spec).map_err(|ScanError::TooDeep { at, len, brackets }| {
+        let (message, help) = if brackets {
+            (
+                format!("brackets nested too deeply: more than {} brackets or `if`s open at once", MAX_NESTING),
+                "flatten the expression: fewer nested parentheses, calls or `if … else if …` branches",
+            )
+        } else {
+            (
+                format!("expression nested too deeply: more than {} levels of brackets, operators or `if`s", MAX_DEPTH),
+                "simplify the expression: group long chains in balanced parentheses, e.g. `(a + b) + (c + d)` instead of `a + b + c + d`",
+            )
+        };
+        Diagnostic::new(Code::TooDeep, Span::new(at, at + len), message, "the nesting limit is exceeded here", help)
+    })
+}
+
+/// The diagnostic of a `/*` that is never closed.
+pub(crate) fn unterminated_comment(at: usize) -> Diagnostic {
+    Diagnostic::new(
+        Code::Syntax,
+        Span::new(at, at + 2),
+        "syntax error: unterminated block comment",
+        "this `/*` is never closed",
+        "close the comment with `*/`",
+    )
 }
 
 #[cfg(test)]

@@ -22,9 +22,9 @@ use generated::{Rule, SpecParser};
 /// The text is first [scanned](crate::nesting::scan) for nesting deeper than the stages after
 /// the parser can take (`E0003`), so that no input overflows the stack.
 pub fn parse(src: &str) -> Result<Spec, Diagnostic> {
-    let scanned = scan(src)?;
+    let scanned = nesting::checked_scan(src)?;
     let mut pairs = SpecParser::parse(Rule::spec, src).map_err(|e| match scanned.unterminated_comment {
-        Some(at) if error_start(&e) >= at => unterminated_comment(at),
+        Some(at) if error_start(&e) >= at => nesting::unterminated_comment(at),
         _ => syntax_error(src, e),
     })?;
     let spec = pairs.next().ok_or_else(|| internal(src))?;
@@ -34,9 +34,9 @@ pub fn parse(src: &str) -> Result<Spec, Diagnostic> {
 /// Parse a single expression (used by the CLI for `--state x=1.0` style values and by tests).
 pub fn parse_expr(src: &str) -> Result<Expr, Diagnostic> {
     let trimmed = src.trim();
-    let scanned = scan(trimmed)?;
+    let scanned = nesting::checked_scan(trimmed)?;
     if let Some(at) = scanned.unterminated_comment {
-        return Err(unterminated_comment(at));
+        return Err(nesting::unterminated_comment(at));
     }
     let mut pairs = SpecParser::parse(Rule::expr, trimmed).map_err(|e| syntax_error(trimmed, e))?;
     let pair = pairs.next().ok_or_else(|| internal(trimmed))?;
@@ -53,39 +53,11 @@ pub fn parse_expr(src: &str) -> Result<Expr, Diagnostic> {
     build_expr(pair).map_err(|_| internal(trimmed))
 }
 
-/// Run the nesting pre-scan; a text nested too deeply is an `E0003` at the offending token.
-fn scan(src: &str) -> Result<nesting::Scanned, Diagnostic> {
-    nesting::scan(src, nesting::Dialect::Spec).map_err(|nesting::ScanError::TooDeep { at, len, brackets }| {
-        let (message, help) = if brackets {
-            (
-                format!("brackets nested too deeply: more than {} brackets or `if`s open at once", nesting::MAX_NESTING),
-                "flatten the expression: fewer nested parentheses, calls or `if … else if …` branches",
-            )
-        } else {
-            (
-                format!("expression nested too deeply: more than {} levels of brackets, operators or `if`s", nesting::MAX_DEPTH),
-                "simplify the expression: group long chains in balanced parentheses, e.g. `(a + b) + (c + d)` instead of `a + b + c + d`",
-            )
-        };
-        Diagnostic::new(Code::TooDeep, Span::new(at, at + len), message, "the nesting limit is exceeded here", help)
-    })
-}
-
 fn error_start(e: &pest::error::Error<Rule>) -> usize {
     match e.location {
         pest::error::InputLocation::Pos(p) => p,
         pest::error::InputLocation::Span((a, _)) => a,
     }
-}
-
-fn unterminated_comment(at: usize) -> Diagnostic {
-    Diagnostic::new(
-        Code::Syntax,
-        Span::new(at, at + 2),
-        "syntax error: unterminated block comment",
-        "this `/*` is never closed",
-        "close the comment with `*/`",
-    )
 }
 
 /// Marker for "the parse tree did not have the shape the grammar promises" — a bug, reported

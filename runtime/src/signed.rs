@@ -84,7 +84,7 @@ pub fn parse_public_key(bytes: &[u8]) -> Result<VerifyingKey, ArtifactError> {
     let raw = if bytes.len() == PUBLIC_KEY_LEN {
         bytes.to_vec()
     } else {
-        parse_tagged_hex(bytes, PUBLIC_KEY_HEADER, PUBLIC_KEY_LEN).map_err(ArtifactError::PublicKeyMalformed)?
+        parse_tagged_hex(bytes, PUBLIC_KEY_HEADER, PUBLIC_KEY_LEN).map_err(|e| ArtifactError::PublicKeyMalformed(e.to_string()))?
     };
     let arr: [u8; PUBLIC_KEY_LEN] =
         raw.try_into().map_err(|_| ArtifactError::PublicKeyMalformed(format!("a public key has {PUBLIC_KEY_LEN} bytes")))?;
@@ -96,7 +96,7 @@ pub fn parse_signature(bytes: &[u8]) -> Result<Signature, ArtifactError> {
     let raw = if bytes.len() == SIGNATURE_LEN {
         bytes.to_vec()
     } else {
-        parse_tagged_hex(bytes, SIGNATURE_HEADER, SIGNATURE_LEN).map_err(ArtifactError::SignatureMalformed)?
+        parse_tagged_hex(bytes, SIGNATURE_HEADER, SIGNATURE_LEN).map_err(|e| ArtifactError::SignatureMalformed(e.to_string()))?
     };
     let arr: [u8; SIGNATURE_LEN] =
         raw.try_into().map_err(|_| ArtifactError::SignatureMalformed(format!("a signature has {SIGNATURE_LEN} bytes")))?;
@@ -125,23 +125,41 @@ pub fn to_hex(bytes: &[u8]) -> String {
     s
 }
 
+/// What is wrong with a tagged-hex key or signature file (never its contents).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TaggedHexError(String);
+
+impl TaggedHexError {
+    fn new(message: impl Into<String>) -> Self {
+        TaggedHexError(message.into())
+    }
+}
+
+impl std::fmt::Display for TaggedHexError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for TaggedHexError {}
+
 /// Decode the tagged-hex text format shared by key and signature files: `header`, then exactly
 /// `len` bytes as hex, separated and surrounded by whitespace only. The error says what is
 /// wrong, without echoing the hex (it may be a secret key).
-pub fn parse_tagged_hex(bytes: &[u8], header: &str, len: usize) -> Result<Vec<u8>, String> {
-    let text = std::str::from_utf8(bytes).map_err(|_| format!("not a `{header}` file (not UTF-8 text)"))?;
+pub fn parse_tagged_hex(bytes: &[u8], header: &str, len: usize) -> Result<Vec<u8>, TaggedHexError> {
+    let text = std::str::from_utf8(bytes).map_err(|_| TaggedHexError::new(format!("not a `{header}` file (not UTF-8 text)")))?;
     let mut words = text.split_whitespace();
     match words.next() {
         Some(h) if h == header => {}
-        Some(_) => return Err(format!("the first line is not `{header}`")),
-        None => return Err(format!("the file is empty (expected a `{header}` file)")),
+        Some(_) => return Err(TaggedHexError::new(format!("the first line is not `{header}`"))),
+        None => return Err(TaggedHexError::new(format!("the file is empty (expected a `{header}` file)"))),
     }
-    let Some(hex) = words.next() else { return Err(format!("no hex digits after the `{header}` line")) };
+    let Some(hex) = words.next() else { return Err(TaggedHexError::new(format!("no hex digits after the `{header}` line"))) };
     if words.next().is_some() {
-        return Err("unexpected text after the hex line".into());
+        return Err(TaggedHexError::new("unexpected text after the hex line"));
     }
     if hex.len() != 2 * len {
-        return Err(format!("expected {} hex digits ({len} bytes), found {}", 2 * len, hex.len()));
+        return Err(TaggedHexError::new(format!("expected {} hex digits ({len} bytes), found {}", 2 * len, hex.len())));
     }
     let digit = |c: u8| char::from(c).to_digit(16).and_then(|d| u8::try_from(d).ok());
     hex.as_bytes()
@@ -151,7 +169,7 @@ pub fn parse_tagged_hex(bytes: &[u8], header: &str, len: usize) -> Result<Vec<u8
             _ => None,
         })
         .collect::<Option<Vec<u8>>>()
-        .ok_or_else(|| "the hex line has a character that is not a hex digit".to_string())
+        .ok_or_else(|| TaggedHexError::new("the hex line has a character that is not a hex digit"))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! numerical solution with interval iteration and exact fallbacks ([`solve`], [`linear`]), the seed's
 //! safety classes and shields with a global guarantee ([`classes`]), policy checks with
 //! counterexamples ([`policy`]) and property reports ([`check`]). It reads only
-//! the MDP IR and the runtime's artifact types; continuous artifact checks live in the pipeline.
+//! the MDP IR (never the AST); artifact checks live in the pipeline.
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
