@@ -160,3 +160,22 @@ fn sound_verdict_reports_its_mode_and_a_witness() {
     assert!(m <= std::f64::consts::E / 10.0 && m > 0.99 * std::f64::consts::E / 10.0);
     assert_eq!(v["nearest_safe_action"]["u"].as_f64().unwrap(), m);
 }
+
+#[test]
+fn a_failing_spec_expression_is_reported_at_its_line_and_column() {
+    let spec = tmp("div.safe");
+    std::fs::write(
+        &spec,
+        "spec div\nstate x: real in [0, 2] init 1\naction u: real in [0.1, 3]\ndynamics { x' = x - 1 / (u - 1) }\nunsafe fallen: x < 0\n",
+    )
+    .unwrap();
+    let spec = spec.to_str().unwrap();
+    let o = run(&["simulate", spec, "--state", "x=1", "--action", "u=1", "--format", "json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    let error = v["outcomes"][0]["error"].as_str().unwrap();
+    // `1 / (u - 1)` starts at line 4, column 21 of the spec.
+    assert_eq!(error, format!("{spec}:4:21: evaluation failed: x': division by zero"));
+    let o = run(&["simulate", spec, "--state", "x=1", "--action", "u=1"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("ERROR: {spec}:4:21: evaluation failed")), "text output");
+}

@@ -84,7 +84,7 @@ pub enum InstanceOutcome {
         params: Named,
         /// Always false.
         safe: bool,
-        /// The error.
+        /// The error, with the spec's `file:line:col` when a spec expression failed.
         error: String,
     },
 }
@@ -183,7 +183,7 @@ pub fn simulate(spec: &Spec, state: &[String], action: &[String], observations: 
                     violation: o.violation.clone(),
                     margin: o.margin,
                 },
-                Err(e) => InstanceOutcome::Failed { params: named(pn, p), safe: false, error: e.to_string() },
+                Err(e) => InstanceOutcome::Failed { params: named(pn, p), safe: false, error: Error::sim(spec, e).to_string() },
             })
             .collect(),
     };

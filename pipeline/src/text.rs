@@ -1,7 +1,7 @@
 //! Text and JUnit renderings of the reports, the forms the command line prints, kept beside the
 //! reports so that every front end prints the same words.
 
-use crate::cautious::{SafeActionSet, Simulation};
+use crate::cautious::{InstanceOutcome, SafeActionSet, Simulation};
 use crate::discrete::{ClassesReport, VerifyReport};
 use crate::gate::{GateReport, Outcome};
 use crate::io::to_json;
@@ -237,7 +237,7 @@ pub fn simulation(out: &Simulation) -> String {
         let _ = writeln!(s, "undecided: {} (treated as unsafe)", box_text(pn, b));
     }
     let _ = writeln!(s, "plausible parameters: {}", box_text(pn, &out.bounds));
-    for (p, o) in out.instances.iter().zip(&out.outcomes) {
+    for ((p, o), reported) in out.instances.iter().zip(&out.outcomes).zip(&out.report.outcomes) {
         match o {
             Ok(o) => {
                 let next: Vec<String> = sn.iter().zip(&o.next).map(|(n, v)| format!("{n}'={v}")).collect();
@@ -246,7 +246,11 @@ pub fn simulation(out: &Simulation) -> String {
                 let _ = writeln!(s, "  {}  {}  reward={}{margin}  {status}", named_text(pn, p), next.join(" "), o.reward);
             }
             Err(e) => {
-                let _ = writeln!(s, "  {}  ERROR: {e} (counted unsafe)", named_text(pn, p));
+                let error = match reported {
+                    InstanceOutcome::Failed { error, .. } => error.clone(),
+                    InstanceOutcome::Step { .. } => e.to_string(),
+                };
+                let _ = writeln!(s, "  {}  ERROR: {error} (counted unsafe)", named_text(pn, p));
             }
         }
     }

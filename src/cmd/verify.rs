@@ -106,7 +106,17 @@ pub fn run(args: &Args) -> u8 {
         Err(f) => return f.report(),
     };
     if let Some(artifact) = &args.artifact {
-        return super::verify_artifact::run(args, artifact, &spec);
+        let options = super::verify_artifact::Options {
+            heldout: args.heldout.clone(),
+            heldout_grid: args.heldout_grid,
+            epsilon: args.epsilon,
+            falsify: args.falsify,
+            format: args.format,
+            sign: args.sign.clone(),
+            trusted_key: args.trusted_key.clone(),
+            signature: args.signature.clone(),
+        };
+        return super::verify_artifact::run(&options, artifact, &spec);
     }
     if !spec.is_discrete() {
         return fail(&format!("{file}: verify is not yet supported for continuous specs (only discrete models are model-checked)"));

@@ -6,19 +6,38 @@
 use super::cautious::{to_json, Failure};
 use super::format::Format;
 use super::io;
-use super::verify::Args;
 use safespec::exit;
 use safespec_pipeline::gate::{self, Settings, Verdict};
 use safespec_pipeline::sign::{self, SignOutcome};
 use safespec_pipeline::text;
 use safespec_pipeline::Spec;
 
+/// What `verify --artifact` takes from the command line (`verify`'s flags of the same names).
+pub struct Options {
+    /// Labelled held-out CSV.
+    pub heldout: Option<String>,
+    /// Held-out grid points per axis.
+    pub heldout_grid: Option<u32>,
+    /// Relative precision of the discrete solver.
+    pub epsilon: f64,
+    /// Falsification budget.
+    pub falsify: usize,
+    /// Output format.
+    pub format: Format,
+    /// Secret key to sign a holding artifact with.
+    pub sign: Option<String>,
+    /// Public key whose signature the artifact must carry.
+    pub trusted_key: Option<String>,
+    /// The signature file (default `ARTIFACT.sig`).
+    pub signature: Option<String>,
+}
+
 /// Run the artifact verification of `spec` against the artifact at `path`.
-pub fn run(args: &Args, path: &str, spec: &Spec) -> u8 {
+pub fn run(args: &Options, path: &str, spec: &Spec) -> u8 {
     Failure::exit_code(go(args, path, spec))
 }
 
-fn go(args: &Args, path: &str, spec: &Spec) -> Result<u8, Failure> {
+fn go(args: &Options, path: &str, spec: &Spec) -> Result<u8, Failure> {
     // One read: the bytes whose signature is checked are the bytes gated and signed.
     let bytes = safespec_pipeline::io::read_bytes(path)?;
     let signature = match (&args.sign, &args.trusted_key) {

@@ -128,12 +128,13 @@ pub fn parse_json(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyE
 /// state's distribution, weights summing to 1). Values as in specs: integers, `true`/`false`,
 /// enum variant names. States not reachable in `mdp` are ignored and counted.
 pub fn parse_csv(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some((hline, header)) = lines.next() else {
+    let table = safespec_compiler::table::read(text).map_err(|e| PolicyError::Csv { line: e.line, message: e.message })?;
+    let Some(table) = table else {
         return Err(PolicyError::Csv { line: 1, message: "empty policy file (expected a header row)".into() });
     };
-    let herr = |message: String| PolicyError::Csv { line: hline + 1, message };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let hline = table.header.line;
+    let herr = |message: String| PolicyError::Csv { line: hline, message };
+    let cols: Vec<&str> = table.header.cells.iter().map(String::as_str).collect();
     let find = |name: &str| cols.iter().position(|c| *c == name);
     let action_col = find("action").ok_or_else(|| herr("the header has no `action` column".into()))?;
     let prob_col = find("probability");
@@ -149,10 +150,10 @@ pub fn parse_csv(text: &str, mdp: &Mdp) -> Result<(PolicyTable, usize), PolicyEr
     type Rows = Vec<(u64, usize, Vec<(String, f64)>)>;
     let mut dists: Rows = Vec::new();
     let mut seen: HashMap<u64, usize> = HashMap::new();
-    for (ln, row) in lines {
-        let line = ln + 1;
+    for row in &table.rows {
+        let line = row.line;
         let err = |message: String| PolicyError::Csv { line, message };
-        let fields: Vec<&str> = row.split(',').map(str::trim).collect();
+        let fields: Vec<&str> = row.cells.iter().map(String::as_str).collect();
         if fields.len() != cols.len() {
             return Err(err(format!("{} fields, the header has {}", fields.len(), cols.len())));
         }
