@@ -148,6 +148,16 @@ pub enum Error {
         /// How to fix it.
         help: &'static str,
     },
+    /// An artifact states something its spec determines differently (name, kind, variables):
+    /// it was edited and re-sealed, or compiled from another spec version.
+    #[error("{path}: safespec::E0515: the artifact does not match its spec: {what}\n  help: recompile it from this spec with `safespec compile`")]
+    #[diagnostic(code(safespec::E0515))]
+    ArtifactMismatch {
+        /// The artifact file.
+        path: String,
+        /// What differs.
+        what: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

@@ -305,6 +305,7 @@ pub fn gate(spec: &Spec, path: &str, text: &str, settings: &Settings) -> Result<
             art.spec.name, art.spec.canonical_sha256, spec.file, want.canonical_sha256, spec.file
         )));
     }
+    derived_fields_match(spec, path, art)?;
     let properties = check(settings, spec, &rt)?;
     Ok(GateReport {
         spec: spec.model.name.clone(),
@@ -313,6 +314,29 @@ pub fn gate(spec: &Spec, path: &str, text: &str, settings: &Settings) -> Result<
         verdict: verdict(&properties),
         properties,
     })
+}
+
+/// What the spec determines must be what the artifact states: its name, kind and variables
+/// (names and declared ranges, in order; a discrete artifact has no action variables). The
+/// content hash is public, so anyone can re-seal an edited artifact: these fields are
+/// re-derived from the spec instead of being trusted.
+fn derived_fields_match(spec: &Spec, path: &str, art: &Artifact) -> Result<()> {
+    let want = build::spec_ref(&spec.model, &spec.source);
+    let mismatch = |what: String| Err(Error::ArtifactMismatch { path: path.into(), what });
+    if art.spec.name != want.name || art.spec.kind != want.kind {
+        return mismatch(format!("it names spec `{}` ({}), the spec is `{}` ({})", art.spec.name, art.spec.kind, want.name, want.kind));
+    }
+    let mut vars = build::variables(&spec.model);
+    if spec.is_discrete() {
+        vars.actions.clear();
+    }
+    if art.variables != vars {
+        let show = |v: &safespec_runtime::artifact::Variables| {
+            v.states.iter().chain(&v.actions).map(|r| format!("{} in [{}, {}]", r.name, r.lo, r.hi)).collect::<Vec<_>>().join(", ")
+        };
+        return mismatch(format!("its variables are ({}), the spec declares ({})", show(&art.variables), show(&vars)));
+    }
+    Ok(())
 }
 
 /// Every check of a loaded artifact against its spec (the spec hash is the caller's check).
@@ -343,10 +367,13 @@ fn discrete(settings: &Settings, spec: &Spec, art: &Artifact) -> Result<Vec<Outc
     let keep = build::shield_choices(&m, shield);
     let (restricted, open) = m.restrict(&keep);
     let (unsafe_set, _) = unsafe_and_goal(&m);
-    let rep = check_induced(&restricted, open, &unsafe_set, shield.bound, &opts);
+    // The bound comes from the spec (its `Pmax(F unsafe) <= b`, else δ), never from the
+    // artifact, whose recorded bound an editor could raise.
+    let bound = safespec_verifier::classes::unsafe_bound(&props, &unsafe_set).unwrap_or(spec.model.delta);
+    let rep = check_induced(&restricted, open, &unsafe_set, bound, &opts);
     let mut o = Outcome::new("artifact_shield", OutcomeKind::Shield);
     o.holds = rep.holds;
-    o.figures = Figures::Shield { shield: shield.name.clone(), bound: shield.bound, pmax_unsafe: rep.pmax_unsafe };
+    o.figures = Figures::Shield { shield: shield.name.clone(), bound, pmax_unsafe: rep.pmax_unsafe };
     o.counterexample = rep.counterexample.map(|path| Counterexample::Path {
         path,
         probability: rep.counterexample_probability,
@@ -449,6 +476,9 @@ fn heldout(settings: &Settings, spec: &Spec, sim: &dyn Simulator, rt: &Runtime, 
                     data.features.join(", "),
                     names.join(", ")
                 )));
+            }
+            if data.x.is_empty() {
+                return Err(Error::input(format!("{path}: no held-out rows: an empty set proves nothing")));
             }
             o.note = format!("{} labelled rows from {path}", data.len());
             (data.x, Some(data.unsafe_))

@@ -27,6 +27,9 @@ pub fn run(args: &Args) -> u8 {
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
+    if let Some(b) = args.bound.filter(|b| !(0.0..=1.0).contains(b)) {
+        return Err(Failure::invalid(format!("--bound {b}: a probability bound must be a number in [0, 1]")));
+    }
     let spec = cautious::load(&args.spec)?;
     let report = discrete::classes(&spec, args.bound)?;
     match args.format {

@@ -57,6 +57,12 @@ fn go(args: &Args) -> Result<u8, Failure> {
     if args.format == Format::Json && args.out.is_none() {
         return Err(Failure::invalid("`--format json` prints a summary on stdout, so it needs `--out FILE` for the artifact"));
     }
+    if let Some(out) = &args.out {
+        let inputs = [Some(&args.spec), args.observations.as_ref(), args.classifier.as_ref(), args.policy.as_ref()];
+        if inputs.into_iter().flatten().any(|i| same_file(i, out)) {
+            return Err(Failure::invalid(format!("`--out {out}` is one of the inputs; refusing to write over it")));
+        }
+    }
     let spec = cautious::load(&args.spec)?;
     let opts = Options {
         observations: args.observations.clone(),
@@ -94,4 +100,9 @@ fn go(args: &Args) -> Result<u8, Failure> {
         }
     }
     Ok(exit::OK)
+}
+
+/// Whether two paths name the same file (the same path, or the same file once both exist).
+fn same_file(a: &str, b: &str) -> bool {
+    a == b || matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
 }
