@@ -2,6 +2,7 @@
 //! on labelled CSV data that does not come from a spec's simulator, with typed reports.
 
 use crate::error::{Error, Result};
+use crate::names::Confusion;
 use safespec_learn::{self as learn, Evaluation, Labelled, LearnError, TrainConfig, TrainReport};
 use safespec_runtime::svm::{samples_for_bound_95, Svm};
 use serde::Serialize;
@@ -89,22 +90,9 @@ pub struct Certificate {
 /// What `classifier eval` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
-    /// False negatives.
-    #[serde(rename = "fn")]
-    pub false_negatives: usize,
-    /// False positives.
-    #[serde(rename = "fp")]
-    pub false_positives: usize,
-    /// True positives.
-    #[serde(rename = "tp")]
-    pub true_positives: usize,
-    /// True negatives.
-    #[serde(rename = "tn")]
-    pub true_negatives: usize,
-    /// Accuracy.
-    pub accuracy: f64,
-    /// Precision (`null` when nothing was classified unsafe).
-    pub precision: Option<f64>,
+    /// The confusion counts and rates (positive = unsafe).
+    #[serde(flatten)]
+    pub confusion: Confusion,
     /// Points.
     pub n: usize,
     /// Unsafe points.
@@ -142,12 +130,7 @@ pub fn eval(model_path: &str, data_path: &str, fn_bound: Option<f64>) -> Result<
         None => None,
     };
     let report = EvalReport {
-        false_negatives: ev.fn_,
-        false_positives: ev.fp,
-        true_positives: ev.tp,
-        true_negatives: ev.tn,
-        accuracy: ev.accuracy,
-        precision: ev.precision,
+        confusion: Confusion::from(&ev),
         n: ev.n,
         n_unsafe: ev.n_unsafe,
         n_support: f.training.n_support,

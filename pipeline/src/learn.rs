@@ -3,6 +3,7 @@
 //! The loop itself lives in `safespec_learn::algorithm`.
 
 use crate::error::{Error, Result};
+use crate::names::Confusion;
 use crate::names::{named, Named};
 use crate::simulator::simulator_for;
 use crate::spec::Spec;
@@ -119,22 +120,9 @@ pub struct DriveReport {
 pub struct IterationFigures {
     /// 0 for S0.
     pub iteration: usize,
-    /// Held-out false negatives.
-    #[serde(rename = "fn")]
-    pub false_negatives: usize,
-    /// Held-out false positives.
-    #[serde(rename = "fp")]
-    pub false_positives: usize,
-    /// Held-out true positives.
-    #[serde(rename = "tp")]
-    pub true_positives: usize,
-    /// Held-out true negatives.
-    #[serde(rename = "tn")]
-    pub true_negatives: usize,
-    /// Held-out accuracy.
-    pub accuracy: f64,
-    /// Held-out precision.
-    pub precision: Option<f64>,
+    /// The confusion counts and rates (positive = unsafe).
+    #[serde(flatten)]
+    pub confusion: Confusion,
     /// 95 % bound on the held-out FN rate.
     pub heldout_fn_rate_bound_95: Option<f64>,
     /// Training points.
@@ -247,12 +235,7 @@ impl LearnReport {
                 let e = &it.heldout;
                 IterationFigures {
                     iteration: it.iteration,
-                    false_negatives: e.fn_,
-                    false_positives: e.fp,
-                    true_positives: e.tp,
-                    true_negatives: e.tn,
-                    accuracy: e.accuracy,
-                    precision: e.precision,
+                    confusion: Confusion::from(e),
                     heldout_fn_rate_bound_95: e.fn_rate_bound_95,
                     n_train: it.n_train,
                     n_support: it.n_support,

@@ -64,3 +64,38 @@ impl VarNames {
         }
     }
 }
+
+/// Confusion counts and rates of a safety function on labelled points (positive = unsafe),
+/// as every learning and evaluation report prints them.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Confusion {
+    /// Unsafe points called safe (must be 0).
+    #[serde(rename = "fn")]
+    pub false_negatives: usize,
+    /// Safe points called unsafe.
+    #[serde(rename = "fp")]
+    pub false_positives: usize,
+    /// Unsafe points called unsafe.
+    #[serde(rename = "tp")]
+    pub true_positives: usize,
+    /// Safe points called safe.
+    #[serde(rename = "tn")]
+    pub true_negatives: usize,
+    /// (TP + TN) / all.
+    pub accuracy: f64,
+    /// TP / (TP + FP), `null` when nothing was called unsafe.
+    pub precision: Option<f64>,
+}
+
+impl From<&safespec_learn::Evaluation> for Confusion {
+    fn from(e: &safespec_learn::Evaluation) -> Self {
+        Confusion {
+            false_negatives: e.fn_,
+            false_positives: e.fp,
+            true_positives: e.tp,
+            true_negatives: e.tn,
+            accuracy: e.accuracy,
+            precision: e.precision,
+        }
+    }
+}

@@ -9,6 +9,7 @@ use crate::discrete::Analysis;
 use crate::ensemble::action_box;
 use crate::error::{Error, Result};
 use crate::gate::{self, Outcome, Settings, Verdict};
+use crate::names::Confusion;
 use crate::names::{box_text, named, named_box, named_text, verdict_name, Named, NamedBox, VarNames};
 use crate::spec::Spec;
 use safespec_compiler::analytic::AnalyticSim;
@@ -135,22 +136,9 @@ pub struct SceneSearch {
 pub struct LearnIteration {
     /// Iteration (0 = S0).
     pub iteration: usize,
-    /// False negatives.
-    #[serde(rename = "fn")]
-    pub false_negatives: usize,
-    /// False positives.
-    #[serde(rename = "fp")]
-    pub false_positives: usize,
-    /// True positives.
-    #[serde(rename = "tp")]
-    pub true_positives: usize,
-    /// True negatives.
-    #[serde(rename = "tn")]
-    pub true_negatives: usize,
-    /// Accuracy.
-    pub accuracy: f64,
-    /// Precision.
-    pub precision: Option<f64>,
+    /// The confusion counts and rates (positive = unsafe).
+    #[serde(flatten)]
+    pub confusion: Confusion,
     /// Training points.
     pub n_train: usize,
     /// Support vectors.
@@ -567,12 +555,7 @@ fn learn(r: &mut Run<'_>, sim: &dyn Simulator) -> Result<Option<(SvmFile, Vec<Le
         .iter()
         .map(|it| LearnIteration {
             iteration: it.iteration,
-            false_negatives: it.heldout.fn_,
-            false_positives: it.heldout.fp,
-            true_positives: it.heldout.tp,
-            true_negatives: it.heldout.tn,
-            accuracy: it.heldout.accuracy,
-            precision: it.heldout.precision,
+            confusion: Confusion::from(&it.heldout),
             n_train: it.n_train,
             n_support: it.n_support,
         })
