@@ -67,45 +67,6 @@ impl RunMetrics {
     }
 }
 
-/// The shield's decision counts.
-#[derive(Debug, Clone, Serialize)]
-pub struct StatsReport {
-    /// Decisions.
-    pub decisions: u64,
-    /// Interventions.
-    pub interventions: u64,
-    /// Fallbacks.
-    pub fallbacks: u64,
-    /// Fallbacks to a pending verified plan.
-    pub fallback_plan: u64,
-    /// Fallbacks to the backup.
-    pub fallback_backup: u64,
-    /// Checks.
-    pub checks: u64,
-    /// Rejected choices executed (shield off).
-    pub executed_rejected: u64,
-    /// Unsafe outcomes after an approved choice.
-    pub unsafe_after_approved: u64,
-    /// Unsafe outcomes after a fallback.
-    pub unsafe_after_fallback: u64,
-}
-
-impl StatsReport {
-    fn new(s: &ShieldStats) -> Self {
-        StatsReport {
-            decisions: s.decisions,
-            interventions: s.interventions,
-            fallbacks: s.fallbacks,
-            fallback_plan: s.fallback_plan,
-            fallback_backup: s.fallback_backup,
-            checks: s.checks,
-            executed_rejected: s.executed_rejected,
-            unsafe_after_approved: s.unsafe_approved,
-            unsafe_after_fallback: s.unsafe_fallback,
-        }
-    }
-}
-
 /// One held-out course.
 #[derive(Debug, Clone, Serialize)]
 pub struct HeldoutCourse {
@@ -218,7 +179,7 @@ pub struct TrainReport {
     /// The shield.
     pub shield_definition: ShieldDefinition,
     /// The shield's counts during learning.
-    pub shield_stats: StatsReport,
+    pub shield_stats: ShieldStats,
     /// Every held-out course.
     pub heldout: Vec<HeldoutCourse>,
     /// Summaries.
@@ -318,7 +279,7 @@ pub fn train(spec: &Spec, settings: &TrainSettings) -> Result<Training> {
                 min_progress: shield.strict.min_progress,
             },
         },
-        shield_stats: StatsReport::new(&trained.shield),
+        shield_stats: trained.shield,
         heldout,
         comparison,
     };

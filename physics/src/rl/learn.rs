@@ -43,8 +43,8 @@ pub struct EpisodeLog {
     pub time: f64,
 }
 
-/// Shield bookkeeping.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Shield bookkeeping (serialised as `train`'s `shield_stats`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct ShieldStats {
     /// Decisions taken.
     pub decisions: u64,
@@ -62,8 +62,10 @@ pub struct ShieldStats {
     /// (the shield's contract: always 0).
     pub executed_rejected: u64,
     /// Unsafe outcomes of a period the shield had approved (the cautious simulator was wrong).
+    #[serde(rename = "unsafe_after_approved")]
     pub unsafe_approved: u64,
     /// Unsafe outcomes of a fallback period (no configuration was judged safe).
+    #[serde(rename = "unsafe_after_fallback")]
     pub unsafe_fallback: u64,
 }
 

@@ -293,8 +293,8 @@ pub fn reach(mdp: &Mdp, preds: &Preds, q: &Reach<'_>, opts: &SolveOptions) -> So
         }
     };
     let maybe: Vec<bool> = (0..n).map(|s| positive[s] && !one[s]).collect();
-    let mut lower: Vec<f64> = (0..n).map(|s| if one[s] { 1.0 } else { 0.0 }).collect();
-    let mut upper: Vec<f64> = (0..n).map(|s| if one[s] || maybe[s] { 1.0 } else { 0.0 }).collect();
+    let lower: Vec<f64> = (0..n).map(|s| if one[s] { 1.0 } else { 0.0 }).collect();
+    let upper: Vec<f64> = (0..n).map(|s| if one[s] || maybe[s] { 1.0 } else { 0.0 }).collect();
     let exact: Vec<bool> = (0..n).map(|s| !maybe[s]).collect();
     let mut rep = identity_reps(n);
     if q.opt == OptDir::Max {
@@ -308,21 +308,7 @@ pub fn reach(mdp: &Mdp, preds: &Preds, q: &Reach<'_>, opts: &SolveOptions) -> So
     }
     let order = graph::distance_to(mdp, preds, q.target);
     let problem = Problem { mdp, opt: q.opt, maybe: &maybe, rep: &rep, order: &order, cost: None, opts };
-    let mut sol = Solution {
-        lower: Vec::new(),
-        upper: Vec::new(),
-        exact,
-        epsilon: opts.epsilon,
-        maybe_states: maybe.iter().filter(|&&m| m).count(),
-        sweeps: 0,
-        exact_components: 0,
-        unknown_components: 0,
-        policy: vec![0; n],
-    };
-    problem.solve(&mut lower, &mut upper, &mut sol);
-    sol.lower = lower;
-    sol.upper = upper;
-    sol
+    problem.finish(lower, upper, exact)
 }
 
 /// Expected accumulated reward until reaching `target`, from reward structure `reward` (an
@@ -343,8 +329,8 @@ pub fn expected_reward(mdp: &Mdp, preds: &Preds, reward: usize, target: &[bool],
         }
     };
     let maybe: Vec<bool> = (0..n).map(|s| finite[s] && !target[s]).collect();
-    let mut lower: Vec<f64> = (0..n).map(|s| if finite[s] { 0.0 } else { f64::INFINITY }).collect();
-    let mut upper: Vec<f64> = (0..n).map(|s| if maybe[s] || !finite[s] { f64::INFINITY } else { 0.0 }).collect();
+    let lower: Vec<f64> = (0..n).map(|s| if finite[s] { 0.0 } else { f64::INFINITY }).collect();
+    let upper: Vec<f64> = (0..n).map(|s| if maybe[s] || !finite[s] { f64::INFINITY } else { 0.0 }).collect();
     let exact: Vec<bool> = (0..n).map(|s| !maybe[s]).collect();
     let rep = identity_reps(n);
     let rewards = &mdp.rewards[reward];
@@ -356,21 +342,7 @@ pub fn expected_reward(mdp: &Mdp, preds: &Preds, reward: usize, target: &[bool],
         .collect();
     let order = graph::distance_to(mdp, preds, target);
     let problem = Problem { mdp, opt, maybe: &maybe, rep: &rep, order: &order, cost: Some(&cost), opts };
-    let mut sol = Solution {
-        lower: Vec::new(),
-        upper: Vec::new(),
-        exact,
-        epsilon: opts.epsilon,
-        maybe_states: maybe.iter().filter(|&&m| m).count(),
-        sweeps: 0,
-        exact_components: 0,
-        unknown_components: 0,
-        policy: vec![0; n],
-    };
-    problem.solve(&mut lower, &mut upper, &mut sol);
-    sol.lower = lower;
-    sol.upper = upper;
-    sol
+    problem.finish(lower, upper, exact)
 }
 
 /// The equations `x_s = opt_c [cost_c + Σ_t P(c,t) x_t]` on the maybe states, with fixed
@@ -383,6 +355,28 @@ struct Problem<'a> {
     order: &'a [u32],
     cost: Option<&'a [f64]>,
     opts: &'a SolveOptions,
+}
+
+impl Problem<'_> {
+    /// Solve from the initial bounds `lower` / `upper` (states marked `exact` are already
+    /// decided) and collect the solution with its statistics.
+    fn finish(&self, mut lower: Vec<f64>, mut upper: Vec<f64>, exact: Vec<bool>) -> Solution {
+        let mut sol = Solution {
+            lower: Vec::new(),
+            upper: Vec::new(),
+            exact,
+            epsilon: self.opts.epsilon,
+            maybe_states: self.maybe.iter().filter(|&&m| m).count(),
+            sweeps: 0,
+            exact_components: 0,
+            unknown_components: 0,
+            policy: vec![0; self.mdp.num_states()],
+        };
+        self.solve(&mut lower, &mut upper, &mut sol);
+        sol.lower = lower;
+        sol.upper = upper;
+        sol
+    }
 }
 
 /// One component: nodes (representatives) and, per node, the usable choices.
