@@ -10,6 +10,7 @@ use crate::names::{box_text, VarNames};
 use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::artifact::{self as build, TableSettings};
+use safespec_compiler::invariance::InvarianceSettings;
 use safespec_lang::model::{Model, ModelKind, Policy as PolicyDecl};
 use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, Provenance, Safety};
 use safespec_runtime::svm::{Svm, SvmFile};
@@ -36,6 +37,12 @@ pub enum Compilation {
     NoShield {
         /// The bound no shield met.
         bound: f64,
+    },
+    /// `--invariant` on a continuous spec whose invariant set is empty at this resolution: no
+    /// state is proven to stay safe forever, so there is nothing safe to ship.
+    NoInvariantSet {
+        /// The finest grid's interval cells per axis.
+        cells_per_axis: Vec<usize>,
     },
 }
 
@@ -65,6 +72,10 @@ pub struct Options {
     /// At most this many action-table cells in all; 0 means
     /// [`crate::limits::DEFAULT_MAX_TABLE_CELLS`].
     pub max_cells: usize,
+    /// Ship the invariant action table (safe forever: every listed action keeps the state in a
+    /// proven controlled-invariant set) instead of the one-step table. Continuous specs with
+    /// one action variable and expression dynamics.
+    pub invariant: bool,
 }
 
 /// Build and seal the artifact of `spec`: [`Compilation::NoShield`] when a discrete spec has no
@@ -82,7 +93,10 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
                 Err(bound) => return Ok(Compilation::NoShield { bound }),
             }
         }
-        ModelKind::Continuous => continuous(file, model, opts, &mut data)?,
+        ModelKind::Continuous => match continuous(file, model, opts, &mut data)? {
+            Ok(x) => x,
+            Err(cells_per_axis) => return Ok(Compilation::NoInvariantSet { cells_per_axis }),
+        },
     };
     art.spec = build::spec_ref(model, src);
     art.policy = policy(file, model, opts, &mut data)?;
@@ -110,12 +124,19 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String)> {
     Ok((DataRef { role: role.into(), file: path.into(), sha256: sha256_hex(text.as_bytes()) }, text))
 }
 
-fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<(Artifact, String)> {
-    if opts.classifier.is_none() && opts.classifier_model.is_none() {
+/// The continuous artifact, or `Err(cells per axis)` when `--invariant` finds an empty set.
+fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<Result<(Artifact, String), Vec<usize>>> {
+    let classifier = opts.classifier.is_some() || opts.classifier_model.is_some();
+    if opts.invariant && classifier {
+        return Err(Error::input("`--invariant` ships an invariant action table; it cannot ship a classifier (`--classifier`) too"));
+    }
+    if !classifier {
         // The table's size against its limit before anything is read, built or allocated.
         let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
         let limit = if opts.max_cells == 0 { crate::limits::DEFAULT_MAX_TABLE_CELLS } else { opts.max_cells };
-        crate::limits::table_cells(build::table_shape(&settings, model.states.len()).1 as u128, limit)?;
+        let (per_axis, total) = build::table_shape(&settings, model.states.len());
+        let cells = if opts.invariant { invariant_cells(per_axis, model.states.len()) } else { total as u128 };
+        crate::limits::table_cells(cells, limit)?;
     }
     let sim = simulator_for(model)?;
     let ens = match &opts.plausible {
@@ -156,6 +177,29 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
                 format!("NP-SVM classifier with {} centres", svm.file().centres.len()),
             )
         }
+        None if opts.invariant => {
+            let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
+            let per_axis = build::table_shape(&settings, model.states.len()).0 as usize;
+            let isettings =
+                InvarianceSettings { cells_per_axis: Some(per_axis), refinements: INVARIANT_REFINEMENTS, ..InvarianceSettings::default() };
+            let isim = sim.interval().ok_or_else(|| {
+                Error::input(format!(
+                    "{file}: `--invariant` needs expression dynamics (interval evaluation); this spec's simulator has none"
+                ))
+            })?;
+            let (kernel, rechecked) = crate::invariance::kernel(file, model, isim, &ens.bounds, &isettings)?;
+            if kernel.stats.invariant_cells == 0 {
+                return Ok(Err(kernel.stats.cells_per_axis.clone()));
+            }
+            let table = kernel.action_table(isim).map_err(|e| Error::input(format!("{file}: {e}")))?;
+            let what = format!(
+                "sound invariant action table, {} elements ({} in the set, {:.1} % of the state box; closure re-proved for {rechecked}), proven for the whole plausible box",
+                table.elements.len(),
+                table.elements.iter().filter(|c| !c.is_empty()).count(),
+                100.0 * kernel.stats.invariant_fraction
+            );
+            (Safety::Invariant(table), what)
+        }
         None => {
             let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
             let table = build::action_table(&ens, &vars, &settings).map_err(|e| Error::input(format!("{file}: {e}")))?;
@@ -169,7 +213,18 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
             (Safety::Table(table), what)
         }
     };
-    Ok((empty(vars, safety, plausible), format!("{what}; plausible {}", box_text(&params, &ens.bounds))))
+    Ok(Ok((empty(vars, safety, plausible), format!("{what}; plausible {}", box_text(&params, &ens.bounds)))))
+}
+
+/// Refinement levels of an invariant table: the coarse grid is compile's one-step grid
+/// (`--cells`), refined once near the set's boundary.
+pub const INVARIANT_REFINEMENTS: usize = 1;
+
+/// Interval cells of the finest grid of an invariant table with `per_axis` coarse cells on each
+/// of `d` axes (faces not counted), saturating.
+fn invariant_cells(per_axis: u32, d: usize) -> u128 {
+    let fine = u128::from(per_axis) << INVARIANT_REFINEMENTS;
+    (0..d).fold(1u128, |acc, _| acc.saturating_mul(fine))
 }
 
 /// The discrete artifact: the recommended shield, or `Err(bound)` when none meets the bound.

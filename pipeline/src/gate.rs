@@ -14,6 +14,7 @@
 //! held-out labels count a point unsafe when any plausible parameter makes it unsafe
 //! (`labels`), and falsification runs by default ([`DEFAULT_FALSIFY`]).
 
+pub mod invariant;
 mod labels;
 pub mod plausible;
 mod shield;
@@ -97,6 +98,8 @@ pub enum OutcomeKind {
     Falsify,
     /// Every cell of a sound action table, re-proved.
     Table,
+    /// The closure of an invariant action table, re-proved.
+    Invariant,
 }
 
 impl OutcomeKind {
@@ -109,6 +112,7 @@ impl OutcomeKind {
             OutcomeKind::Shield => "shield",
             OutcomeKind::Falsify => "falsify",
             OutcomeKind::Table => "table",
+            OutcomeKind::Invariant => "invariant",
         }
     }
 }
@@ -215,7 +219,8 @@ pub enum Counterexample {
     },
     /// An action-table interval the gate could not re-prove.
     Cell {
-        /// The cell's index (row-major, first state variable slowest).
+        /// The cell's index (one-step tables: row-major, first state variable slowest;
+        /// invariant tables: the element's index, first state variable fastest).
         cell: usize,
         /// The cell's closed state box.
         state: NamedBox,
@@ -461,6 +466,11 @@ fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Res
     let mut out = Vec::new();
     if let Safety::Table(t) = &art.safety {
         let mut o = table::table_cells(spec, path, art, t, &ens)?;
+        o.note = format!("{}; plausible box: {}", o.note, justified.note);
+        out.push(o);
+    }
+    if let Safety::Invariant(t) = &art.safety {
+        let mut o = invariant::invariant_closure(spec, path, t, &ens)?;
         o.note = format!("{}; plausible box: {}", o.note, justified.note);
         out.push(o);
     }

@@ -69,12 +69,25 @@ pub fn analyse(spec: &Spec, observations: Option<&str>, settings: &InvarianceSet
             spec.file
         ))
     })?;
-    let kernel = invariance::analyse(model, isim, &bounds, settings).map_err(|e| Error::Invariance(format!("{}: {e}", spec.file)))?;
-    // Never answer from a set whose closure does not re-prove.
-    let closure_rechecked = kernel
-        .check_closure(model, isim)
-        .map_err(|e| Error::Invariance(format!("{}: internal error, the invariant set failed its closure re-check: {e}", spec.file)))?;
+    let (kernel, closure_rechecked) = kernel(&spec.file, model, isim, &bounds, settings)?;
     Ok(Analysis { kernel, sim, pruning, observations: n_obs, closure_rechecked })
+}
+
+/// The invariant set of `model` (spec file `file`) over the plausible box `bounds`, with the
+/// number of elements whose closure was re-proved: a set that fails its re-check is never
+/// returned.
+pub fn kernel(
+    file: &str,
+    model: &safespec_lang::model::Model,
+    isim: &dyn safespec_compiler::sim::IntervalSimulator,
+    bounds: &[Interval],
+    settings: &InvarianceSettings,
+) -> Result<(Kernel, usize)> {
+    let kernel = invariance::analyse(model, isim, bounds, settings).map_err(|e| Error::Invariance(format!("{file}: {e}")))?;
+    let rechecked = kernel
+        .check_closure(model, isim)
+        .map_err(|e| Error::Invariance(format!("{file}: internal error, the invariant set failed its closure re-check: {e}")))?;
+    Ok((kernel, rechecked))
 }
 
 /// The class name of a cell as the reports print it.

@@ -320,6 +320,10 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
             r.row("compile", false, "no shield meets the bound, so there is no safe artifact to ship".into());
             return Ok((None, None));
         }
+        Compilation::NoInvariantSet { .. } => {
+            r.row("compile", false, "no state is proven invariant, so there is no safe artifact to ship".into());
+            return Ok((None, None));
+        }
     };
     let compiled = *compiled;
     let art = compiled.artifact;

@@ -2,8 +2,8 @@
 //! versioned, content-hashed JSON file.
 //!
 //! An artifact binds a spec (by the SHA-256 of its canonical text) to its plausible parameter
-//! set, its safety function (a sound action table, an NP-SVM classifier or a discrete shield),
-//! the policy parameters and provenance (tool version, seeds, hashes of the data it was built
+//! set, its safety function (a sound one-step or invariant action table, an NP-SVM classifier
+//! or a discrete shield), the policy parameters and provenance (tool version, seeds, hashes of the data it was built
 //! from). No timestamps are stored: the same inputs give a byte-identical file.
 //!
 //! Integrity: the file must be exactly the canonical serialisation of its content, and
@@ -71,6 +71,23 @@ pub struct ActionTable {
     pub cells: Vec<Vec<[f64; 2]>>,
 }
 
+/// A sound *invariant* action table for specs with one action variable: the state box is cut
+/// into a regular grid with faces ([`crate::grid`]), and each element lists action intervals
+/// that keep **every** state of the closed element, for every parameter of the plausible box,
+/// inside the table's set — the union of the elements that list at least one interval. A
+/// controller that only ever picks listed actions therefore stays in the set forever, and the
+/// set holds no unsafe state: safety over an unbounded horizon, not one step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InvariantTable {
+    /// Interval cells per state axis; each axis also has its two faces, so `n + 2` elements.
+    pub cells_per_axis: Vec<u32>,
+    /// Per element (the first state variable varies fastest; on each axis element 0 is the
+    /// face `lo`, `1..=n` the interval cells, `n + 1` the face `hi`), disjoint sorted closed
+    /// intervals of actions that keep the element in the set. Empty: not in the set.
+    pub elements: Vec<Vec<[f64; 2]>>,
+}
+
 /// One row of a discrete shield.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -101,8 +118,10 @@ pub struct Shield {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Safety {
-    /// Sound safe-action table (continuous specs with one action).
+    /// Sound one-step safe-action table (continuous specs with one action).
     Table(ActionTable),
+    /// Sound invariant action table (continuous specs with one action): safe forever.
+    Invariant(InvariantTable),
     /// Neyman-Pearson SVM over the state variables followed by the action variables.
     Classifier {
         /// The model file (itself checksummed).
@@ -366,6 +385,7 @@ impl Artifact {
         }
         match &self.safety {
             Safety::Table(t) => self.validate_table(t),
+            Safety::Invariant(t) => self.validate_invariant(t),
             Safety::Classifier { model } => {
                 let svm = Svm::from_file((**model).clone()).map_err(ArtifactError::Classifier)?;
                 let want = self.variables.states.len() + self.variables.actions.len();
@@ -397,6 +417,34 @@ impl Artifact {
                 Ok(())
             }
         }
+    }
+
+    fn validate_invariant(&self, t: &InvariantTable) -> Result<(), ArtifactError> {
+        let bad = |m: String| Err(ArtifactError::Invalid(m));
+        let [action] = self.variables.actions.as_slice() else {
+            return bad("an invariant table needs exactly one action variable".into());
+        };
+        if t.cells_per_axis.len() != self.variables.states.len() || t.cells_per_axis.contains(&0) {
+            return bad("an invariant table needs a positive cell count per state variable".into());
+        }
+        let total =
+            t.cells_per_axis.iter().try_fold(1usize, |acc, n| usize::try_from(*n).ok().and_then(|n| acc.checked_mul(n.checked_add(2)?)));
+        if total != Some(t.elements.len()) {
+            return bad(format!("the invariant table has {} elements, its axes (cells and faces) need {total:?}", t.elements.len()));
+        }
+        for element in &t.elements {
+            let mut last = f64::NEG_INFINITY;
+            for [lo, hi] in element {
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi && *lo > last) {
+                    return bad("invariant table intervals must be finite, ordered and disjoint".into());
+                }
+                if *lo < action.lo || *hi > action.hi {
+                    return bad(format!("the invariant table's interval [{lo}, {hi}] leaves the range of `{}`", action.name));
+                }
+                last = *hi;
+            }
+        }
+        Ok(())
     }
 
     fn validate_table(&self, t: &ActionTable) -> Result<(), ArtifactError> {

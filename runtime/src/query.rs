@@ -4,7 +4,7 @@
 //! shield never saw, a non-finite number — none of these is ever called safe. Wrong shapes are
 //! errors, not answers.
 
-use crate::artifact::{ActionTable, Artifact, ArtifactError, Safety, Shield};
+use crate::artifact::{ActionTable, Artifact, ArtifactError, InvariantTable, Safety, Shield};
 use crate::svm::Svm;
 use std::collections::HashMap;
 
@@ -49,6 +49,7 @@ pub enum SafeSet {
 
 enum Function {
     Table(ActionTable),
+    Invariant(InvariantTable),
     Classifier(Box<Svm>),
     Shield { labels: Vec<String>, rows: HashMap<Vec<i64>, Vec<usize>> },
 }
@@ -79,6 +80,7 @@ impl Runtime {
     fn prepare(artifact: Artifact) -> Result<Runtime, ArtifactError> {
         let function = match &artifact.safety {
             Safety::Table(t) => Function::Table(t.clone()),
+            Safety::Invariant(t) => Function::Invariant(t.clone()),
             Safety::Classifier { model } => {
                 Function::Classifier(Box::new(Svm::from_file((**model).clone()).map_err(ArtifactError::Classifier)?))
             }
@@ -123,6 +125,14 @@ impl Runtime {
             Function::Table(t) => {
                 let [a] = action else { return Err(QueryError::Arity { what: "action", expected: 1, got: action.len() }) };
                 Ok(a.is_finite() && self.cell(t, state).is_some_and(|iv| iv.iter().any(|[lo, hi]| lo <= a && a <= hi)))
+            }
+            Function::Invariant(t) => {
+                let [a] = action else { return Err(QueryError::Arity { what: "action", expected: 1, got: action.len() }) };
+                let mut safe = false;
+                if a.is_finite() {
+                    self.for_each_element(t, state, &mut |iv| safe |= iv.iter().any(|[lo, hi]| lo <= a && a <= hi));
+                }
+                Ok(safe)
             }
             Function::Classifier(svm) => {
                 let expected = self.artifact.variables.actions.len();
@@ -182,6 +192,11 @@ impl Runtime {
         self.check_state(state)?;
         match &self.function {
             Function::Table(t) => Ok(SafeSet::Intervals(self.cell(t, state).map(<[[f64; 2]]>::to_vec).unwrap_or_default())),
+            Function::Invariant(t) => {
+                let mut all = Vec::new();
+                self.for_each_element(t, state, &mut |iv| all.extend_from_slice(iv));
+                Ok(SafeSet::Intervals(union(all)))
+            }
             Function::Shield { .. } => Ok(SafeSet::Labels(self.allowed(state).map(<[usize]>::to_vec).unwrap_or_default())),
             Function::Classifier(_) => {
                 let grid = self.action_grid()?;
@@ -254,6 +269,42 @@ impl Runtime {
         t.cells.get(idx).map(Vec::as_slice)
     }
 
+    /// Call `f` with the intervals of every element of an invariant table that contains `state`
+    /// (faces and both cells on a shared edge included: each element's intervals are proven for
+    /// all of its closed points, so any of them is a sound answer). Nothing outside the box.
+    fn for_each_element(&self, t: &InvariantTable, state: &[f64], f: &mut dyn FnMut(&[[f64; 2]])) {
+        let mut ranges = Vec::with_capacity(state.len());
+        let mut strides = Vec::with_capacity(state.len());
+        let mut stride = 1usize;
+        for ((v, r), n) in state.iter().zip(&self.artifact.variables.states).zip(&t.cells_per_axis) {
+            let Ok(n) = usize::try_from(*n) else { return };
+            let Some(range) = crate::grid::elements_containing(r.lo, r.hi, n, *v) else { return };
+            ranges.push(range);
+            strides.push(stride);
+            stride = stride.saturating_mul(n + 2);
+        }
+        if ranges.len() != state.len() {
+            return;
+        }
+        let mut at: Vec<usize> = ranges.iter().map(|(a, _)| *a).collect();
+        loop {
+            let index: usize = at.iter().zip(&strides).map(|(c, s)| c * s).sum();
+            if let Some(iv) = t.elements.get(index) {
+                f(iv);
+            }
+            let mut axis = 0;
+            loop {
+                let (Some(c), Some((a, b))) = (at.get_mut(axis), ranges.get(axis)) else { return };
+                if *c < *b {
+                    *c += 1;
+                    break;
+                }
+                *c = *a;
+                axis += 1;
+            }
+        }
+    }
+
     fn allowed(&self, state: &[f64]) -> Option<&[usize]> {
         let Function::Shield { rows, .. } = &self.function else { return None };
         // Small states are keyed from a stack buffer: no allocation per query.
@@ -267,6 +318,19 @@ impl Runtime {
         let key: Option<Vec<i64>> = state.iter().map(|v| discrete_value(*v)).collect();
         rows.get(&key?).map(Vec::as_slice)
     }
+}
+
+/// Sorted disjoint closed intervals covering the union of `all`.
+fn union(mut all: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    all.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(all.len());
+    for iv in all {
+        match out.last_mut() {
+            Some(last) if iv[0] <= last[1] => last[1] = last[1].max(iv[1]),
+            _ => out.push(iv),
+        }
+    }
+    out
 }
 
 /// `v` as an integer state value, if it is one exactly.

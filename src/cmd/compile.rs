@@ -37,6 +37,13 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = safespec_pipeline::limits::DEFAULT_MAX_TABLE_CELLS,
           value_parser = super::args::count::<usize>(1, u64::MAX, "cells"))]
     pub max_cells: usize,
+    /// Ship the *invariant* action table instead of the one-step one: every listed action keeps
+    /// the state, for every plausible parameter, inside a proven controlled-invariant set, so a
+    /// shield that picks only listed actions is safe forever, not only for the next step.
+    /// The grid is `--cells` per axis refined once near the set's boundary (cells and faces).
+    /// Exit 1 when the set is empty. Continuous specs with one action and expression dynamics.
+    #[arg(long)]
+    pub invariant: bool,
     /// Write the artifact here (atomically); without it the artifact goes to stdout.
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: Option<String>,
@@ -48,8 +55,8 @@ pub struct Args {
     pub limits: super::limits::Limits,
 }
 
-/// Run `compile`: exit 0 with an artifact, 1 when no shield meets a discrete spec's bound,
-/// 2 on invalid input.
+/// Run `compile`: exit 0 with an artifact, 1 when no shield meets a discrete spec's bound (or
+/// `--invariant` finds no invariant state), 2 on invalid input.
 pub fn run(args: &Args) -> u8 {
     Failure::exit_code(go(args))
 }
@@ -89,6 +96,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         theta: None,
         cells: args.cells,
         max_cells: args.max_cells,
+        invariant: args.invariant,
     };
     let (art, text, summary) = match build(&spec, &opts)? {
         Compilation::Sealed(c) => {
@@ -97,6 +105,13 @@ fn go(args: &Args) -> Result<u8, Failure> {
         }
         Compilation::NoShield { bound } => {
             io::stderr(&format!("error: {}: no shield meets Pmax(F unsafe) <= {bound}; nothing safe to compile\n", args.spec));
+            return Ok(exit::VIOLATED);
+        }
+        Compilation::NoInvariantSet { cells_per_axis } => {
+            io::stderr(&format!(
+                "error: {}: no state is proven invariant on a {cells_per_axis:?} grid: no action is proven to keep any state safe forever, so there is nothing safe to compile\n  help: a finer grid (`--cells`) may find a set; `compile` without `--invariant` ships the one-step table\n",
+                args.spec
+            ));
             return Ok(exit::VIOLATED);
         }
     };

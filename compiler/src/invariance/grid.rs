@@ -54,18 +54,11 @@ impl Grid {
         self.n.iter().product()
     }
 
-    /// The `k`-th edge of `axis` (`0 ≤ k ≤ n`).
+    /// The `k`-th edge of `axis` (`0 ≤ k ≤ n`), by the runtime's own formula
+    /// ([`safespec_runtime::grid::edge`]) so a shipped table is cut exactly as it was proven.
     pub fn edge(&self, axis: usize, k: usize) -> f64 {
         let (Some(&lo), Some(&hi), Some(&n)) = (self.lo.get(axis), self.hi.get(axis), self.n.get(axis)) else { return f64::NAN };
-        if k == 0 {
-            lo
-        } else if k >= n {
-            hi
-        } else {
-            #[expect(clippy::cast_precision_loss, reason = "cell counts are far below 2^53")]
-            let t = k as f64 / n as f64;
-            lo + (hi - lo) * t
-        }
+        safespec_runtime::grid::edge(lo, hi, n, k)
     }
 
     /// The element's coordinates (axis 0 varies fastest).
@@ -185,21 +178,8 @@ impl Grid {
         p.iter()
             .enumerate()
             .map(|(a, v)| {
-                let n = u32::try_from(*self.n.get(a)?).ok()?;
-                let (lo, hi) = (*self.lo.get(a)?, *self.hi.get(a)?);
-                if !(lo..=hi).contains(v) {
-                    return None;
-                }
-                // The interval cells containing v (on an interior edge: both neighbours).
-                let mut r = self.axis_range(a, Interval::point(*v))?;
-                if *v == lo {
-                    r = (0, 1);
-                } else if *v == hi {
-                    r = (n, n + 1);
-                } else if r.0 > 1 && self.edge(a, r.0 as usize - 1) == *v {
-                    r.0 -= 1;
-                }
-                Some(r)
+                let (a, b) = safespec_runtime::grid::elements_containing(*self.lo.get(a)?, *self.hi.get(a)?, *self.n.get(a)?, *v)?;
+                Some((u32::try_from(a).ok()?, u32::try_from(b).ok()?))
             })
             .collect()
     }

@@ -44,6 +44,7 @@
 mod fixpoint;
 pub mod grid;
 mod query;
+mod table;
 
 use crate::expr::Interval;
 use crate::sim::IntervalSimulator;
@@ -52,6 +53,7 @@ use safespec_lang::model::{Action, Domain, Expr, Model};
 use thiserror::Error;
 
 pub use query::{PointActions, QuerySettings};
+pub use table::{check_table, TableClosure, Unproven};
 
 /// Tuning of the invariance analysis. Every field has a documented default
 /// ([`InvarianceSettings::default`]).
