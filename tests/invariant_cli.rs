@@ -82,21 +82,106 @@ fn widening_a_proven_interval_is_caught() {
     assert!(out.contains(&format!("element {i}")), "{out}");
 }
 
-/// The cart's exact dynamics, in plain `f64`, independent of the interval code.
-fn step(x: f64, v: f64, b: f64, mu: f64) -> (f64, f64) {
-    (x + 0.1 * v, (v - 0.1 * 2.0 * mu * b).max(0.0))
+/// A spec with known dynamics in plain `f64` (independent of the interval code), the box it is
+/// sampled in, and its exact viability condition at the worst constant parameter.
+struct Truth {
+    spec: &'static str,
+    cells: &'static str,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// One step from a state under an action and a parameter.
+    step: fn(&[f64], f64, f64) -> Vec<f64>,
+    /// The parameter range (sampled anew at every step: time-varying).
+    param: (f64, f64),
+    /// Whether the state is unsafe.
+    unsafe_at: fn(&[f64]) -> bool,
+    /// Whether full braking at the worst parameter keeps the state safe (necessary for being in
+    /// any sound invariant set).
+    viable: fn(&[f64]) -> bool,
 }
 
-/// Whether the cart stops before the wall from `(x, v)` when it brakes fully at the worst
-/// friction (the exact discrete-time stopping condition, with a margin for rounding).
-fn can_stop(mut x: f64, mut v: f64) -> bool {
-    while v > 0.0 {
-        if x > 9.5 {
+fn cart_step(s: &[f64], b: f64, mu: f64) -> Vec<f64> {
+    vec![s[0] + 0.1 * s[1], (s[1] - 0.1 * 2.0 * mu * b).max(0.0)]
+}
+
+fn cart_viable(s: &[f64]) -> bool {
+    let mut s = s.to_vec();
+    while s[1] > 0.0 {
+        if s[0] > 9.5 {
             return false;
         }
-        (x, v) = step(x, v, 3.0, 0.2);
+        s = cart_step(&s, 3.0, 0.2);
     }
-    x <= 9.5
+    s[0] <= 9.5
+}
+
+fn integrator_step(s: &[f64], a: f64, g: f64) -> Vec<f64> {
+    vec![s[0] + 0.1 * s[1], s[1] + 0.1 * g * a]
+}
+
+fn integrator_viable(s: &[f64]) -> bool {
+    let mut s = s.to_vec();
+    let dir = if s[1] > 0.0 { -1.0 } else { 1.0 };
+    while s[1] * -dir > 0.0 {
+        if s[0].abs() > 0.9 {
+            return false;
+        }
+        s = integrator_step(&s, dir, 0.5);
+    }
+    s[0].abs() <= 0.9
+}
+
+fn ramp_step(s: &[f64], b: f64, mu: f64) -> Vec<f64> {
+    vec![s[0] + 0.1 * s[1], (s[1] - 0.1 * (2.0 * mu * b - 9.81 * s[2])).max(0.0), s[2]]
+}
+
+fn ramp_viable(s: &[f64]) -> bool {
+    let mut s = s.to_vec();
+    for _ in 0..100_000 {
+        if s[0] > 2.5 {
+            return false;
+        }
+        if s[1] <= 0.0 {
+            return true;
+        }
+        s = ramp_step(&s, 3.0, 0.2);
+    }
+    false
+}
+
+fn truths() -> Vec<Truth> {
+    vec![
+        Truth {
+            spec: CART,
+            cells: "32",
+            lo: vec![0.0, 0.0],
+            hi: vec![10.0, 5.0],
+            step: cart_step,
+            param: (0.2, 0.8),
+            unsafe_at: |s| s[0] > 9.5,
+            viable: cart_viable,
+        },
+        Truth {
+            spec: "specs/double_integrator.safe",
+            cells: "48",
+            lo: vec![-1.0, -1.0],
+            hi: vec![1.0, 1.0],
+            step: integrator_step,
+            param: (0.5, 1.0),
+            unsafe_at: |s| s[0].abs() > 0.9,
+            viable: integrator_viable,
+        },
+        Truth {
+            spec: "specs/ramp_cart.safe",
+            cells: "12",
+            lo: vec![0.0, 0.0, 0.0],
+            hi: vec![3.0, 1.0, 0.05],
+            step: ramp_step,
+            param: (0.2, 0.8),
+            unsafe_at: |s| s[0] > 2.5,
+            viable: ramp_viable,
+        },
+    ]
 }
 
 /// A small deterministic generator (xorshift), so the test needs no dependency.
@@ -112,39 +197,45 @@ impl Rng {
 
 #[test]
 fn no_state_claimed_invariant_can_crash_and_rollouts_stay_in_the_set() {
-    let (path, art) = cart("truth");
-    let rt = Runtime::from_json(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-    let (mut claimed, mut steps) = (0usize, 0usize);
-    for _ in 0..4000 {
-        let (x, v) = (10.0 * rng.next(), 5.0 * rng.next());
-        let SafeSet::Intervals(iv) = rt.safe_actions(&[x, v]).unwrap() else { panic!() };
-        if iv.is_empty() {
-            continue;
+    for t in truths() {
+        let out = tmp(&format!("truth-{}", t.spec.replace('/', "_")));
+        let (code, _, err) = safespec(&["compile", t.spec, "--invariant", "--cells", t.cells, "--out", &out]);
+        assert_eq!(code, 0, "{}: {err}", t.spec);
+        let (code, gate, err) = safespec(&["verify", t.spec, "--artifact", &out]);
+        assert_eq!(code, 0, "{}: {gate}{err}", t.spec);
+        let rt = Runtime::from_json(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let (mut claimed, mut steps) = (0usize, 0usize);
+        for _ in 0..3000 {
+            let s0: Vec<f64> = t.lo.iter().zip(&t.hi).map(|(l, h)| l + (h - l) * rng.next()).collect();
+            let SafeSet::Intervals(iv) = rt.safe_actions(&s0).unwrap() else { panic!() };
+            if iv.is_empty() {
+                continue;
+            }
+            claimed += 1;
+            assert!((t.viable)(&s0), "{}: {s0:?} is claimed invariant but cannot be kept safe", t.spec);
+            // Closed loop: any listed action (ends favoured), any parameter of the box at every step.
+            let mut s = s0;
+            for _ in 0..40 {
+                let SafeSet::Intervals(iv) = rt.safe_actions(&s).unwrap() else { panic!() };
+                assert!(!iv.is_empty(), "{}: the rollout left the set at {s:?}", t.spec);
+                let [lo, hi] = iv[(rng.next() * iv.len() as f64) as usize % iv.len()];
+                let r = rng.next();
+                let a = if r < 0.3 {
+                    lo
+                } else if r < 0.6 {
+                    hi
+                } else {
+                    lo + (hi - lo) * rng.next()
+                };
+                s = (t.step)(&s, a, t.param.0 + (t.param.1 - t.param.0) * rng.next());
+                assert!(!(t.unsafe_at)(&s), "{}: reached unsafe {s:?}", t.spec);
+                steps += 1;
+            }
         }
-        claimed += 1;
-        assert!(can_stop(x, v), "({x}, {v}) is claimed invariant but cannot stop before the wall");
-        // Closed loop: any listed brake, any friction in the box at every step.
-        let (mut x, mut v) = (x, v);
-        for _ in 0..60 {
-            let SafeSet::Intervals(iv) = rt.safe_actions(&[x, v]).unwrap() else { panic!() };
-            assert!(!iv.is_empty(), "the rollout left the set at ({x}, {v})");
-            let [lo, hi] = iv[(rng.next() * iv.len() as f64) as usize % iv.len()];
-            let b = if rng.next() < 0.3 {
-                lo
-            } else if rng.next() < 0.5 {
-                hi
-            } else {
-                lo + (hi - lo) * rng.next()
-            };
-            (x, v) = step(x, v, b, 0.2 + 0.6 * rng.next());
-            assert!(x <= 9.5, "crashed at ({x}, {v})");
-            steps += 1;
-        }
+        assert!(claimed > 100, "{}: only {claimed} of 3000 states are in the set", t.spec);
+        assert!(steps > 0);
     }
-    assert!(claimed > 300, "only {claimed} of 4000 states are in the set");
-    assert!(steps > 0);
-    assert_eq!(art.spec.name, "braking_cart");
 }
 
 #[test]

@@ -62,6 +62,60 @@ fn cart_coverage(k: &Kernel) -> (f64, usize) {
     (covered as f64 / truth as f64, wrong)
 }
 
+/// Coverage of an exact kernel `truth` by the claimed set over a regular sample of the box
+/// (`per` points per axis, cell centres), and the samples claimed but not in the truth.
+fn coverage(k: &Kernel, lo: &[f64], hi: &[f64], per: usize, truth: &dyn Fn(&[f64]) -> bool) -> (f64, usize) {
+    let d = lo.len();
+    let (mut t_n, mut covered, mut wrong) = (0usize, 0usize, 0usize);
+    let total = per.pow(d as u32);
+    for idx in 0..total {
+        let mut rest = idx;
+        let p: Vec<f64> = (0..d)
+            .map(|a| {
+                let i = rest % per;
+                rest /= per;
+                lo[a] + (hi[a] - lo[a]) * (i as f64 + 0.5) / per as f64
+            })
+            .collect();
+        let t = truth(&p);
+        let c = k.class_at(&p) == Some(CellClass::Invariant);
+        t_n += usize::from(t);
+        covered += usize::from(t && c);
+        wrong += usize::from(c && !t);
+    }
+    (covered as f64 / t_n.max(1) as f64, wrong)
+}
+
+/// The double integrator: full braking at the weakest gain 0.5 keeps |x| ≤ 0.9.
+fn integrator_safe(p: &[f64]) -> bool {
+    let (mut x, mut v) = (p[0], p[1]);
+    let dir = if v > 0.0 { -1.0 } else { 1.0 };
+    loop {
+        if x.abs() > 0.9 {
+            return false;
+        }
+        if v * -dir <= 0.0 {
+            return true;
+        }
+        (x, v) = (x + 0.1 * v, v + 0.1 * 0.5 * dir);
+    }
+}
+
+/// The ramp cart: full braking at mu = 0.2 on grade s stops before x = 2.5.
+fn ramp_safe(p: &[f64]) -> bool {
+    let (mut x, mut v, s) = (p[0], p[1], p[2]);
+    for _ in 0..100_000 {
+        if x > 2.5 {
+            return false;
+        }
+        if v <= 0.0 {
+            return true;
+        }
+        (x, v) = (x + 0.1 * v, (v - 0.1 * (2.0 * 0.2 * 3.0 - 9.81 * s)).max(0.0));
+    }
+    false
+}
+
 fn dims_spec(d: usize) -> String {
     // d independent braking carts' worth of state: positions with one shared brake would not be
     // separable; here a chain x1' = x1 + 0.1 * x2, …, the last one braked.
@@ -107,6 +161,16 @@ fn main() {
     let (k, t) = timed(cart, &InvarianceSettings { mean_value: true, ..Default::default() });
     let (cov, wrong) = cart_coverage(&k);
     println!("  with the mean-value form: {t:.3} s, coverage {:.2} %, wrong {wrong}", 100.0 * cov);
+
+    println!("other specs with known kernels (default settings; coverage of the exact kernel, claimed-but-unsafe samples):");
+    let integrator = include_str!("../../specs/double_integrator.safe");
+    let (k, t) = timed(integrator, &InvarianceSettings::default());
+    let (cov, wrong) = coverage(&k, &[-1.0, -1.0], &[1.0, 1.0], 1000, &integrator_safe);
+    println!("  double integrator {:?}: {t:.3} s, coverage {:.2} %, wrong {wrong}", k.stats.cells_per_axis, 100.0 * cov);
+    let ramp = include_str!("../../specs/ramp_cart.safe");
+    let (k, t) = timed(ramp, &InvarianceSettings::default());
+    let (cov, wrong) = coverage(&k, &[0.0, 0.0, 0.0], &[3.0, 1.0, 0.05], 100, &ramp_safe);
+    println!("  ramp cart (3-D) {:?}: {t:.3} s, coverage {:.2} %, wrong {wrong}", k.stats.cells_per_axis, 100.0 * cov);
 
     println!("state dimensions (default settings: about 65 536 coarse cells, 1 refinement, band 4, 8 action intervals):");
     for d in 1..=4 {

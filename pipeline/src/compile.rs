@@ -135,7 +135,11 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
         let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
         let limit = if opts.max_cells == 0 { crate::limits::DEFAULT_MAX_TABLE_CELLS } else { opts.max_cells };
         let (per_axis, total) = build::table_shape(&settings, model.states.len());
-        let cells = if opts.invariant { invariant_cells(per_axis, model.states.len()) } else { total as u128 };
+        let cells = if opts.invariant {
+            invariant_cells(invariant_per_axis(per_axis, limit, model.states.len()), model.states.len())
+        } else {
+            total as u128
+        };
         crate::limits::table_cells(cells, limit)?;
     }
     let sim = simulator_for(model)?;
@@ -179,7 +183,8 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
         }
         None if opts.invariant => {
             let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
-            let per_axis = build::table_shape(&settings, model.states.len()).0 as usize;
+            let limit = if opts.max_cells == 0 { crate::limits::DEFAULT_MAX_TABLE_CELLS } else { opts.max_cells };
+            let per_axis = invariant_per_axis(build::table_shape(&settings, model.states.len()).0, limit, model.states.len()) as usize;
             let isettings =
                 InvarianceSettings { cells_per_axis: Some(per_axis), refinements: INVARIANT_REFINEMENTS, ..InvarianceSettings::default() };
             let isim = sim.interval().ok_or_else(|| {
@@ -219,6 +224,17 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
 /// Refinement levels of an invariant table: the coarse grid is compile's one-step grid
 /// (`--cells`), refined once near the set's boundary.
 pub const INVARIANT_REFINEMENTS: usize = 1;
+
+/// Coarse cells per axis of an invariant table: compile's one-step count, lowered (to at least
+/// 1) so that the refined grid's cells fit `limit` — with several state variables the
+/// refinement doubles every axis.
+fn invariant_per_axis(per_axis: u32, limit: usize, d: usize) -> u32 {
+    let mut per = per_axis.max(1);
+    while per > 1 && invariant_cells(per, d) > limit as u128 {
+        per -= 1;
+    }
+    per
+}
 
 /// Interval cells of the finest grid of an invariant table with `per_axis` coarse cells on each
 /// of `d` axes (faces not counted), saturating.

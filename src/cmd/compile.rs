@@ -40,7 +40,8 @@ pub struct Args {
     /// Ship the *invariant* action table instead of the one-step one: every listed action keeps
     /// the state, for every plausible parameter, inside a proven controlled-invariant set, so a
     /// shield that picks only listed actions is safe forever, not only for the next step.
-    /// The grid is `--cells` per axis refined once near the set's boundary (cells and faces).
+    /// The coarse grid is `--cells` per axis (lowered until the refined grid fits `--max-cells`),
+    /// refined once near the set's boundary; each axis also has its two faces.
     /// Exit 1 when the set is empty. Continuous specs with one action and expression dynamics.
     #[arg(long)]
     pub invariant: bool,
