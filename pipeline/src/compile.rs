@@ -225,9 +225,9 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
 /// (`--cells`), refined once near the set's boundary.
 pub const INVARIANT_REFINEMENTS: usize = 1;
 
-/// Coarse cells per axis of an invariant table: compile's one-step count, lowered (to at least
-/// 1) so that the refined grid's cells fit `limit` — with several state variables the
-/// refinement doubles every axis.
+/// Coarse cells per axis of an invariant table: compile's one-step count, lowered (never below
+/// one cell) so that the refined grid's cells fit `limit`, since the refinement doubles every
+/// axis.
 fn invariant_per_axis(per_axis: u32, limit: usize, d: usize) -> u32 {
     let mut per = per_axis.max(1);
     while per > 1 && invariant_cells(per, d) > limit as u128 {
