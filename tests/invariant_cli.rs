@@ -253,3 +253,81 @@ fn invariant_and_classifier_are_refused_together() {
     let (code, _, err) = safespec(&["compile", CART, "--invariant", "--classifier", "no-such-model.json"]);
     assert_eq!(code, 2, "{err}");
 }
+
+/// `spec` with `policy` in place of its policy line and a `forever` property appended.
+fn with_forever(spec: &str, policy: Option<(&str, &str)>, name: &str) -> String {
+    let mut src = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(spec)).unwrap();
+    if let Some((from, to)) = policy {
+        assert!(src.contains(from), "{spec} has no `{from}`");
+        src = src.replace(from, to);
+    }
+    if !src.contains("horizon inf") {
+        src.push_str("\nverify {\n  forever: policy safe horizon inf\n}\n");
+    }
+    let path = tmp(name);
+    std::fs::write(&path, src).unwrap();
+    path
+}
+
+/// Compile `spec` (one-step table, the spec's policy) and gate it: (exit code, the JSON outcome
+/// of the `horizon inf` property).
+fn forever_outcome(spec: &str, name: &str) -> (i32, serde_json::Value) {
+    let art = tmp(&format!("{name}.json"));
+    // A coarse one-step table and held-out grid keep the other checks of the gate cheap.
+    let (code, _, err) = safespec(&["compile", spec, "--cells", "8", "--out", &art]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = safespec(&["verify", spec, "--artifact", &art, "--no-falsify", "--heldout-grid", "3", "--format", "json"]);
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+    let o = doc["properties"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["note"].as_str().is_some_and(|n| n.contains("forever") || n.contains("unbounded")))
+        .cloned();
+    (code, o.unwrap_or_else(|| panic!("no horizon-inf outcome in {out}")))
+}
+
+#[test]
+fn a_stabilising_policy_is_proven_safe_forever() {
+    // Linear feedback on the double integrator: the closed loop's invariant set holds the start.
+    let (code, o) = forever_outcome("specs/double_integrator.safe", "di-forever");
+    assert_eq!(o["holds"], serde_json::Value::Bool(true), "{o}");
+    assert_eq!(code, 0, "{o}");
+}
+
+#[test]
+fn a_policy_that_drifts_into_the_wall_is_violated_with_a_replayed_rollout() {
+    // On the ramp, braking in proportion to speed settles at a positive speed: it reaches the wall.
+    let spec = with_forever("specs/ramp_cart.safe", None, "ramp.safe");
+    let (code, o) = forever_outcome(&spec, "ramp-forever");
+    assert_eq!(o["holds"], serde_json::Value::Bool(false), "{o}");
+    assert_eq!(code, 1, "{o}");
+    let ce = &o["counterexample"];
+    assert_eq!(ce["replays"], serde_json::Value::Bool(true), "{o}");
+    let last = ce["steps"].as_array().unwrap().last().unwrap();
+    // The rollout ends at the step before the wall is passed; replay it here in plain f64.
+    let (x, v) = (last["state"]["x"].as_f64().unwrap(), last["state"]["v"].as_f64().unwrap());
+    let s = ce["steps"][0]["state"]["s"].as_f64().unwrap();
+    let b = last["action"]["b"].as_f64().unwrap();
+    let mu = ce["params"]["mu"].as_f64().unwrap();
+    let next = ramp_step(&[x, v, s], b, mu);
+    assert!(next[0] > 2.5 || x > 2.5, "the rollout does not reach the wall: {o}");
+}
+
+#[test]
+fn a_policy_the_grid_cannot_prove_is_unknown_never_safe() {
+    // Proportional braking stops the cart only in the limit: no grid element of speed [0, h]
+    // is proven to stop, so the closed loop is not proven — and no crash exists either.
+    let spec = with_forever(CART, None, "cart.safe");
+    let (code, o) = forever_outcome(&spec, "cart-forever");
+    assert!(o["holds"].is_null(), "{o}");
+    assert_eq!(code, 1, "{o}");
+}
+
+#[test]
+fn horizon_inf_is_refused_in_a_discrete_spec() {
+    let spec = with_forever("specs/cliff_grid.safe", None, "cliff.safe");
+    let (code, _, err) = safespec(&["check", &spec]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("E0410") && err.contains("horizon inf"), "{err}");
+}

@@ -540,6 +540,10 @@ pub enum PropertyKind {
         /// Steps to check; `None` = the objective's horizon.
         horizon: Option<u32>,
     },
+    /// `policy safe horizon inf` (continuous models): the policy's closed loop stays safe
+    /// forever — every start state lies in a set that the policy maps into itself for every
+    /// plausible parameter and that holds no unsafe state.
+    PolicySafeForever,
 }
 
 /// Path formulas.

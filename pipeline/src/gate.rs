@@ -477,7 +477,7 @@ fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Res
     let mut asked: Vec<(String, &PropertyKind)> = model
         .properties
         .iter()
-        .filter(|p| matches!(p.kind, PropertyKind::Heldout { .. } | PropertyKind::PolicySafe { .. }))
+        .filter(|p| matches!(p.kind, PropertyKind::Heldout { .. } | PropertyKind::PolicySafe { .. } | PropertyKind::PolicySafeForever))
         .map(|p| (p.name.clone(), &p.kind))
         .collect();
     let default_heldout = PropertyKind::Heldout { cmp: Cmp::Eq, bound: 0.0, grid: None };
@@ -494,6 +494,7 @@ fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Res
             PropertyKind::Heldout { cmp, bound, grid } => {
                 heldout(settings, spec, &labeller, rt, &name, HeldoutRule { cmp: *cmp, bound: *bound, grid: *grid })?
             }
+            PropertyKind::PolicySafeForever => policy_forever(spec, rt, &name)?,
             _ => policy_safe(spec, rt, &ens, &name)?,
         });
     }
@@ -670,6 +671,66 @@ fn policy_safe(spec: &Spec, rt: &Runtime, ens: &Ensemble<'_>, name: &str) -> Res
         }
     }
     o.note = "not proven safe, and no unsafe rollout found at the probed parameters".into();
+    Ok(o)
+}
+
+/// Steps of the rollout searched for a counterexample when `policy safe horizon inf` is not
+/// proven.
+pub const FOREVER_ROLLOUT: usize = 1000;
+
+/// `policy safe horizon inf`: the closed loop's invariant set over the artifact's plausible box
+/// must contain every start state ([`AnalyticProblem::safe_forever`]). Not proven: a concrete
+/// unsafe rollout of [`FOREVER_ROLLOUT`] steps at the probed parameters, replayed, is a
+/// violation; without one the outcome is unknown (never "safe").
+fn policy_forever(spec: &Spec, rt: &Runtime, name: &str) -> Result<Outcome> {
+    let model = &spec.model;
+    let mut o = Outcome::new(name, OutcomeKind::PolicySafe);
+    let art = rt.artifact();
+    let Some(pol) = &art.policy else {
+        o.note = "the artifact has no policy".into();
+        return Ok(o);
+    };
+    if matches!(model.dynamics, Dynamics::Scene(_)) {
+        o.note = "`horizon inf` needs expression dynamics (interval evaluation); a physics scene is only simulated".into();
+        return Ok(o);
+    }
+    let asim = AnalyticSim::new(model).map_err(Error::eval)?;
+    let bounds: Vec<Interval> = art.plausible.iter().map(|r| Interval::new(r.lo, r.hi)).collect();
+    let instances = checks::probe_params(&bounds);
+    let problem = AnalyticProblem::new(model, &asim, bounds, instances.clone()).map_err(Error::eval)?;
+    o.figures = Figures::Policy { theta: named(&pol.theta_names, &pol.theta), instances: None };
+    let forever = problem.safe_forever(model, &pol.theta, None).map_err(Error::eval)?;
+    let elements = forever.set.member.len();
+    if forever.holds {
+        o.holds = Some(true);
+        o.note = format!(
+            "safe forever (unbounded horizon): every start state lies in the closed loop's invariant set ({} of {elements} grid elements, {} sweeps), proven by interval arithmetic over the whole plausible box",
+            forever.set.in_set, forever.set.sweeps
+        );
+        return Ok(o);
+    }
+    let names = VarNames::of(model);
+    let fresh = AnalyticSim::new(model).map_err(Error::eval)?;
+    for s0 in &forever.outside {
+        for p in &instances {
+            let Some(trace) = checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, FOREVER_ROLLOUT).map_err(Error::eval)? else {
+                continue;
+            };
+            let replay = checks::unsafe_rollout(&fresh, &problem, s0, p, &pol.theta, FOREVER_ROLLOUT).map_err(Error::eval)?;
+            let steps: Vec<RolloutStep> =
+                trace.iter().map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
+            o.holds = Some(false);
+            o.counterexample =
+                Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
+            o.note = "an unsafe rollout under a plausible parameter (unbounded horizon)".into();
+            return Ok(o);
+        }
+    }
+    o.note = format!(
+        "not proven safe forever: {} start state(s) lie outside the closed loop's invariant set at this resolution ({} of {elements} elements), and no unsafe rollout of {FOREVER_ROLLOUT} steps was found at the probed parameters",
+        forever.outside.len(),
+        forever.set.in_set
+    );
     Ok(o)
 }
 

@@ -41,6 +41,7 @@
 //! not in `K` are *not proven* safe: the class "unsafe" of [`CellClass::NotInvariant`] is
 //! conservative (the true kernel may be larger, by up to the abstraction's resolution).
 
+mod closed_loop;
 mod fixpoint;
 pub mod grid;
 mod query;
@@ -52,6 +53,7 @@ use grid::{Grid, Sat};
 use safespec_lang::model::{Action, Domain, Expr, Model};
 use thiserror::Error;
 
+pub use closed_loop::{closed_loop, ClosedLoop};
 pub use query::{PointActions, QuerySettings};
 pub use table::{check_table, TableClosure, Unproven};
 

@@ -161,6 +161,9 @@ pub fn lower_properties(model: &Model, mdp: &Mdp) -> Result<Vec<PropertyIr>, Bui
             }
             PropertyKind::Heldout { .. } => PropertyKindIr::NotApplicable("held-out checks apply to learned safety functions".into()),
             PropertyKind::PolicySafe { horizon } => PropertyKindIr::PolicySafe { horizon: *horizon },
+            PropertyKind::PolicySafeForever => {
+                PropertyKindIr::NotApplicable("`horizon inf` applies to continuous models (the checker refuses it here)".into())
+            }
         };
         out.push(PropertyIr { name: p.name.clone(), kind, span: p.span });
     }

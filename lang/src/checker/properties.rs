@@ -139,6 +139,21 @@ impl<'a> Checker<'a> {
                         _ => continue,
                     }
                 }
+                ast::PropertyKind::PolicySafe { horizon: Some(h) }
+                    if matches!(&h.kind, ast::ExprKind::Var(n) if n == "inf") && !self.consts.iter().any(|(c, _, _)| c.name == "inf") =>
+                {
+                    if discrete {
+                        self.error(
+                            Code::WrongModelKind,
+                            h.span,
+                            "`horizon inf` needs a continuous model",
+                            "an unbounded horizon in a discrete model",
+                            "discrete models are verified exactly: bound the policy's risk with `Pmax(F unsafe) <= b` and `verify --policy`",
+                        );
+                        continue;
+                    }
+                    PropertyKind::PolicySafeForever
+                }
                 ast::PropertyKind::PolicySafe { horizon } => {
                     let checked_horizon = match horizon {
                         Some(h) => match self.const_count(h, "a horizon", 1) {

@@ -36,6 +36,7 @@ mod tests;
 pub use problem::AnalyticProblem;
 pub use run::{run, RunIteration, RunReport, RunSettings};
 pub use safespec_compiler::policy::start_states;
+pub use sound::Forever;
 
 use crate::SearchError;
 use safespec_compiler::expr::scalar::Dual;

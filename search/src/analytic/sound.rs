@@ -3,6 +3,7 @@
 //! undecided at the end counts as unsafe.
 
 use super::{AnalyticProblem, TRUNCATION};
+use crate::SearchError;
 use safespec_compiler::expr::interval::{self, IVal, IntervalEnv};
 use safespec_compiler::expr::{Interval, StateRef};
 use safespec_compiler::sim::{BoxSafety, IntervalSimulator};
@@ -82,4 +83,32 @@ impl AnalyticProblem<'_> {
         }
         true
     }
+
+    /// `policy safe horizon inf`: the closed loop's invariant set under θ
+    /// ([`safespec_compiler::invariance::closed_loop`], the policy's action over each element
+    /// by interval evaluation, exploration band included) and the start states outside it. The
+    /// property holds when none is outside; otherwise it is not proven at this resolution.
+    pub fn safe_forever(
+        &self,
+        model: &safespec_lang::model::Model,
+        theta: &[f64],
+        cells_per_axis: Option<usize>,
+    ) -> Result<Forever, SearchError> {
+        let policy = |b: &[Interval]| self.policy_box(b, theta);
+        let set = safespec_compiler::invariance::closed_loop(model, self.sim, &self.bounds, cells_per_axis, &policy)
+            .map_err(|e| SearchError::Unsupported(e.to_string()))?;
+        let outside: Vec<Vec<f64>> = self.starts.iter().filter(|s| !set.contains(s)).cloned().collect();
+        Ok(Forever { holds: outside.is_empty(), set, outside })
+    }
+}
+
+/// What [`AnalyticProblem::safe_forever`] proved.
+#[derive(Debug, Clone)]
+pub struct Forever {
+    /// Every start state lies in the closed loop's invariant set.
+    pub holds: bool,
+    /// The set.
+    pub set: safespec_compiler::invariance::ClosedLoop,
+    /// Start states not in the set (not proven safe forever).
+    pub outside: Vec<Vec<f64>>,
 }
