@@ -5,7 +5,7 @@
 
 use proptest::prelude::*;
 use safespec_runtime::artifact::{
-    ActionTable, Artifact, ArtifactError, Policy, Provenance, Range, Safety, Shield, ShieldRow, SpecRef, Variables,
+    ActionTable, Artifact, ArtifactError, InvariantTable, Policy, Provenance, Range, Safety, Shield, ShieldRow, SpecRef, Variables,
 };
 use safespec_runtime::query::{cell_bounds, cell_of, Runtime, SafeSet};
 
@@ -31,6 +31,61 @@ fn table() -> (Artifact, String) {
         base(Safety::Table(t), vec![Range { name: "x".into(), lo: 0.0, hi: 2.0 }], vec![Range { name: "u".into(), lo: 0.0, hi: 10.0 }]);
     let text = a.seal().unwrap();
     (a, text)
+}
+
+/// A 1-D invariant table over x ∈ [0, 2] with 4 cells and 2 faces, u ∈ [0, 10]: the face
+/// x = 0 allows [0, 1], cell 1 ([0, 0.5]) allows [2, 3], cell 2 nothing, cells 3 and 4 [5, 6]
+/// and the face x = 2 [9, 10].
+fn invariant() -> (Artifact, String) {
+    let elements = vec![vec![[0.0, 1.0]], vec![[2.0, 3.0]], vec![], vec![[5.0, 6.0]], vec![[5.0, 6.0]], vec![[9.0, 10.0]]];
+    let t = InvariantTable { cells_per_axis: vec![4], elements };
+    let mut a =
+        base(Safety::Invariant(t), vec![Range { name: "x".into(), lo: 0.0, hi: 2.0 }], vec![Range { name: "u".into(), lo: 0.0, hi: 10.0 }]);
+    let text = a.seal().unwrap();
+    (a, text)
+}
+
+#[test]
+fn invariant_tables_answer_from_every_element_holding_the_state() {
+    let (_, text) = invariant();
+    let rt = Runtime::from_json(&text).unwrap();
+    let safe = |x: f64| match rt.safe_actions(&[x]).unwrap() {
+        SafeSet::Intervals(iv) => iv,
+        SafeSet::Labels(_) => panic!(),
+    };
+    // The face x = 0 and cell 1 both hold x = 0.
+    assert_eq!(safe(0.0), vec![[0.0, 1.0], [2.0, 3.0]]);
+    assert_eq!(safe(0.25), vec![[2.0, 3.0]]);
+    // x = 0.5 is the shared edge of cells 1 and 2; x = 0.75 lies in cell 2 alone (not in the set).
+    assert_eq!(safe(0.5), vec![[2.0, 3.0]]);
+    assert!(safe(0.75).is_empty());
+    assert_eq!(safe(2.0), vec![[5.0, 6.0], [9.0, 10.0]]);
+    assert!(rt.is_safe(&[0.0], &[0.5]).unwrap() && rt.is_safe(&[0.0], &[2.5]).unwrap());
+    assert!(!rt.is_safe(&[0.25], &[0.5]).unwrap());
+    assert!(!rt.is_safe(&[0.25], &[f64::NAN]).unwrap());
+    // Outside the box or NaN: nothing is safe.
+    assert!(safe(2.5).is_empty() && safe(f64::NAN).is_empty());
+    assert!(!rt.is_safe(&[-0.1], &[0.5]).unwrap());
+}
+
+#[test]
+fn invariant_tables_with_wrong_shapes_are_refused() {
+    let (a, _) = invariant();
+    let mut short = a.clone();
+    if let Safety::Invariant(t) = &mut short.safety {
+        t.elements.pop();
+    }
+    assert!(matches!(short.seal(), Err(ArtifactError::Invalid(_))));
+    let mut outside = a.clone();
+    if let Safety::Invariant(t) = &mut outside.safety {
+        t.elements[2] = vec![[9.0, 11.0]];
+    }
+    assert!(matches!(outside.seal(), Err(ArtifactError::Invalid(_))));
+    let mut overlapping = a;
+    if let Safety::Invariant(t) = &mut overlapping.safety {
+        t.elements[2] = vec![[1.0, 3.0], [2.0, 4.0]];
+    }
+    assert!(matches!(overlapping.seal(), Err(ArtifactError::Invalid(_))));
 }
 
 fn shield() -> (Artifact, String) {
@@ -226,7 +281,7 @@ fn collect_fields(v: &serde_json::Value, path: String, out: &mut Vec<(String, St
 fn json_schema_matches_the_serialised_fields() {
     let schema: serde_json::Value = serde_json::from_str(include_str!("../artifact.schema.json")).unwrap();
     let defs = schema["$defs"].clone();
-    for (_, text) in [table(), shield()] {
+    for (_, text) in [table(), invariant(), shield()] {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         check_object(&v, &schema, &defs, "");
     }
