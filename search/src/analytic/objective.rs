@@ -135,6 +135,11 @@ impl SearchProblem for AnalyticProblem<'_> {
                 return Ok(false);
             }
         }
+        // `policy safe horizon inf`: the step must also keep the start states in the closed
+        // loop's invariant set.
+        if let Some(model) = &self.forever {
+            return Ok(self.safe_forever(model, theta, None)?.holds);
+        }
         Ok(true)
     }
 }

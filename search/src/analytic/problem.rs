@@ -35,6 +35,10 @@ pub struct AnalyticProblem<'m> {
     pub(super) bounds: Vec<Interval>,
     /// Gaussian exploration σ per action variable (0 = deterministic), from `noise u = σ`.
     pub(super) explore: Vec<f64>,
+    /// The model, when it asks for `policy safe horizon inf`: every policy the search accepts
+    /// must then keep its start states in the closed loop's invariant set, not only be safe
+    /// over the rollout's horizon.
+    pub(super) forever: Option<Box<Model>>,
 }
 
 impl<'m> Compiled<'m> {
@@ -87,6 +91,11 @@ impl<'m> AnalyticProblem<'m> {
             instances: Vec::new(),
             bounds: Vec::new(),
             explore,
+            forever: model
+                .properties
+                .iter()
+                .any(|p| p.kind == safespec_lang::model::PropertyKind::PolicySafeForever)
+                .then(|| Box::new(model.clone())),
         };
         problem.set_plausible(bounds, instances);
         Ok(problem)

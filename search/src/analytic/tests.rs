@@ -50,3 +50,29 @@ fn gaussian_policy_executions_never_fall() {
         assert!(r.observations.iter().all(|o| o.action[0] <= std::f64::consts::E / 2.0), "seed {seed}");
     }
 }
+
+fn spec_model(file: &str, extra: &str) -> Model {
+    let src = std::fs::read_to_string(format!("{}/../specs/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap() + extra;
+    let c = safespec_lang::check_source(&src);
+    c.model.unwrap_or_else(|| panic!("{:?}", c.diagnostics))
+}
+
+#[test]
+fn a_horizon_inf_property_makes_the_search_demand_safety_forever() {
+    use crate::SearchProblem;
+    // Proportional braking is safe for the 20-step horizon but not provable forever (it stops
+    // only in the limit): with `policy safe horizon inf` the search may not accept it.
+    for (extra, forever) in [("", false), ("\nverify {\n  forever: policy safe horizon inf\n}\n", true)] {
+        let model = spec_model("braking_cart.safe", extra);
+        let sim = safespec_compiler::analytic::AnalyticSim::new(&model).unwrap();
+        let bounds = safespec_compiler::ensemble::model_bounds(&model);
+        let p = AnalyticProblem::new(&model, &sim, bounds, Vec::new()).unwrap();
+        assert_eq!(p.is_safe(&[1.0]).unwrap(), !forever, "forever = {forever}");
+    }
+    // The double integrator's linear feedback is proven forever, so the search keeps it.
+    let model = spec_model("double_integrator.safe", "");
+    let sim = safespec_compiler::analytic::AnalyticSim::new(&model).unwrap();
+    let p = AnalyticProblem::new(&model, &sim, safespec_compiler::ensemble::model_bounds(&model), Vec::new()).unwrap();
+    assert!(p.forever.is_some());
+    assert!(p.is_safe(&[1.0, 1.5]).unwrap());
+}
