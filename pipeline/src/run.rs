@@ -40,11 +40,14 @@ pub struct RunOptions {
     pub learn_iterations: usize,
     /// Held-out grid points per axis for the gate on physics scenes (default 12).
     pub gate_grid: u32,
+    /// Ship the invariant action table (`compile --invariant`) instead of the one-step one
+    /// (continuous specs with expression dynamics).
+    pub invariant: bool,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12 }
+        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, invariant: false }
     }
 }
 
@@ -460,6 +463,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
         observations_data,
         theta: Some(rep.theta.clone()),
         cells: 256,
+        invariant: r.opts.invariant,
         ..Options::default()
     };
     let (gate, art) = gate_stage(r, &opts, None)?;

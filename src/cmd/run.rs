@@ -42,6 +42,10 @@ pub struct Args {
     /// most 10^6 points over all state and action axes).
     #[arg(long, default_value_t = 12, value_parser = super::args::count::<u32>(2, L::MAX_GRID_PER_AXIS, "held-out points per axis"))]
     pub gate_grid: u32,
+    /// Ship the invariant action table (as `compile --invariant`): every listed action keeps
+    /// the state in a proven controlled-invariant set, safe forever, not only for one step.
+    #[arg(long)]
+    pub invariant: bool,
     /// Output format.
     #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
@@ -75,6 +79,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         real: args.real.clone(),
         learn_iterations: args.learn_iterations,
         gate_grid: args.gate_grid,
+        invariant: args.invariant,
     };
     let out = pipeline::run(&spec, &opts, &mut progress).map_err(|e| Failure::from(e.context(&args.spec)))?;
     if let Some(dir) = &args.out {
