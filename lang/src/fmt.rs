@@ -4,9 +4,16 @@
 //! operators, minimal parentheses (plus parentheses around compound operands of `!` and unary
 //! `-`, for readability). Comments are re-attached to the nearest following item or block
 //! entry; an end-of-line comment stays at the end of its line. At most one blank line is kept
-//! between top-level items, and only where the source had one.
+//! between top-level items, and only where the source had one. A line longer than
+//! [`MAX_WIDTH`] columns is broken at its loosest operator, with continuation lines indented
+//! one level deeper (the private `wrap` module holds the rule; short lines stay whole).
 
 use crate::ast::*;
+
+mod wrap;
+
+pub use wrap::MAX_WIDTH;
+use wrap::{flat, mark, wrap, Brk};
 
 /// Format a parsed spec. `src` is the text it was parsed from (for comments and blank lines);
 /// pass `""` to format a generated AST.
@@ -68,7 +75,16 @@ struct Printer<'s> {
 }
 
 impl Printer<'_> {
+    /// Write one logical line: on one physical line if it fits [`MAX_WIDTH`], else broken at
+    /// its loosest break marks (see [`wrap`]).
     fn line(&mut self, indent: usize, text: &str) {
+        for (ind, l) in wrap(text, indent) {
+            self.raw_line(ind, &l);
+        }
+    }
+
+    /// Write one physical line as is (comments: never wrapped).
+    fn raw_line(&mut self, indent: usize, text: &str) {
         for _ in 0..indent {
             self.out.push_str("  ");
         }
@@ -85,7 +101,7 @@ impl Printer<'_> {
             let text = c.text.clone();
             self.next += 1;
             for l in text.lines() {
-                self.line(indent, l.trim_end());
+                self.raw_line(indent, l.trim_end());
             }
         }
     }
@@ -166,7 +182,7 @@ impl Printer<'_> {
             }
             ItemKind::ActionLabels { names } => {
                 let n: Vec<&str> = names.iter().map(|n| n.name.as_str()).collect();
-                self.line(0, &format!("action {}", n.join(", ")));
+                self.line(0, &format!("action {}", n.join(&comma())));
             }
             ItemKind::ActionVar { name, lo, hi, unit } => {
                 let mut s = format!("action {}: real in [{}, {}]", name.name, expr(lo), expr(hi));
@@ -258,7 +274,7 @@ impl Printer<'_> {
                         }
                         EnsembleItem::Perturb { count, radii, span } => {
                             let r: Vec<String> = radii.iter().map(setting).collect();
-                            let inner = if r.is_empty() { "{}".to_string() } else { format!("{{ {} }}", r.join(", ")) };
+                            let inner = if r.is_empty() { "{}".to_string() } else { format!("{{ {} }}", r.join(&comma())) };
                             (span, format!("perturb {} radius {inner}", expr(count)))
                         }
                         EnsembleItem::ObservationNoise { value, span } => (span, format!("observation_noise {}", expr(value))),
@@ -285,7 +301,7 @@ impl Printer<'_> {
                             PolicyItem::Theta(ss) => {
                                 let start = ss.first().map(|s| s.key.span.start).unwrap_or(0);
                                 let stop = ss.last().map(|s| s.value.span.end).unwrap_or(0);
-                                (start, stop, format!("theta {}", ss.iter().map(setting).collect::<Vec<_>>().join(", ")))
+                                (start, stop, format!("theta {}", ss.iter().map(setting).collect::<Vec<_>>().join(&comma())))
                             }
                             PolicyItem::Action(s) => (s.key.span.start, s.value.span.end, setting(s)),
                             PolicyItem::Noise(s) => (s.key.span.start, s.value.span.end, format!("noise {}", setting(s))),
@@ -319,7 +335,7 @@ impl Printer<'_> {
             }
             ItemKind::Start { values } => {
                 let v: Vec<String> = values.iter().map(setting).collect();
-                let inner = if v.is_empty() { "{}".to_string() } else { format!("{{ {} }}", v.join(", ")) };
+                let inner = if v.is_empty() { "{}".to_string() } else { format!("{{ {} }}", v.join(&comma())) };
                 self.line(0, &format!("start {inner}"));
             }
             ItemKind::Verify { properties } => {
@@ -360,7 +376,7 @@ fn var_type(t: &VarType) -> String {
         VarType::Bool => "bool".into(),
         VarType::Int { lo, hi } => format!("int in [{}, {}]", expr(lo), expr(hi)),
         VarType::Real { lo, hi } => format!("real in [{}, {}]", expr(lo), expr(hi)),
-        VarType::Enum { variants } => format!("{{{}}}", variants.iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(", ")),
+        VarType::Enum { variants } => format!("{{{}}}", variants.iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(&comma())),
     }
 }
 
@@ -377,7 +393,11 @@ fn command(c: &Command) -> String {
             let u = if b.updates.is_empty() {
                 "true".to_string()
             } else {
-                b.updates.iter().map(|u| format!("({}' = {})", u.target.name, expr(&u.value))).collect::<Vec<_>>().join(" & ")
+                b.updates
+                    .iter()
+                    .map(|u| format!("({}' = {})", u.target.name, expr(&u.value)))
+                    .collect::<Vec<_>>()
+                    .join(&format!("{}& ", mark(Brk::Update)))
             };
             match &b.prob {
                 Some(p) => format!("{}: {u}", expr(p)),
@@ -385,7 +405,7 @@ fn command(c: &Command) -> String {
             }
         })
         .collect();
-    format!("[{a}] {} -> {}", expr(&c.guard), branches.join(" + "))
+    format!("[{a}] {}{}-> {}", expr(&c.guard), mark(Brk::Arrow), branches.join(&format!("{}+ ", mark(Brk::Branch))))
 }
 
 fn property(p: &Property) -> String {
@@ -419,6 +439,11 @@ fn property(p: &Property) -> String {
     format!("{n}{body}")
 }
 
+/// `,` and a mark for the space after it.
+fn comma() -> String {
+    format!(",{}", mark(Brk::Comma))
+}
+
 fn guard_leading_minus(s: String) -> String {
     if s.starts_with('-') {
         format!("({s})")
@@ -427,8 +452,13 @@ fn guard_leading_minus(s: String) -> String {
     }
 }
 
-/// Format an expression with minimal parentheses.
-pub fn expr(e: &Expr) -> String {
+/// Format an expression with minimal parentheses, on one line.
+pub fn expr_text(e: &Expr) -> String {
+    flat(&expr(e))
+}
+
+/// An expression with break marks, for the printer's lines.
+fn expr(e: &Expr) -> String {
     expr_prec(e, 0)
 }
 
@@ -456,16 +486,17 @@ fn expr_prec(e: &Expr, min: u8) -> String {
         ExprKind::Binary(op, a, b) => {
             let p = op.precedence();
             let (lmin, rmin) = if op.right_assoc() { (p + 1, p) } else { (p, p + 1) };
-            let s = format!("{} {} {}", expr_prec(a, lmin), op.as_str(), expr_prec(b, rmin));
+            let s = format!("{}{}{} {}", expr_prec(a, lmin), mark(Brk::Op(p)), op.as_str(), expr_prec(b, rmin));
             if p < min {
                 format!("({s})")
             } else {
                 s
             }
         }
-        ExprKind::Call(f, args) => format!("{}({})", f.name, args.iter().map(expr).collect::<Vec<_>>().join(", ")),
+        ExprKind::Call(f, args) => format!("{}({})", f.name, args.iter().map(expr).collect::<Vec<_>>().join(&comma())),
         ExprKind::If(c, a, b) => {
-            let s = format!("if {} then {} else {}", expr(c), expr(a), expr(b));
+            let m = mark(Brk::IfElse);
+            let s = format!("if {}{m}then {}{m}else {}", expr(c), expr(a), expr(b));
             if min > 0 {
                 format!("({s})")
             } else {

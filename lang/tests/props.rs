@@ -4,7 +4,8 @@
 
 use proptest::prelude::*;
 use safespec_lang::ast::*;
-use safespec_lang::{check_source, fmt::format_spec, parser::parse};
+use safespec_lang::fmt::{format_spec, MAX_WIDTH};
+use safespec_lang::{check_source, parser::parse};
 
 const NAMES: &[&str] = &["x", "y", "u", "p", "th0", "speed", "egg", "n_1", "on_table", "go"];
 
@@ -67,6 +68,57 @@ fn expr() -> impl Strategy<Value = Expr> {
             ))),
         ]
     })
+}
+
+/// A wide expression: a chain of 4–24 random operands and operators (left-nested), so that
+/// formatted lines go well past the 100-column limit and must wrap.
+fn long_expr() -> impl Strategy<Value = Expr> {
+    (expr(), prop::collection::vec((binop(), expr()), 4..24)).prop_map(|(first, rest)| {
+        rest.into_iter().fold(first, |acc, (op, e)| Expr::synthetic(ExprKind::Binary(op, Box::new(acc), Box::new(e))))
+    })
+}
+
+/// Items whose expressions are long: formulas, dynamics, commands with long guards and
+/// updates, long sums in function calls, properties.
+fn long_item_kind() -> impl Strategy<Value = ItemKind> {
+    let assignment = || (ident(), long_expr()).prop_map(|(target, value)| Assignment { target, value, span: Span::default() });
+    let branch = (long_expr(), prop::collection::vec(assignment(), 1..4)).prop_map(|(p, updates)| Branch {
+        prob: Some(p),
+        updates,
+        span: Span::default(),
+    });
+    let command = (prop::option::of(ident()), long_expr(), prop::collection::vec(branch, 1..4))
+        .prop_map(|(action, guard, branches)| Command { action, guard, branches, span: Span::default() });
+    prop_oneof![
+        (ident(), long_expr()).prop_map(|(name, value)| ItemKind::Formula { name, value }),
+        (ident(), prop::collection::vec(long_expr(), 1..5))
+            .prop_map(|(name, args)| ItemKind::Formula { name: name.clone(), value: Expr::synthetic(ExprKind::Call(name, args)) }),
+        prop::collection::vec(assignment(), 1..3).prop_map(|assignments| ItemKind::Dynamics { assignments }),
+        prop::collection::vec(command, 1..3).prop_map(|commands| ItemKind::Transitions { commands }),
+        (prop::option::of(ident()), long_expr()).prop_map(|(name, pred)| ItemKind::Unsafe { name, pred }),
+        (long_expr(), long_expr(), long_expr()).prop_map(|(c, a, b)| ItemKind::Formula {
+            name: Ident::synthetic("f"),
+            value: Expr::synthetic(ExprKind::If(Box::new(c), Box::new(a), Box::new(b)))
+        }),
+        (long_expr(), long_expr()).prop_map(|(stay, target)| ItemKind::Verify {
+            properties: vec![Property {
+                name: None,
+                kind: PropertyKind::Prob {
+                    opt: Opt::Max,
+                    path: PathFormula::Until { stay, target },
+                    cmp: Cmp::Le,
+                    bound: Expr::synthetic(ExprKind::Bool(true))
+                },
+                span: Span::default(),
+            }]
+        }),
+        prop::collection::vec(setting(), 4..12).prop_map(|values| ItemKind::Start { values }),
+    ]
+}
+
+fn long_spec() -> impl Strategy<Value = Spec> {
+    (ident(), prop::collection::vec(long_item_kind(), 1..4))
+        .prop_map(|(name, kinds)| Spec { name, items: kinds.into_iter().map(|kind| Item { kind, span: Span::default() }).collect() })
 }
 
 fn setting() -> impl Strategy<Value = Setting> {
@@ -227,6 +279,19 @@ proptest! {
         let reparsed = parse(&once).unwrap();
         let twice = format_spec(&reparsed, &once);
         prop_assert_eq!(once, twice);
+    }
+
+    #[test]
+    fn long_lines_wrap_round_trip_and_fit(s in long_spec()) {
+        let text = format_spec(&s, "");
+        let back = parse(&text).map_err(|d| TestCaseError::fail(format!("{}\n{text}", d.message)))?;
+        prop_assert_eq!(&back, &s, "formatted text:\n{}", text);
+        let twice = format_spec(&back, &text);
+        prop_assert_eq!(&text, &twice);
+        // Generated names and numbers are short, so every line fits.
+        for line in text.lines() {
+            prop_assert!(line.chars().count() <= MAX_WIDTH, "line over {} columns:\n{}\nin\n{}", MAX_WIDTH, line, text);
+        }
     }
 
     #[test]
