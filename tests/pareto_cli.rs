@@ -67,7 +67,7 @@ fn an_unmeetable_bound_is_no_with_the_smallest_achievable() {
     let spec = temp("risky.safe", RISKY);
     let (code, out, _) = safespec(&["pareto", &spec, "--bound", "0.1"]);
     assert_eq!(code, 1, "{out}");
-    assert!(out.contains("no: no policy keeps P(F unsafe) <= 0.1; the smallest achievable is 0.200000"), "{out}");
+    assert!(out.contains("no: no policy keeps P(F unsafe) <= 0.1; the smallest achievable is 0.2"), "{out}");
     let (code, out, _) = safespec(&["pareto", &spec, "--bound", "0.1", "--format", "json"]);
     assert_eq!(code, 1);
     let v: Value = serde_json::from_str(&out).unwrap();

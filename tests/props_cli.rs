@@ -191,7 +191,7 @@ fn props_files_with_names_consts_labels_and_comments() {
     let (code, out, _) = safespec(&["verify", "--prism", &m, "--props", &props, "--const", "T=3"]);
     assert_eq!(code, 0);
     assert_eq!(out.lines().count(), 4, "{out}");
-    assert!(out.contains("\"reach\": Pmax=? [ F<=T \"goal\" ]") && out.contains("0.625000000 (exact)"), "{out}");
+    assert!(out.contains("\"reach\": Pmax=? [ F<=T \"goal\" ]") && out.contains("0.625 (exact)"), "{out}");
     // Without T the constant has no value: a located error.
     let (code, _, err) = safespec(&["verify", "--prism", &m, "--props", &props]);
     assert_eq!(code, 2);

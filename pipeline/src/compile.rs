@@ -181,10 +181,10 @@ fn discrete(spec: &Spec) -> Result<Result<(Artifact, String), f64>> {
     };
     let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, bound, best.worst_pmax_unsafe.upper);
     let summary = format!(
-        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {:.6} ≤ {bound})",
+        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {} ≤ {bound})",
         shield.name,
         shield.states.len(),
-        shield.worst_pmax_unsafe
+        crate::text::numbers(&[(shield.worst_pmax_unsafe, crate::text::Round::Up)], &[bound]).concat()
     );
     let mut vars = build::variables(&spec.model);
     vars.actions.clear();

@@ -194,7 +194,7 @@ impl PropsReport {
                 Some(n) => format!("\"{n}\": {}", p.property),
                 None => p.property.clone(),
             };
-            let q = crate::text::quantity(&p.quantity, 9);
+            let q = crate::text::quantity(&p.quantity);
             let _ = match p.holds {
                 None => writeln!(out, "  {label:<40} {q}"),
                 Some(Some(true)) => writeln!(out, "  {label:<40} holds ({q})"),

@@ -350,7 +350,7 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let results = crate::discrete::check_properties(spec, m, &a.properties, &opts);
     for p in &results {
         let val = match &p.quantity {
-            Some(q) => crate::text::quantity(q, 6),
+            Some(q) => crate::text::quantity(q),
             None => p.note.clone().unwrap_or_default(),
         };
         r.row("verify", p.holds == Some(true), format!("{}: {} = {val}", p.name, p.formula));
@@ -369,9 +369,9 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             spec.model.delta,
             a.bound,
             best.map_or("none meets the bound".to_string(), |s| format!(
-                "`{}` (worst Pmax(F unsafe) ≤ {:.6}, {} of {} choices allowed)",
+                "`{}` (worst Pmax(F unsafe) ≤ {}, {} of {} choices allowed)",
                 s.name,
-                s.worst_pmax_unsafe.upper,
+                crate::text::numbers(&[(s.worst_pmax_unsafe.upper, crate::text::Round::Up)], &[a.bound]).concat(),
                 s.allowed_choices,
                 s.allowed_choices + s.blocked_choices
             ))
@@ -404,7 +404,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
                 ens.instances.len(),
                 verdict_name(ens.verdict),
                 named_text(&names.states, s),
-                max.map_or("none".into(), |m| format!("{m:.6}"))
+                max.map_or("none".into(), crate::text::number)
             ),
         );
     }

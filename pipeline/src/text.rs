@@ -12,16 +12,42 @@ use safespec_learn::algorithm::LoopReport;
 use safespec_verifier::solve::{Quantity, Status};
 use std::fmt::Write as _;
 
-/// A quantity in words, with `digits` decimals: `0.500000000 (exact)`, `0.700000000
-/// (converged in [0.699999999, 0.700000001])`, or `unknown [0.000000000, 1.000000000]` for an
-/// undecided one, which never shows a value.
-pub fn quantity(q: &Quantity, digits: usize) -> String {
-    let num = |x: f64| if x.is_finite() { format!("{x:.digits$}") } else { "inf".to_string() };
+mod numbers;
+
+pub use numbers::{number, numbers, Round, MAX_DIGITS, MIN_DIGITS};
+
+/// A quantity in words, with the digits that tell its value and bounds apart (see
+/// [`numbers`]): `0.5 (exact)`, `0.9954589 (converged in [0.9954588, 0.9954590])`, or
+/// `unknown [0, 1]` for an undecided one, which never shows a value.
+pub fn quantity(q: &Quantity) -> String {
+    quantity_against(q, &[])
+}
+
+/// [`quantity`], its numbers also told apart from each of `against` (the threshold it is
+/// compared with, printed beside it).
+pub fn quantity_against(q: &Quantity, against: &[f64]) -> String {
+    let bounds = [(q.lower, Round::Down), (q.upper, Round::Up)];
     match (q.status, q.value) {
-        (Status::Exact, Some(v)) => format!("{} (exact)", num(v)),
-        (Status::Converged, Some(v)) => format!("{} (converged in [{}, {}])", num(v), num(q.lower), num(q.upper)),
-        _ => format!("unknown [{}, {}]", num(q.lower), num(q.upper)),
+        (Status::Exact, Some(v)) => format!("{} (exact)", number_against(v, against)),
+        (Status::Converged, Some(v)) => match numbers(&[(v, Round::Nearest), bounds[0], bounds[1]], against).as_slice() {
+            [v, lo, hi] => format!("{v} (converged in [{lo}, {hi}])"),
+            _ => String::new(),
+        },
+        _ => match numbers(&bounds, against).as_slice() {
+            [lo, hi] => format!("unknown [{lo}, {hi}]"),
+            _ => String::new(),
+        },
     }
+}
+
+/// One number told apart from each of `against`.
+fn number_against(x: f64, against: &[f64]) -> String {
+    numbers(&[(x, Round::Nearest)], against).pop().unwrap_or_default()
+}
+
+/// The threshold of a property formula (`Pmax(F unsafe) <= 0.1` → 0.1): its last word.
+fn threshold(formula: &str) -> Option<f64> {
+    formula.split_whitespace().last()?.parse().ok()
 }
 
 /// The `verify SPEC` report as a table.
@@ -41,7 +67,7 @@ pub fn verify(r: &VerifyReport) -> String {
             None => "unknown",
         };
         let val = match &p.quantity {
-            Some(q) => quantity(q, 9),
+            Some(q) => quantity_against(q, threshold(&p.formula).as_slice()),
             None => p.note.clone().unwrap_or_default(),
         };
         let exact = p.exact.as_ref().map_or(String::new(), |q| format!(" = {q} exactly"));
@@ -58,14 +84,14 @@ pub fn verify(r: &VerifyReport) -> String {
             "policy",
             verdict,
             pr.bound,
-            quantity(&pr.pmax_unsafe, 9),
+            quantity_against(&pr.pmax_unsafe, &[pr.bound]),
             pr.open_states
         ));
         if let Some(path) = &pr.counterexample {
             out.push_str(&format!(
-                "  counterexample (probability {:.9}, replayed {}):\n",
-                pr.counterexample_probability.unwrap_or(f64::NAN),
-                pr.replayed_probability.map_or("FAILED".to_string(), |p| format!("{p:.9}"))
+                "  counterexample (probability {}, replayed {}):\n",
+                number(pr.counterexample_probability.unwrap_or(f64::NAN)),
+                pr.replayed_probability.map_or("FAILED".to_string(), number)
             ));
             for s in path {
                 match &s.action {
@@ -86,8 +112,16 @@ pub fn classes(r: &ClassesReport) -> String {
     }
     out.push_str("shield             allowed  blocked  worst Pmax(F unsafe)  best reach-avoid  meets bound\n");
     // A known quantity shows its value; an unknown one its bounds, never a value.
-    let cell =
-        |q: &Quantity| if q.is_known() { format!("{:.6}", q.estimate()) } else { format!("unknown [{:.6}, {:.6}]", q.lower, q.upper) };
+    let cell = |q: &Quantity| {
+        if q.is_known() {
+            number_against(q.estimate(), &[r.bound])
+        } else {
+            match numbers(&[(q.lower, Round::Down), (q.upper, Round::Up)], &[]).as_slice() {
+                [lo, hi] => format!("unknown [{lo}, {hi}]"),
+                _ => String::new(),
+            }
+        }
+    };
     for s in std::iter::once(&r.unshielded).chain(&r.shields) {
         let ra = s.best_reach_avoid.as_ref().map_or("-".to_string(), cell);
         out.push_str(&format!(
@@ -122,7 +156,7 @@ pub fn prism(r: &PrismReport, label: &str, goal: Option<&str>) -> String {
     for (name, key, q) in rows {
         if let Some(q) = q {
             let exact = r.fractions.get(key).map_or(String::new(), |f| format!(" = {f} exactly"));
-            let _ = writeln!(out, "  {name:<28} {}{exact}", quantity(q, 9));
+            let _ = writeln!(out, "  {name:<28} {}{exact}", quantity(q));
         }
     }
     out

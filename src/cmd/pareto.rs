@@ -9,6 +9,7 @@ use super::cautious::{self, Failure};
 use super::io;
 use safespec::exit;
 use safespec_pipeline::constrained::{self, ConstrainedReport, Objectives, ParetoReport};
+use safespec_pipeline::text::{number, numbers, Round};
 use safespec_verifier::solve::Quantity;
 use std::fmt::Write;
 
@@ -104,10 +105,22 @@ fn go(args: &Args) -> Result<u8, Failure> {
 }
 
 fn interval(q: &Quantity) -> String {
+    let bounds = [(q.lower, Round::Down), (q.upper, Round::Up)];
     match q.value {
-        Some(v) => format!("{v:.6} [{:.6}, {:.6}]", q.lower, q.upper),
-        None => format!("unknown [{:.6}, {:.6}]", q.lower, q.upper),
+        Some(v) => match numbers(&[(v, Round::Nearest), bounds[0], bounds[1]], &[]).as_slice() {
+            [v, lo, hi] => format!("{v} [{lo}, {hi}]"),
+            _ => String::new(),
+        },
+        None => match numbers(&bounds, &[]).as_slice() {
+            [lo, hi] => format!("unknown [{lo}, {hi}]"),
+            _ => String::new(),
+        },
     }
+}
+
+/// A bound rounded outwards (`Round::Down` for a lower bound, `Round::Up` for an upper one).
+fn bound(x: f64, r: Round) -> String {
+    numbers(&[(x, r)], &[]).concat()
 }
 
 fn text_point(r: &ConstrainedReport, min_reach: Option<f64>, yes: bool) -> String {
@@ -118,16 +131,16 @@ fn text_point(r: &ConstrainedReport, min_reach: Option<f64>, yes: bool) -> Strin
         r.spec, r.unsafe_label, r.goal, r.unsafe_label, r.bound, r.bound_source, r.states, r.choices
     );
     if let Some(m) = r.infeasible_minimum {
-        let _ = writeln!(s, "no: no policy keeps P(F {}) <= {}; the smallest achievable is {m:.6}", r.unsafe_label, r.bound);
+        let _ = writeln!(s, "no: no policy keeps P(F {}) <= {}; the smallest achievable is {}", r.unsafe_label, r.bound, number(m));
         return s;
     }
     if let Some(a) = &r.chosen {
         let _ = writeln!(
             s,
-            "LP optimum: reach {:.6}, unsafe {:.6} (bound used {:.6}; {} randomised states{})",
-            a.lp.reach,
-            a.lp.unsafe_probability,
-            a.lp.lp_bound.unwrap_or(r.bound),
+            "LP optimum: reach {}, unsafe {} (bound used {}; {} randomised states{})",
+            number(a.lp.reach),
+            number(a.lp.unsafe_probability),
+            number(a.lp.lp_bound.unwrap_or(r.bound)),
             a.lp.randomised_states,
             if a.lp.attains { "" } else { "; the LP stays in places a stationary policy only approximates" }
         );
@@ -157,11 +170,11 @@ fn text_front(r: &ParetoReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{}: P(!{u} U {g}) against P(F {u}); {} states; achievable P(F {u}) from {:.6}, unconstrained optimum at {:.6}",
+        "{}: P(!{u} U {g}) against P(F {u}); {} states; achievable P(F {u}) from {}, unconstrained optimum at {}",
         r.spec,
         r.states,
-        r.min_unsafe,
-        r.max_useful_bound,
+        number(r.min_unsafe),
+        number(r.max_useful_bound),
         u = r.unsafe_label,
         g = r.goal
     );
@@ -175,16 +188,16 @@ fn text_front(r: &ParetoReport) -> String {
             (Some(reach), Some(u)) => {
                 let _ = writeln!(
                     s,
-                    "{:>10.6}  {:>10}  {:>22.6}  {:>22.6}  {:>4}",
-                    p.bound,
-                    p.lp_reach.map_or("-".into(), |v| format!("{v:.6}")),
-                    reach.lower,
-                    u.upper,
+                    "{:>10}  {:>10}  {:>22}  {:>22}  {:>4}",
+                    number(p.bound),
+                    p.lp_reach.map_or("-".into(), number),
+                    bound(reach.lower, Round::Down),
+                    bound(u.upper, Round::Up),
                     p.randomised_states.unwrap_or(0)
                 );
             }
             _ => {
-                let _ = writeln!(s, "{:>10.6}  {:>10}  not re-verified", p.bound, p.lp_reach.map_or("-".into(), |v| format!("{v:.6}")));
+                let _ = writeln!(s, "{:>10}  {:>10}  not re-verified", number(p.bound), p.lp_reach.map_or("-".into(), number));
             }
         }
     }

@@ -10,6 +10,7 @@ use super::format::Format;
 use super::io;
 use safespec::exit;
 use safespec_pipeline::search::{self, AnalyticSearch, SceneSearch, SearchOptions, SearchOutcome, TabularSearch};
+use safespec_pipeline::text::number;
 use std::path::Path;
 
 /// Arguments of `search`.
@@ -125,12 +126,13 @@ fn analytic_text(a: &AnalyticSearch) -> String {
         s.push_str(&format!("  at {}: {}\n", named_text(&n.states, st), named_text(&n.actions, act)));
     }
     if let Some(ret) = r.real_return {
-        s.push_str(&format!("real return: {ret:.6}\n"));
+        s.push_str(&format!("real return: {}\n", number(ret)));
     }
     for (act, ret) in &r.best_safe {
         s.push_str(&format!(
-            "best action safe for the whole plausible set: {act:.6} (real return {})\n",
-            ret.map_or("-".into(), |ret| format!("{ret:.6}"))
+            "best action safe for the whole plausible set: {} (real return {})\n",
+            number(*act),
+            ret.map_or("-".into(), number)
         ));
     }
     s.push_str(&format!("real evaluations: {}, unsafe executions: {}\n", r.real_evaluations, r.unsafe_executions));
@@ -165,9 +167,9 @@ fn tabular_text(t: &TabularSearch) -> String {
         ));
     }
     s.push_str(&format!(
-        "final P(!unsafe U goal) = {:.6}; Pmax(F unsafe) = {} (bound {}, {}), {} verifier checks\n",
-        t.raw.objective,
-        safespec_pipeline::text::quantity(&t.check.pmax_unsafe, 6),
+        "final P(!unsafe U goal) = {}; Pmax(F unsafe) = {} (bound {}, {}), {} verifier checks\n",
+        number(t.raw.objective),
+        safespec_pipeline::text::quantity(&t.check.pmax_unsafe),
         t.report.bound,
         if t.check.holds == Some(true) { "holds" } else { "NOT proven" },
         t.report.verifier_checks
