@@ -16,6 +16,7 @@ use safespec_compiler::analytic::AnalyticSim;
 use safespec_compiler::ensemble::actions::{safe_actions, ActionSettings};
 use safespec_compiler::ensemble::{model_bounds, Ensemble};
 use safespec_compiler::observe::generate::to_csv;
+use safespec_compiler::observe::Observation;
 use safespec_compiler::sim::Simulator;
 use safespec_lang::model::{Dynamics, Model, ModelKind};
 use safespec_runtime::artifact::{Artifact, Safety};
@@ -40,11 +41,15 @@ pub struct RunOptions {
     pub learn_iterations: usize,
     /// Held-out grid points per axis for the gate on physics scenes (default 12).
     pub gate_grid: u32,
+    /// An observation file (the CSV `prune` and `compile --observations` read) that prunes the
+    /// plausible box before anything else; continuous specs only. Its rows, with the real
+    /// executions' rows after them, become [`RunOutput::observations`].
+    pub observations: Option<String>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12 }
+        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, observations: None }
     }
 }
 
@@ -236,10 +241,12 @@ pub struct RunOutput {
     pub policy: Option<PolicyFile>,
     /// The artifact / true system / policy picture (one state, one action).
     pub picture: Option<String>,
-    /// The real executions' observations as CSV (the format `prune` and
-    /// `compile --observations` read), when the search made any: they justify the artifact's
-    /// narrowed plausible box, so they are written beside it as [`OBSERVATIONS_FILE`] and
-    /// given to the gate with `verify --artifact A --observations FILE`.
+    /// The observations that justify the artifact's narrowed plausible box, as CSV (the format
+    /// `prune` and `compile --observations` read): the `--observations` file's bytes as given
+    /// when the search executed nothing, else its rows followed by the real executions'; `None`
+    /// when there are neither. Their SHA-256 is in the artifact's provenance; they are written
+    /// beside it as [`OBSERVATIONS_FILE`] and given to the gate with
+    /// `verify --artifact A --observations FILE`.
     pub observations: Option<String>,
 }
 
@@ -277,6 +284,9 @@ impl Run<'_> {
 /// Run the whole pipeline on `spec`; `progress` receives one line per stage started.
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &mut dyn FnMut(&str)) -> Result<RunOutput> {
     let model = &spec.model;
+    if model.kind == ModelKind::Discrete && opts.observations.is_some() {
+        return Err(Error::input("`--observations` applies to continuous specs only: a discrete spec has no parameters to prune"));
+    }
     let mut r = Run { spec, opts, rows: Vec::new(), artifact: None, picture: None, observations: None, progress };
     r.row(
         "check",
@@ -329,7 +339,12 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
     let rt = gate::load_artifact(name, &compiled.text)?;
     // Expression dynamics are cheap to judge: the gate also searches for counterexamples.
     let falsify = if matches!(spec.model.dynamics, Dynamics::Scene(_)) || spec.is_discrete() { 0 } else { gate::DEFAULT_FALSIFY };
-    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, observations: opts.observations_data.clone(), ..Settings::default() };
+    let observations = match (&opts.observations_data, &opts.observations) {
+        (Some(o), _) => Some(o.clone()),
+        (None, Some(path)) => Some(gate::Observations { file: path.clone(), bytes: crate::io::read_text(path)?.into_bytes() }),
+        (None, None) => None,
+    };
+    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, observations, ..Settings::default() };
     let outcomes = gate::check(&settings, spec, name, &rt)?;
     let verdict = gate::verdict(&outcomes);
     let list: Vec<String> = outcomes.iter().map(|o| format!("{} {}", o.name, o.status())).collect();
@@ -388,8 +403,13 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     let model = &spec.model;
     let sim = AnalyticSim::new(model).map_err(Error::eval)?;
     let names = VarNames::of(model);
+    let given = given_observations(r, &sim)?;
     r.progress("building the cautious ensemble");
-    let ens = Ensemble::new(&sim, model, model_bounds(model)).map_err(Error::eval)?;
+    let ens = match &given {
+        Some(g) => crate::ensemble::plausible(&sim, model, Some(&g.file))?.0,
+        None => Ensemble::new(&sim, model, model_bounds(model)).map_err(Error::eval)?,
+    };
+    let pruned_by = given.as_ref().map_or(String::new(), |g| format!(" (plausible box pruned by {} observation(s))", g.rows.len()));
     let starts = start_states(model).map_err(Error::eval)?;
     let mut safe_rep = Vec::new();
     for s in &starts {
@@ -400,7 +420,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
             "ensemble",
             true,
             format!(
-                "{} instances, verdict {}; largest safe action at {}: {}",
+                "{} instances{pruned_by}, verdict {}; largest safe action at {}: {}",
                 ens.instances.len(),
                 verdict_name(ens.verdict),
                 named_text(&names.states, s),
@@ -409,7 +429,10 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
         );
     }
     if model.policy.is_none() {
-        let (gate, _) = gate_stage(r, &Options { cells: 256, ..Options::default() }, None)?;
+        // Compiled as `compile --observations FILE` does: pruned by the file, which is recorded.
+        let opts = Options { observations: given.as_ref().map(|g| g.file.clone()), cells: 256, ..Options::default() };
+        r.observations = given.map(|g| g.text);
+        let (gate, _) = gate_stage(r, &opts, None)?;
         return Ok((KindReport::Expressions { gate, safe_actions: safe_rep, search: None, policy_safe: None }, None));
     }
     r.progress("searching for a better safe policy");
@@ -417,7 +440,8 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     if let Some(n) = r.opts.iterations {
         settings.iterations = n;
     }
-    let rep = search_run(model, &[], &settings).map_err(Error::eval)?;
+    let prior = given.as_ref().map_or(&[][..], |g| g.rows.as_slice());
+    let rep = search_run(model, prior, &settings).map_err(Error::eval)?;
     r.row(
         "search",
         rep.unsafe_executions == 0,
@@ -445,9 +469,14 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     let actions: Vec<StateAction> =
         rep.actions.iter().map(|(s, a)| StateAction { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
     let policy = PolicyFile { spec: model.name.clone(), theta: named(&rep.theta_names, &rep.theta) };
-    // The real executions narrowed the plausible box: keep them (CSV, read back exactly) so the
-    // gate can re-prune them and the artifact's provenance records their hash.
-    let observations = (!rep.observations.is_empty()).then(|| to_csv(&sim, &rep.observations));
+    // The given observations and the real executions narrowed the plausible box: keep them
+    // (CSV, read back exactly; the given file's own bytes when nothing was executed) so the gate
+    // can re-prune them and the artifact's provenance records their hash.
+    let observations = match given {
+        Some(g) if rep.observations.is_empty() => Some(g.text),
+        Some(g) => Some(to_csv(&sim, &[g.rows, rep.observations.clone()].concat())),
+        None => (!rep.observations.is_empty()).then(|| to_csv(&sim, &rep.observations)),
+    };
     let observations_data =
         observations.as_ref().map(|csv| gate::Observations { file: OBSERVATIONS_FILE.into(), bytes: csv.clone().into_bytes() });
     r.observations = observations;
@@ -499,10 +528,30 @@ fn picture(model: &Model, sim: &AnalyticSim, problem: &AnalyticProblem<'_>, thet
     crate::svg::table::table_svg(art, &truth, &policy)
 }
 
+/// The `--observations` file of a continuous run.
+struct Given {
+    /// Its path.
+    file: String,
+    /// Its text.
+    text: String,
+    /// Its rows.
+    rows: Vec<Observation>,
+}
+
+/// Read the `--observations` file, each row checked against the spec (a bad row is an error
+/// at its `file:line`, exit 2).
+fn given_observations(r: &Run<'_>, sim: &dyn Simulator) -> Result<Option<Given>> {
+    let Some(path) = &r.opts.observations else { return Ok(None) };
+    let text = crate::io::read_text(path)?;
+    let rows = crate::ensemble::load_observations(path, &r.spec.model, sim)?;
+    Ok(Some(Given { file: path.clone(), text, rows }))
+}
+
 fn scene(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     let spec = r.spec;
     let model = &spec.model;
     let sim = safespec_physics::simulator_for_scene(model).map_err(Error::eval)?;
+    let given = given_observations(r, sim.as_ref())?;
     if model.policy.is_none() {
         r.row("scene", true, "no policy to search; see `safespec map` for the safety map".into());
         return Ok((KindReport::Nothing {}, None));
@@ -530,7 +579,15 @@ fn scene(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     let policy = PolicyFile { spec: model.name.clone(), theta: named(&rep.theta_names, &rep.theta) };
     let (gate, learning) = match learned {
         Some((svm, per)) => {
-            let opts = Options { classifier_model: Some(svm), theta: Some(rep.theta.clone()), cells: 256, ..Options::default() };
+            // Pruned by `--observations` as `compile --observations FILE` does.
+            let opts = Options {
+                classifier_model: Some(svm),
+                theta: Some(rep.theta.clone()),
+                observations: given.as_ref().map(|g| g.file.clone()),
+                cells: 256,
+                ..Options::default()
+            };
+            r.observations = given.map(|g| g.text);
             let grid = r.opts.gate_grid;
             (gate_stage(r, &opts, Some(grid))?.0, Some(per))
         }

@@ -18,7 +18,8 @@ use std::time::Instant;
 ///
 /// With `--out DIR` the directory receives `report.json`, `artifact.json` (the compiled
 /// artifact, re-verified before it is written), `policy.json` (continuous specs) and
-/// `observations.csv` (the real executions that narrowed the plausible box; give it to
+/// `observations.csv` (the `--observations` rows and the real executions that narrowed the
+/// plausible box; give it to
 /// `verify --artifact DIR/artifact.json --observations DIR/observations.csv`).
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -42,6 +43,13 @@ pub struct Args {
     /// most 10^6 points over all state and action axes).
     #[arg(long, default_value_t = 12, value_parser = super::args::count::<u32>(2, L::MAX_GRID_PER_AXIS, "held-out points per axis"))]
     pub gate_grid: u32,
+    /// Observations of the real system (CSV: state columns, action columns, `NAME_next`
+    /// columns; as `prune` and `compile --observations` read) that prune the plausible box
+    /// before the run (continuous specs only). With `--out DIR`, DIR/observations.csv holds
+    /// this file's rows (its exact bytes when the search executes nothing, else followed by
+    /// the real executions' rows), the file whose SHA-256 the artifact's provenance records.
+    #[arg(long, value_name = "CSV")]
+    pub observations: Option<String>,
     /// Output format.
     #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
@@ -75,6 +83,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         real: args.real.clone(),
         learn_iterations: args.learn_iterations,
         gate_grid: args.gate_grid,
+        observations: args.observations.clone(),
     };
     let out = pipeline::run(&spec, &opts, &mut progress).map_err(|e| Failure::from(e.context(&args.spec)))?;
     if let Some(dir) = &args.out {
@@ -105,15 +114,19 @@ fn go(args: &Args) -> Result<u8, Failure> {
     Ok(if all_ok { exit::OK } else { exit::VIOLATED })
 }
 
-/// The files `--out DIR` writes, none of which may be an input (the spec, the operator data).
-const OUTPUTS: [&str; 4] = ["report.json", "artifact.json", "safe_actions.svg", "policy.json"];
+/// The files `--out DIR` writes, none of which may be an input (the spec, the operator data,
+/// the observations).
+const OUTPUTS: [&str; 5] = ["report.json", "artifact.json", "safe_actions.svg", "policy.json", pipeline::OBSERVATIONS_FILE];
 
 /// Refuse an `--out DIR` whose files would replace the spec or the operator data.
 fn refuse_overwrite(args: &Args, spec: &safespec_pipeline::Spec) -> Result<(), Failure> {
     let Some(dir) = &args.out else { return Ok(()) };
     // The operator data `run` reads by default (`<spec>_operator.csv` beside the spec).
     let default_real = Path::new(&spec.file).with_extension("").to_string_lossy().into_owned() + "_operator.csv";
-    let inputs = [("the spec", args.spec.as_str()), ("--real", args.real.as_deref().unwrap_or(&default_real))];
+    let mut inputs = vec![("the spec", args.spec.as_str()), ("--real", args.real.as_deref().unwrap_or(&default_real))];
+    if let Some(o) = &args.observations {
+        inputs.push(("--observations", o.as_str()));
+    }
     let paths: Vec<std::path::PathBuf> = OUTPUTS.iter().map(|n| Path::new(dir).join(n)).collect();
     let outputs: Vec<(&str, &Path)> = paths.iter().map(|p| ("--out", p.as_path())).collect();
     Ok(safespec_pipeline::io::refuse_overwrite(&outputs, &inputs)?)
