@@ -323,3 +323,44 @@ fn text_output_names_the_specs_labels() {
         assert!(p["status"].is_string() && p["method"].is_string(), "{p}");
     }
 }
+
+/// `policy safe` in a discrete spec (tests/golden/W0002_policy_safe_discrete.safe): `check`
+/// warns (W0002, exit 0); `verify` without `--policy` reports it unknown and exits 1 — in
+/// text, JSON and `--exact` — never holds; `--policy FILE` decides it either way.
+#[test]
+fn discrete_policy_safe_without_a_policy_is_unknown_never_holds() {
+    let spec = "tests/golden/W0002_policy_safe_discrete.safe";
+    let (code, _, err) = run(&["check", spec]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("safespec::W0002") && err.contains("--policy FILE"), "{err}");
+    let (code, out, _) = run(&["verify", spec]);
+    assert_eq!(code, 1, "{out}");
+    let line = out.lines().find(|l| l.contains("never_crashes")).unwrap();
+    assert!(line.contains("unknown") && !line.contains("holds"), "{out}");
+    let (code, out, _) = run(&["verify", spec, "--format", "json"]);
+    assert_eq!(code, 1, "{out}");
+    let j = json(&out);
+    assert_eq!(j["properties"][0]["name"], "never_crashes");
+    assert!(j["properties"][0]["holds"].is_null(), "{out}");
+    assert!(j["holds"].is_null(), "{out}");
+    let (code, out, _) = run(&["verify", spec, "--exact"]);
+    assert_eq!(code, 1, "{out}");
+    assert!(out.lines().any(|l| l.contains("never_crashes") && l.contains("unknown")), "{out}");
+    let dir = std::env::temp_dir().join(format!("safespec-w0002-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let table = |first: &str| {
+        let p = dir.join(format!("{first}.json"));
+        let rows = format!(
+            r#"[{{"state": {{"s": 0}}, "action": "{first}"}}, {{"state": {{"s": 1}}, "action": "stay"}}, {{"state": {{"s": 2}}, "action": "stay"}}]"#
+        );
+        std::fs::write(&p, rows).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let (code, out, err) = run(&["verify", spec, "--policy", &table("stay")]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.lines().any(|l| l.contains("never_crashes") && l.contains("holds")), "{out}");
+    let (code, out, err) = run(&["verify", spec, "--policy", &table("go")]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.lines().any(|l| l.contains("never_crashes") && l.contains("VIOLATED")), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

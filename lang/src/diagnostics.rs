@@ -91,11 +91,14 @@ pub enum Code {
     NoActions,
     /// W0001: a declared name is never used.
     Unused,
+    /// W0002: a `policy safe` property in a discrete spec, which carries no policy: only
+    /// `verify --policy FILE` decides it (without one it is unknown, never holds).
+    PolicyNotGiven,
 }
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 40] = [
+    pub const ALL: [Code; 41] = [
         Code::Syntax,
         Code::Unreadable,
         Code::TooDeep,
@@ -136,6 +139,7 @@ impl Code {
         Code::NoState,
         Code::NoActions,
         Code::Unused,
+        Code::PolicyNotGiven,
     ];
 
     /// The stable code, e.g. `safespec::E0102`.
@@ -181,12 +185,13 @@ impl Code {
             Code::NoState => "safespec::E0414",
             Code::NoActions => "safespec::E0415",
             Code::Unused => "safespec::W0001",
+            Code::PolicyNotGiven => "safespec::W0002",
         }
     }
 
     /// Warnings do not make a spec invalid.
     pub fn is_warning(self) -> bool {
-        matches!(self, Code::Unused)
+        matches!(self, Code::Unused | Code::PolicyNotGiven)
     }
 }
 

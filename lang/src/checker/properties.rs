@@ -147,6 +147,18 @@ impl<'a> Checker<'a> {
                         },
                         None => None,
                     };
+                    if discrete {
+                        // A discrete spec has no policy of its own (`policy tabular` is what
+                        // `search` fills in): the property waits for one from the command line.
+                        self.error(
+                            Code::PolicyNotGiven,
+                            head,
+                            "`policy safe` in a discrete spec is decided only against a policy given on the command line",
+                            "no policy to check here",
+                            "decide it with `safespec verify SPEC --policy FILE` (a JSON or CSV policy table, or `shield`); \
+                             without `--policy`, `verify` reports it unknown (exit 1)",
+                        );
+                    }
                     PropertyKind::PolicySafe { horizon: checked_horizon }
                 }
             };
