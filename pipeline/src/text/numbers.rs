@@ -26,27 +26,29 @@ pub enum Round {
 
 /// The texts of numbers shown together: each `(x, rounding)` with the fewest significant
 /// digits, from [`MIN_DIGITS`] to [`MAX_DIGITS`], at which numbers that differ print
-/// differently (rounded to the nearest), also from each number of `against` (printed
-/// elsewhere, e.g. the threshold a value is compared with), or failing that at which the
-/// smallest and the largest print differently; then rounded as asked. When no such count
-/// exists they agree to [`MAX_DIGITS`] and print, rounded to the nearest, with [`MIN_DIGITS`]. Trailing zeros all of them share are dropped (`0.01`, not `0.0100000`);
-/// `inf`, `-inf` and `NaN` print as such.
+/// differently (rounded to the nearest), or failing that at which at least the smallest and
+/// the largest do; then rounded as asked. When no such count exists they agree to
+/// [`MAX_DIGITS`] and print, rounded to the nearest, with [`MIN_DIGITS`]. A number that
+/// differs from one of `against` (printed elsewhere: the threshold a value is compared with)
+/// always prints differently from it, with up to 17 digits if need be, so that `0.05` never
+/// shows for a value that violates `<= 0.05`. Trailing zeros all of them share are dropped
+/// (`0.01`, not `0.0100000`); `inf`, `-inf` and `NaN` print as such.
 pub fn numbers(values: &[(f64, Round)], against: &[f64]) -> Vec<String> {
-    let distinct = |d: usize| {
-        let near: Vec<String> = values.iter().map(|&(x, _)| significant(x, d, Round::Nearest)).collect();
-        values.iter().zip(&near).enumerate().all(|(i, (&(x, _), tx))| {
-            values.iter().zip(&near).skip(i + 1).all(|(&(y, _), ty)| x == y || tx != ty)
-                && against.iter().all(|&a| x == a || *tx != significant(a, d, Round::Nearest))
-        })
+    let near = |x: f64, d: usize| significant(x, d, Round::Nearest);
+    let apart = |d: usize| {
+        values.iter().enumerate().all(|(i, &(x, _))| values.iter().skip(i + 1).all(|&(y, _)| x == y || near(x, d) != near(y, d)))
     };
-    // Failing that, at least the smallest and the largest apart (a value within 1e-9 of its
-    // bound shows as that bound).
     let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(x, _)| (a.min(x), b.max(x)));
-    let extremes = |d: usize| significant(lo, d, Round::Nearest) != significant(hi, d, Round::Nearest);
-    let digits = (MIN_DIGITS..=MAX_DIGITS).find(|&d| distinct(d)).or_else(|| (MIN_DIGITS..=MAX_DIGITS).find(|&d| extremes(d)));
+    let extremes = |d: usize| near(lo, d) != near(hi, d);
+    let off_threshold = |d: usize| values.iter().all(|&(x, _)| against.iter().all(|&a| x == a || near(x, d) != near(a, d)));
+    let range = || MIN_DIGITS..=MAX_DIGITS;
+    let digits = range()
+        .find(|&d| apart(d) && off_threshold(d))
+        .or_else(|| range().find(|&d| extremes(d) && off_threshold(d)))
+        .or_else(|| (MIN_DIGITS..=17).find(|&d| off_threshold(d)).filter(|&d| d > MAX_DIGITS));
     let texts: Vec<String> = match digits {
         Some(d) => values.iter().map(|&(x, r)| significant(x, d, r)).collect(),
-        None => values.iter().map(|&(x, _)| significant(x, MIN_DIGITS, Round::Nearest)).collect(),
+        None => values.iter().map(|&(x, _)| near(x, MIN_DIGITS)).collect(),
     };
     trim_common_zeros(texts)
 }
@@ -184,6 +186,11 @@ mod tests {
     fn a_threshold_is_told_apart_from_the_value() {
         assert_eq!(numbers(&[(0.0500000001, Round::Nearest)], &[0.05]), ["0.0500000001"]);
         assert_eq!(numbers(&[(0.05, Round::Nearest)], &[0.05]), ["0.05"]);
+        // Beyond the usual digits only when the threshold needs it.
+        assert_eq!(numbers(&[(0.05000000000001, Round::Nearest)], &[0.05]), ["0.05000000000001"]);
+        let straddle = [(0.19999999999999996, Round::Down), (0.20000000000000004, Round::Up)];
+        assert_eq!(numbers(&straddle, &[0.2]), ["0.19999999999999996", "0.20000000000000004"]);
+        assert_eq!(numbers(&straddle, &[]), ["0.2", "0.2"]);
     }
 
     #[test]
