@@ -127,10 +127,13 @@ fn run_output_passes_with_its_observations_and_not_without() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("safespec::E0516"), "{err}");
     // The same observations prune the same box in `prune` (the format is the one it reads).
-    let (code, out, err) = safespec(&["prune", EGG, "--observations", &obs]);
+    // Compared at full precision: the JSON (text rounds the box outwards).
+    let (code, out, err) = safespec(&["prune", EGG, "--observations", &obs, "--format", "json"]);
     assert_eq!(code, 0, "{err}");
     let a = Artifact::from_json(&std::fs::read_to_string(&art).unwrap()).unwrap();
-    assert!(out.contains(&format!("p in [{}, {}]", a.plausible[0].lo, a.plausible[0].hi)), "prune gives the artifact's box: {out}");
+    let pruned: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let p = &pruned["bounds"]["p"];
+    assert_eq!((p[0].as_f64(), p[1].as_f64()), (Some(a.plausible[0].lo), Some(a.plausible[0].hi)), "prune gives the artifact's box: {out}");
 }
 
 #[test]

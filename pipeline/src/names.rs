@@ -26,8 +26,26 @@ pub fn named_text(names: &[String], values: &[f64]) -> String {
     names.iter().zip(values).map(|(n, v)| format!("{n}={v}")).collect::<Vec<_>>().join(", ")
 }
 
-/// `name in [lo, hi], …` for humans.
+/// `name in [lo, hi], …` for humans: each interval with the digits that tell its ends apart,
+/// rounded outwards (see [`crate::text::numbers`]), so the printed box contains the real one.
 pub fn box_text(names: &[String], b: &[Interval]) -> String {
+    if names.is_empty() {
+        return "(no parameters)".into();
+    }
+    names.iter().zip(b).map(|(n, i)| format!("{n} in {}", interval_text(*i))).collect::<Vec<_>>().join(", ")
+}
+
+/// `[lo, hi]`, rounded outwards with the digits that tell the ends apart.
+pub fn interval_text(i: Interval) -> String {
+    use crate::text::{numbers, Round};
+    match numbers(&[(i.lo, Round::Down), (i.hi, Round::Up)], &[]).as_slice() {
+        [lo, hi] => format!("[{lo}, {hi}]"),
+        _ => format!("[{}, {}]", i.lo, i.hi),
+    }
+}
+
+/// [`box_text`] at full precision, for messages that compare boxes to the last bit.
+pub fn box_text_exact(names: &[String], b: &[Interval]) -> String {
     if names.is_empty() {
         return "(no parameters)".into();
     }

@@ -424,7 +424,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
                 ens.instances.len(),
                 verdict_name(ens.verdict),
                 named_text(&names.states, s),
-                max.map_or("none".into(), crate::text::number)
+                max.map_or("none".into(), |m| crate::text::numbers(&[(m, crate::text::Round::Down)], &[]).concat())
             ),
         );
     }

@@ -38,7 +38,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
             let _ = writeln!(s, "observations: {} (noise {})", r.observations, r.observation_noise);
             let _ = writeln!(s, "plausible instances: {}", r.plausible_instances);
             for ((n, b), d) in out.params.iter().zip(&out.bounds).zip(&out.declared) {
-                let _ = writeln!(s, "  {n} in [{}, {}] (declared [{}, {}])", b.lo, b.hi, d.lo, d.hi);
+                let _ = writeln!(s, "  {n} in {} (declared [{}, {}])", safespec_pipeline::names::interval_text(*b), d.lo, d.hi);
             }
             s
         }

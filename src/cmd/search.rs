@@ -131,7 +131,7 @@ fn analytic_text(a: &AnalyticSearch) -> String {
     for (act, ret) in &r.best_safe {
         s.push_str(&format!(
             "best action safe for the whole plausible set: {} (real return {})\n",
-            number(*act),
+            safespec_pipeline::text::numbers(&[(*act, safespec_pipeline::text::Round::Down)], &[]).concat(),
             ret.map_or("-".into(), number)
         ));
     }

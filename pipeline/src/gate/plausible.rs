@@ -7,7 +7,7 @@
 
 use super::Observations;
 use crate::error::{Error, Result};
-use crate::names::{box_text, VarNames};
+use crate::names::{box_text_exact, VarNames};
 use crate::spec::Spec;
 use safespec_compiler::ensemble::model_bounds;
 use safespec_compiler::expr::Interval;
@@ -60,7 +60,7 @@ pub(crate) fn plausible(spec: &Spec, sim: &dyn Simulator, path: &str, art: &Arti
     if outside {
         return Err(Error::PlausibleUnjustified {
             path: path.into(),
-            what: format!("its box {} is not inside the declared {}", box_text(&names, &bounds), box_text(&names, &declared)),
+            what: format!("its box {} is not inside the declared {}", box_text_exact(&names, &bounds), box_text_exact(&names, &declared)),
             help: "the plausible box can only narrow the spec's declared parameter ranges; recompile the artifact".into(),
         });
     }
@@ -79,8 +79,8 @@ pub(crate) fn plausible(spec: &Spec, sim: &dyn Simulator, path: &str, art: &Arti
                 path: path.into(),
                 what: format!(
                     "its box {} is narrower than the declared {} and no observations were given; recorded: {}",
-                    box_text(&names, &bounds),
-                    box_text(&names, &declared),
+                    box_text_exact(&names, &bounds),
+                    box_text_exact(&names, &declared),
                     recorded_text()
                 ),
                 help: "pass the observations it was pruned with: `safespec verify SPEC --artifact A --observations FILE` (`run --out DIR` writes DIR/observations.csv)"
@@ -109,8 +109,8 @@ pub(crate) fn plausible(spec: &Spec, sim: &dyn Simulator, path: &str, art: &Arti
                 "re-pruning the {} observations of `{}` gives {}, and the artifact's box {} excludes part of it",
                 parsed.len(),
                 obs.file,
-                box_text(&names, &pruned.bounds),
-                box_text(&names, &bounds)
+                box_text_exact(&names, &pruned.bounds),
+                box_text_exact(&names, &bounds)
             ),
             help: "recompile the artifact with these observations (`safespec compile SPEC --observations FILE`)".into(),
         });

@@ -31,8 +31,9 @@ pub enum Round {
 /// [`MAX_DIGITS`] and print, rounded to the nearest, with [`MIN_DIGITS`]. A number that
 /// differs from one of `against` (printed elsewhere: the threshold a value is compared with)
 /// always prints differently from it, with up to 17 digits if need be, so that `0.05` never
-/// shows for a value that violates `<= 0.05`. Trailing zeros all of them share are dropped
-/// (`0.01`, not `0.0100000`); `inf`, `-inf` and `NaN` print as such.
+/// shows for a value that violates `<= 0.05`. Trailing zeros are dropped (`0.01`, not
+/// `0.0100000`; fractions shown together keep equal decimals); `inf`, `-inf` and `NaN` print
+/// as such.
 pub fn numbers(values: &[(f64, Round)], against: &[f64]) -> Vec<String> {
     let near = |x: f64, d: usize| significant(x, d, Round::Nearest);
     let apart = |d: usize| {
@@ -50,7 +51,7 @@ pub fn numbers(values: &[(f64, Round)], against: &[f64]) -> Vec<String> {
         Some(d) => values.iter().map(|&(x, r)| significant(x, d, r)).collect(),
         None => values.iter().map(|&(x, _)| near(x, MIN_DIGITS)).collect(),
     };
-    trim_common_zeros(texts)
+    trim_zeros(texts)
 }
 
 /// One number on its own: [`numbers`] of `x` alone, rounded to the nearest.
@@ -130,24 +131,32 @@ fn decimal(digits: &str, exp: i32) -> String {
     }
 }
 
-/// Drop the trailing fractional zeros every fixed-notation text shares (scientific mantissas
-/// are trimmed on their own).
-fn trim_common_zeros(texts: Vec<String>) -> Vec<String> {
+/// Drop trailing fractional zeros (`0.0100000` → `0.01`, `10.0000` → `10`), then give the
+/// numbers that keep a fraction the same number of decimals where they had them
+/// (`0.9954590` beside `0.9954588`, not `0.995459`). Scientific mantissas are trimmed alone.
+fn trim_zeros(texts: Vec<String>) -> Vec<String> {
     let fixed = |t: &str| t.contains('.') && !t.contains('e');
-    let zeros = |t: &str| t.len() - t.trim_end_matches('0').len();
-    let common = texts.iter().filter(|t| fixed(t)).map(|t| zeros(t)).min().unwrap_or(0);
-    texts
+    let decimals = |t: &str| t.split_once('.').map_or(0, |(_, f)| f.len());
+    let trimmed: Vec<(String, usize)> = texts
         .into_iter()
         .map(|t| {
             if fixed(&t) {
-                let cut = t.get(..t.len() - common).unwrap_or(&t);
-                cut.trim_end_matches('.').to_string()
+                let had = decimals(&t);
+                (t.trim_end_matches('0').trim_end_matches('.').to_string(), had)
             } else if let Some((m, e)) = t.split_once('e') {
                 let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
-                format!("{m}e{e}")
+                (format!("{m}e{e}"), 0)
             } else {
-                t
+                (t, 0)
             }
+        })
+        .collect();
+    let widest = trimmed.iter().filter(|(t, _)| fixed(t)).map(|(t, _)| decimals(t)).max().unwrap_or(0);
+    trimmed
+        .into_iter()
+        .map(|(t, had)| {
+            let pad = if fixed(&t) { widest.min(had).saturating_sub(decimals(&t)) } else { 0 };
+            format!("{t}{}", "0".repeat(pad))
         })
         .collect()
 }
@@ -180,6 +189,9 @@ mod tests {
         // Exact: one number.
         let q = [(0.25, Round::Nearest), (0.25, Round::Down), (0.25, Round::Up)];
         assert_eq!(numbers(&q, &[]), ["0.25", "0.25", "0.25"]);
+        // Integers stay integers; fractions share their decimals.
+        assert_eq!(numbers(&[(0.5, Round::Down), (10.0, Round::Up)], &[]), ["0.5", "10"]);
+        assert_eq!(numbers(&[(0.5, Round::Down), (0.25, Round::Up)], &[]), ["0.50", "0.25"]);
     }
 
     #[test]
