@@ -131,6 +131,23 @@ pub enum ItemKind {
     Init { pred: Expr },
     /// `verify { name: property … }`
     Verify { properties: Vec<Property> },
+    /// `shield { bound: b; kind: NAME; require [NAME:] property … }`: the shield a deployment
+    /// uses and what must still hold under it.
+    Shield { items: Vec<ShieldItem> },
+    /// `verify under shield { name: property … }`: properties of the deployed system (the
+    /// model restricted to the shield, and to the policy when one is given).
+    VerifyUnderShield { properties: Vec<Property> },
+}
+
+/// One entry of a `shield { … }` block.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum ShieldItem {
+    /// `bound: expr` — the bound on the worst-case `P(F unsafe)` under the shield.
+    Bound { value: Expr, span: Span },
+    /// `kind: NAME` — which shield (`most_permissive`, `goal_preserving`, …).
+    Kind { name: Ident, span: Span },
+    /// `require [NAME:] property` — a property that must hold under the shield.
+    Require { property: Box<Property>, span: Span },
 }
 
 /// Scalar types for constants.

@@ -57,7 +57,7 @@ pub enum Code {
     ConstEval,
     /// E0308: a count that must be a positive integer is not.
     BadCount,
-    /// E0309: a probability bound in a property outside [0, 1].
+    /// E0309: a probability bound in a property or a `shield` block outside [0, 1].
     BoundRange,
     /// E0401: a prime on something that is not a state variable.
     PrimeNonState,
@@ -89,13 +89,18 @@ pub enum Code {
     NoState,
     /// E0415: the model has no actions.
     NoActions,
+    /// E0416: an unknown shield kind in `shield { kind: … }`.
+    UnknownShieldKind,
+    /// E0417: a property that cannot be judged under a shield (`heldout`, `policy safe`) in
+    /// `verify under shield` or a shield's `require`.
+    NotDeployedProperty,
     /// W0001: a declared name is never used.
     Unused,
 }
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 40] = [
+    pub const ALL: [Code; 42] = [
         Code::Syntax,
         Code::Unreadable,
         Code::TooDeep,
@@ -135,6 +140,8 @@ impl Code {
         Code::BadStart,
         Code::NoState,
         Code::NoActions,
+        Code::UnknownShieldKind,
+        Code::NotDeployedProperty,
         Code::Unused,
     ];
 
@@ -180,6 +187,8 @@ impl Code {
             Code::BadStart => "safespec::E0413",
             Code::NoState => "safespec::E0414",
             Code::NoActions => "safespec::E0415",
+            Code::UnknownShieldKind => "safespec::E0416",
+            Code::NotDeployedProperty => "safespec::E0417",
             Code::Unused => "safespec::W0001",
         }
     }

@@ -331,7 +331,33 @@ impl Printer<'_> {
                 }
                 self.close(end);
             }
+            ItemKind::VerifyUnderShield { properties } => {
+                self.line(0, "verify under shield {");
+                for p in properties {
+                    self.leading(p.span.start, 1);
+                    self.line(1, &property(p));
+                    self.trailing(p.span.end);
+                }
+                self.close(end);
+            }
+            ItemKind::Shield { items } => self.shield_block(items, end),
         }
+    }
+
+    /// `shield { bound: b; kind: NAME; require … }`, one entry a line.
+    fn shield_block(&mut self, items: &[ShieldItem], end: usize) {
+        self.line(0, "shield {");
+        for it in items {
+            let (start, stop, text) = match it {
+                ShieldItem::Bound { value, span } => (span.start, span.end, format!("bound: {}", expr(value))),
+                ShieldItem::Kind { name, span } => (span.start, span.end, format!("kind: {}", name.name)),
+                ShieldItem::Require { property: p, span } => (span.start, span.end, format!("require {}", property(p))),
+            };
+            self.leading(start, 1);
+            self.line(1, &text);
+            self.trailing(stop);
+        }
+        self.close(end);
     }
 
     fn settings_lines(&mut self, settings: &[Setting]) {

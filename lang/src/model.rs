@@ -561,6 +561,68 @@ pub enum Path {
     },
 }
 
+/// Which shield a `shield { kind: … }` block asks for: the verifier's shields by name, or the
+/// constrained-optimal policy's support.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ShieldKind {
+    /// The largest threshold relaxation whose verified worst case meets the bound.
+    MostPermissive,
+    /// Actions that keep the best reach-avoid value `Pmax(!unsafe U goal)` (needs a goal).
+    GoalPreserving,
+    /// Actions that do not raise `Pmin(F unsafe)`.
+    ValuePreserving,
+    /// Actions entering an unsafe-class state with probability at most δ.
+    OneStep,
+    /// Actions whose expected `Pmin(F unsafe)` after them is at most the bound.
+    QminOneStep,
+    /// "Best for this objective": the actions of the constrained-optimal policy (maximise
+    /// `P(!unsafe U goal)` subject to `P(F unsafe) <= bound`, the occupancy LP).
+    Best,
+}
+
+impl ShieldKind {
+    /// Every kind, in the order the docs list them.
+    pub const ALL: [ShieldKind; 6] = [
+        ShieldKind::MostPermissive,
+        ShieldKind::GoalPreserving,
+        ShieldKind::ValuePreserving,
+        ShieldKind::OneStep,
+        ShieldKind::QminOneStep,
+        ShieldKind::Best,
+    ];
+
+    /// The name as written in a spec (and as the verifier names its shields).
+    pub fn name(self) -> &'static str {
+        match self {
+            ShieldKind::MostPermissive => "most_permissive",
+            ShieldKind::GoalPreserving => "goal_preserving",
+            ShieldKind::ValuePreserving => "value_preserving",
+            ShieldKind::OneStep => "one_step",
+            ShieldKind::QminOneStep => "qmin_one_step",
+            ShieldKind::Best => "best",
+        }
+    }
+
+    /// The kind named `name`, if any.
+    pub fn from_name(name: &str) -> Option<ShieldKind> {
+        ShieldKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// A checked `shield { … }` block.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Shield {
+    /// `bound: b`, the bound on the worst-case `P(F unsafe)` under the shield, if given.
+    pub bound: Option<f64>,
+    /// `kind: NAME`, if given (otherwise the recommended shield: the best reach-avoid value
+    /// among the shields meeting the bound).
+    pub kind: Option<ShieldKind>,
+    /// `require …`: properties that must hold under the shield.
+    pub require: Vec<Property>,
+    /// Where the block was written.
+    pub span: Span,
+}
+
 /// A checked spec.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Model {
@@ -607,8 +669,13 @@ pub struct Model {
     /// `init { pred }`: besides the start states (or instead of the `init` values), every
     /// valuation of the state variables satisfying this predicate is an initial state.
     pub init_pred: Option<Expr>,
-    /// Verification properties.
+    /// Verification properties of the open model (`verify { … }`).
     pub properties: Vec<Property>,
+    /// The `shield { … }` block, if any.
+    pub shield: Option<Shield>,
+    /// Properties of the deployed system (`verify under shield { … }`): judged on the model
+    /// restricted to the shield (and to the policy when one is given).
+    pub deployed_properties: Vec<Property>,
 }
 
 impl Model {

@@ -136,6 +136,11 @@ fn is_kw(rule: Rule) -> bool {
             | Rule::kw_fn
             | Rule::kw_safe
             | Rule::kw_grid
+            | Rule::kw_shield
+            | Rule::kw_under
+            | Rule::kw_bound
+            | Rule::kw_kind
+            | Rule::kw_require
     )
 }
 
@@ -359,6 +364,8 @@ fn build_item(p: Pair<'_, Rule>) -> R<Item> {
         }
         Rule::start_decl => ItemKind::Start { values: it.map(build_setting).collect::<R<_>>()? },
         Rule::verify => ItemKind::Verify { properties: it.map(build_property).collect::<R<_>>()? },
+        Rule::verify_under => ItemKind::VerifyUnderShield { properties: it.map(build_property).collect::<R<_>>()? },
+        Rule::shield_block => ItemKind::Shield { items: it.map(build_shield_item).collect::<R<_>>()? },
         _ => return Err(Shape),
     };
     Ok(Item { kind, span })
@@ -495,6 +502,18 @@ fn build_cmp(p: Pair<'_, Rule>) -> Cmp {
         ">=" => Cmp::Ge,
         _ => Cmp::Eq,
     }
+}
+
+fn build_shield_item(p: Pair<'_, Rule>) -> R<ShieldItem> {
+    let span = span_of(&p);
+    let rule = p.as_rule();
+    let mut it = inner(p);
+    Ok(match rule {
+        Rule::shield_bound => ShieldItem::Bound { value: build_expr(next(&mut it)?)?, span },
+        Rule::shield_kind => ShieldItem::Kind { name: ident(next(&mut it)?), span },
+        Rule::shield_require => ShieldItem::Require { property: Box::new(build_property(next(&mut it)?)?), span },
+        _ => return Err(Shape),
+    })
 }
 
 fn build_property(p: Pair<'_, Rule>) -> R<Property> {

@@ -7,6 +7,7 @@ use crate::ensemble::plausible;
 use crate::error::{Error, Result};
 use crate::gate::plausible::OBSERVATIONS_ROLE;
 use crate::names::{box_text, VarNames};
+use crate::shield::ShieldBound;
 use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::artifact::{self as build, TableSettings};
@@ -25,6 +26,8 @@ pub struct Compiled {
     pub text: String,
     /// What it holds, in one line.
     pub summary: String,
+    /// Discrete specs: the bound the shield was chosen for, and where it came from.
+    pub bound: Option<ShieldBound>,
 }
 
 /// What `compile` produced.
@@ -32,10 +35,13 @@ pub struct Compiled {
 pub enum Compilation {
     /// An artifact.
     Sealed(Box<Compiled>),
-    /// A discrete spec where no shield meets the bound: nothing safe to ship.
+    /// A discrete spec where no shield meets the bound (or the chosen one fails a `require`
+    /// of the shield block): nothing safe to ship.
     NoShield {
-        /// The bound no shield met.
-        bound: f64,
+        /// The bound, with where it came from.
+        bound: ShieldBound,
+        /// Why nothing ships, in one sentence.
+        reason: String,
     },
 }
 
@@ -65,6 +71,8 @@ pub struct Options {
     /// At most this many action-table cells in all; 0 means
     /// [`crate::limits::DEFAULT_MAX_TABLE_CELLS`].
     pub max_cells: usize,
+    /// Discrete specs: the shield bound (`--bound`), overriding the spec's.
+    pub bound: Option<f64>,
 }
 
 /// Build and seal the artifact of `spec`: [`Compilation::NoShield`] when a discrete spec has no
@@ -72,14 +80,18 @@ pub struct Options {
 pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     let (file, src, model) = (spec.file.as_str(), spec.source.as_str(), &spec.model);
     let mut data = Vec::new();
+    let mut shield_bound = None;
     let (mut art, summary) = match model.kind {
         ModelKind::Discrete => {
             if opts.classifier.is_some() || opts.observations.is_some() || opts.observations_data.is_some() {
                 return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
             }
-            match discrete(spec)? {
-                Ok(x) => x,
-                Err(bound) => return Ok(Compilation::NoShield { bound }),
+            match discrete(spec, opts.bound)? {
+                Ok((art, summary, b)) => {
+                    shield_bound = Some(b);
+                    (art, summary)
+                }
+                Err((bound, reason)) => return Ok(Compilation::NoShield { bound, reason }),
             }
         }
         ModelKind::Continuous => continuous(file, model, opts, &mut data)?,
@@ -88,7 +100,7 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     art.policy = policy(file, model, opts, &mut data)?;
     art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
     let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
-    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary })))
+    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary, bound: shield_bound })))
 }
 
 fn empty(vars: safespec_runtime::artifact::Variables, safety: Safety, plausible: Vec<safespec_runtime::artifact::Range>) -> Artifact {
@@ -172,23 +184,52 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
     Ok((empty(vars, safety, plausible), format!("{what}; plausible {}", box_text(&params, &ens.bounds))))
 }
 
-/// The discrete artifact: the recommended shield, or `Err(bound)` when none meets the bound.
-fn discrete(spec: &Spec) -> Result<Result<(Artifact, String), f64>> {
-    let a = Analysis::new(spec, None, &SolveOptions::default())?;
-    let bound = a.bound;
+/// The discrete artifact: the shield the spec asks for (its `kind`, else the recommended
+/// one) with the bound it was chosen for, or `Err((bound, reason))` when none meets the bound
+/// or the shield fails one of the shield block's `require` properties.
+type Discrete = std::result::Result<(Artifact, String, ShieldBound), (ShieldBound, String)>;
+
+fn discrete(spec: &Spec, bound: Option<f64>) -> Result<Discrete> {
+    let opts = SolveOptions::default();
+    let a = Analysis::new(spec, bound, &opts)?;
+    let b = a.shield_bound();
     let Some(best) = a.recommended() else {
-        return Ok(Err(bound));
+        let kind = crate::shield::kind_name(a.kind);
+        return Ok(Err((b, format!("no shield of kind `{kind}` meets Pmax(F unsafe) <= {}", b.describe()))));
     };
-    let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, bound, best.worst_pmax_unsafe.upper);
+    // The shield block's `require`: each must provably hold under the shield.
+    let required = crate::shield::required_names(spec);
+    if !required.is_empty() {
+        let props: Vec<_> = crate::shield::deployed_properties(spec, &a.mdp)?.into_iter().filter(|p| required.contains(&p.name)).collect();
+        let (d, _) = crate::shield::deployed_model(spec, &a.mdp, &best.allowed, None)?;
+        for r in crate::shield::check_deployed(spec, &d, &props, &opts) {
+            if r.holds != Some(true) {
+                let value = r.quantity.as_ref().map_or_else(|| r.note.clone().unwrap_or_default(), |q| crate::text::quantity(q, 6));
+                let verdict = if r.holds == Some(false) { "fails" } else { "is not proven" };
+                return Ok(Err((
+                    b,
+                    format!(
+                        "the shield `{}` meets the bound {} but its requirement `{}: {}` {verdict} under it ({value})",
+                        best.name,
+                        b.describe(),
+                        r.name,
+                        r.formula
+                    ),
+                )));
+            }
+        }
+    }
+    let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, b.value, best.worst_pmax_unsafe.upper);
     let summary = format!(
-        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {:.6} ≤ {bound})",
+        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {:.6} ≤ bound {})",
         shield.name,
         shield.states.len(),
-        shield.worst_pmax_unsafe
+        shield.worst_pmax_unsafe,
+        b.describe()
     );
     let mut vars = build::variables(&spec.model);
     vars.actions.clear();
-    Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary)))
+    Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary, b)))
 }
 
 /// The policy parameters: from `--policy` (every θ named, nothing else) or the spec's initial θ.

@@ -244,6 +244,38 @@ fn discrete_mdp(spec: &Spec) -> Result<Mdp> {
 }
 
 fn solve_on(spec: &Spec, m: &Mdp, objectives: &Objectives, bound: f64, bound_source: &str) -> Result<ConstrainedReport> {
+    solve_table(spec, m, objectives, bound, bound_source).map(|(r, _)| r)
+}
+
+/// The choices the constrained-optimal policy uses (every choice of the states it leaves
+/// open), with its report; `None` when no re-checked policy meets `bound`. This is the shield
+/// of kind `best`.
+pub fn best_allowed(spec: &Spec, m: &Mdp, bound: f64, bound_source: &str) -> Result<(ConstrainedReport, Option<Vec<bool>>)> {
+    let (report, table) = solve_table(spec, m, &Objectives::default(), bound, bound_source)?;
+    let Some(t) = table else { return Ok((report, None)) };
+    let mut allowed = vec![true; m.num_choices()];
+    for (s, choice) in &t.entries {
+        for c in m.choices(*s) {
+            let a = m.action_name(c);
+            let used = match choice {
+                Choice::Action(x) => x == a,
+                Choice::Dist(d) => d.iter().any(|(x, w)| x == a && *w > 0.0),
+            };
+            if let Some(flag) = allowed.get_mut(c) {
+                *flag = used;
+            }
+        }
+    }
+    Ok((report, Some(allowed)))
+}
+
+fn solve_table(
+    spec: &Spec,
+    m: &Mdp,
+    objectives: &Objectives,
+    bound: f64,
+    bound_source: &str,
+) -> Result<(ConstrainedReport, Option<PolicyTable>)> {
     if !(bound.is_finite() && (0.0..=1.0).contains(&bound)) {
         return Err(Error::ConstrainedInput {
             file: spec.file.clone(),
@@ -315,10 +347,11 @@ fn solve_on(spec: &Spec, m: &Mdp, objectives: &Objectives, bound: f64, bound_sou
         report.feasible = true;
         report.chosen = report.attempts.get(k).cloned();
         report.policy = rows(m, &t);
+        Ok((report, Some(t)))
     } else {
         report.chosen = report.attempts.last().cloned();
+        Ok((report, None))
     }
-    Ok(report)
 }
 
 /// One point of a Pareto front.

@@ -3,8 +3,10 @@
 //! `verify`, `classes`, `compile`, `run` and the gate all call [`Analysis::new`].
 
 use crate::error::{Error, Result};
+use crate::shield::{self, BoundSource, DeployedReport, ShieldBound, System};
 use crate::spec::Spec;
 use safespec_compiler::mdp::{self, BuildOptions, Mdp, Objective, OptDir, PropertyIr, VarKind};
+use safespec_lang::model::ShieldKind;
 use safespec_verifier::check::{self, PropertyResult};
 use safespec_verifier::classes::{self, Class, Classification, ShieldReport};
 use safespec_verifier::exact::{self, ExactError, ExactOptions};
@@ -69,28 +71,57 @@ pub struct Analysis {
     pub unsafe_set: Vec<bool>,
     /// States labelled goal, if any.
     pub goal: Option<Vec<bool>>,
-    /// The shield bound on the worst-case `Pmax(F unsafe)`: given, else the spec's
-    /// `Pmax(F unsafe) <= b`, else δ.
+    /// The shield bound on the worst-case `Pmax(F unsafe)`: `--bound`, else the shield
+    /// block's, else the spec's `Pmax(F unsafe) <= b`, else δ.
     pub bound: f64,
-    /// Classes per state and the candidate shields.
+    /// Where [`Analysis::bound`] came from.
+    pub bound_source: BoundSource,
+    /// The shield kind the spec's `shield` block asks for, if any.
+    pub kind: Option<ShieldKind>,
+    /// Classes per state and the candidate shields (with kind `best`, the constrained-optimal
+    /// policy's support is among them, named `best`).
     pub classification: Classification,
 }
 
 impl Analysis {
-    /// Build, lower and classify `spec` (discrete) with the shield bound `bound` if given.
+    /// Build, lower and classify `spec` (discrete) with the shield bound `bound` (`--bound`)
+    /// if given.
     pub fn new(spec: &Spec, bound: Option<f64>, opts: &SolveOptions) -> Result<Analysis> {
         let m = build_mdp(spec)?;
         let props = properties(spec, &m)?;
-        let (unsafe_set, goal) = classes::unsafe_and_goal(&m);
-        let bound = bound.or_else(|| classes::unsafe_bound(&props, &unsafe_set)).unwrap_or(spec.model.delta);
-        let classification = classes::classify(&m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
-        Ok(Analysis { mdp: m, properties: props, unsafe_set, goal, bound, classification })
+        Analysis::on(spec, m, props, bound, opts)
     }
 
-    /// The recommended shield: the one meeting the bound with the best reach-avoid value, then
-    /// the most allowed choices; `None` when no shield meets the bound.
+    /// [`Analysis::new`] on an MDP already built from `spec`, with its lowered properties.
+    pub fn on(spec: &Spec, m: Mdp, props: Vec<PropertyIr>, bound: Option<f64>, opts: &SolveOptions) -> Result<Analysis> {
+        let (unsafe_set, goal) = classes::unsafe_and_goal(&m);
+        let b = shield::bound_of(spec, &props, &unsafe_set, bound);
+        let mut classification = classes::classify(&m, &unsafe_set, goal.as_deref(), spec.model.delta, b.value, opts);
+        let kind = spec.model.shield.as_ref().and_then(|s| s.kind);
+        if kind == Some(ShieldKind::Best) {
+            let (report, allowed) = crate::constrained::best_allowed(spec, &m, b.value, b.source.as_str())?;
+            if let Some(allowed) = allowed {
+                let reach = report.chosen.as_ref().map_or(0.0, |a| a.recheck.reach.lower);
+                let rule = format!(
+                    "the actions of the constrained-optimal policy (occupancy LP: maximise P(!unsafe U goal) s.t. P(F unsafe) <= {}; its re-checked reach >= {reach:.6})",
+                    b.value
+                );
+                classification.shields.push(classes::evaluate(&m, "best", rule, allowed, &unsafe_set, goal.as_deref(), b.value, opts));
+            }
+        }
+        Ok(Analysis { mdp: m, properties: props, unsafe_set, goal, bound: b.value, bound_source: b.source, kind, classification })
+    }
+
+    /// The bound with its source.
+    pub fn shield_bound(&self) -> ShieldBound {
+        ShieldBound { value: self.bound, source: self.bound_source }
+    }
+
+    /// The shield the spec asks for (its `shield { kind: … }`, else the recommended one: the
+    /// one meeting the bound with the best reach-avoid value, then the most allowed choices);
+    /// `None` when no such shield meets the bound.
     pub fn recommended(&self) -> Option<&ShieldReport> {
-        classes::recommended(&self.classification)
+        shield::choose(&self.classification, self.kind)
     }
 
     /// How many states are in class `k`.
@@ -112,13 +143,22 @@ pub struct VerifyReport {
     pub transitions: usize,
     /// States without a choice (given self-loops).
     pub deadlocks: usize,
-    /// One result per property.
+    /// The system [`VerifyReport::properties`] are judged on: always `open model`.
+    pub system: System,
+    /// One result per property of `verify { … }`, judged on the open model.
     pub properties: Vec<PropertyResult>,
+    /// The properties of the deployed system (`verify under shield { … }` and the shield
+    /// block's `require`), when the spec has any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deployed: Option<DeployedReport>,
     /// All hold (`true`), one is violated (`false`), else undecided (`null`).
     pub holds: Option<bool>,
     /// The policy's check, with `--policy`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub policy: Option<PolicyReport>,
+    /// With `--policy`: the bound the policy was held to, and where it came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub policy_bound: Option<ShieldBound>,
 }
 
 /// A policy to check against a discrete spec.
@@ -134,50 +174,108 @@ pub enum PolicyInput<'a> {
     },
 }
 
-/// Model-check a discrete spec's properties, and `policy` if given.
+/// Model-check a discrete spec's properties, and `policy` if given. The open properties are
+/// judged on the open model; the deployed ones on the model restricted to the spec's shield
+/// (and, with a policy table, to the policy too).
 pub fn verify(spec: &Spec, policy: Option<PolicyInput<'_>>, opts: &SolveOptions) -> Result<VerifyReport> {
     let m = build_mdp(spec)?;
     let props = properties(spec, &m)?;
     let mut results = check_properties(spec, &m, &props, opts);
+    let deployed_props = shield::deployed_properties(spec, &m)?;
+    let needs_shield = !deployed_props.is_empty() || matches!(policy, Some(PolicyInput::Shield));
+    let analysis = if needs_shield { Some(Analysis::on(spec, m.clone(), props.clone(), None, opts)?) } else { None };
+    let (unsafe_set, _) = classes::unsafe_and_goal(&m);
+    let bound = analysis.as_ref().map_or_else(|| shield::bound_of(spec, &props, &unsafe_set, None), Analysis::shield_bound);
+    let mut table = None;
     let policy = match policy {
         None => None,
         Some(which) => {
-            let (r, induced) = check_policy(spec, which, &m, &props, opts)?;
-            let (unsafe_set, _) = classes::unsafe_and_goal(&m);
+            let (r, induced) = check_policy(spec, which, &m, analysis.as_ref(), bound, opts, &mut table)?;
             check::check_policy_safe(&mut results, &props, &induced, &unsafe_set, spec.model.delta, opts);
             Some(r)
         }
     };
-    let holds = overall(results.iter().map(|r| r.holds).chain(policy.as_ref().map(|r| r.holds)));
+    let deployed = match &analysis {
+        Some(a) if !deployed_props.is_empty() => {
+            let table = table.as_ref().map(|(p, t)| (p.as_str(), t));
+            Some(deployed_report(spec, &m, a, &deployed_props, table, opts)?)
+        }
+        _ => None,
+    };
+    let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
+    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts).chain(policy.as_ref().map(|r| r.holds)));
     Ok(VerifyReport {
         spec: spec.model.name.clone(),
         states: m.num_states(),
         choices: m.num_choices(),
         transitions: m.num_transitions(),
         deadlocks: m.deadlocks,
+        system: System::Open,
         properties: results,
+        deployed,
         holds,
+        policy_bound: policy.as_ref().map(|_| bound),
         policy,
     })
 }
 
-/// Check a policy table or the recommended shield; returns the report and the induced model.
-fn check_policy(spec: &Spec, which: PolicyInput<'_>, m: &Mdp, props: &[PropertyIr], opts: &SolveOptions) -> Result<(PolicyReport, Mdp)> {
-    let (unsafe_set, goal) = classes::unsafe_and_goal(m);
-    let bound = classes::unsafe_bound(props, &unsafe_set).unwrap_or(spec.model.delta);
+/// The deployed properties `props` judged under the shield `a` chooses (and `table`'s policy).
+fn deployed_report(
+    spec: &Spec,
+    m: &Mdp,
+    a: &Analysis,
+    props: &[PropertyIr],
+    table: Option<(&str, &policy::PolicyTable)>,
+    opts: &SolveOptions,
+) -> Result<DeployedReport> {
+    let bound = a.shield_bound();
+    let chosen = a.recommended();
+    let (system, properties) = match chosen {
+        Some(best) => {
+            let (d, system) = shield::deployed_model(spec, m, &best.allowed, table)?;
+            (system, shield::check_deployed(spec, &d, props, opts))
+        }
+        None => (System::UnderShield, shield::unjudged(props, spec, &bound)),
+    };
+    Ok(DeployedReport {
+        system,
+        shield: chosen.map(|s| s.name.clone()),
+        kind: shield::kind_name(a.kind),
+        bound,
+        required: shield::required_names(spec),
+        properties,
+    })
+}
+
+/// Check a policy table or the spec's shield against `bound`; returns the report and the
+/// induced model, and leaves a parsed table (with its path) in `table`.
+fn check_policy(
+    spec: &Spec,
+    which: PolicyInput<'_>,
+    m: &Mdp,
+    analysis: Option<&Analysis>,
+    bound: ShieldBound,
+    opts: &SolveOptions,
+    table: &mut Option<(String, policy::PolicyTable)>,
+) -> Result<(PolicyReport, Mdp)> {
+    let (unsafe_set, _) = classes::unsafe_and_goal(m);
     match which {
         PolicyInput::Shield => {
-            let c = classes::classify(m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, opts);
-            let Some(best) = classes::recommended(&c) else {
-                return Err(Error::input(format!("{}: no shield meets the bound {bound}; there is no shield policy to check", spec.file)));
+            let Some(best) = analysis.and_then(Analysis::recommended) else {
+                return Err(Error::input(format!(
+                    "{}: no shield meets the bound {}; there is no shield policy to check",
+                    spec.file,
+                    bound.describe()
+                )));
             };
             let (sub, stranded) = m.restrict(&best.allowed);
-            Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound, opts), sub))
+            Ok((policy::check_induced(&sub, stranded, &unsafe_set, bound.value, opts), sub))
         }
         PolicyInput::Table { path, text } => {
-            let (table, _) = policy::parse(text, m).map_err(|e| Error::input(format!("{path}: {e}")))?;
-            let (induced, open) = policy::induce(m, &table).map_err(|e| Error::input(format!("{path}: {e}")))?;
-            Ok((policy::check_induced(&induced, open, &unsafe_set, bound, opts), induced))
+            let (parsed, _) = policy::parse(text, m).map_err(|e| Error::input(format!("{path}: {e}")))?;
+            let (induced, open) = policy::induce(m, &parsed).map_err(|e| Error::input(format!("{path}: {e}")))?;
+            *table = Some((path.to_string(), parsed));
+            Ok((policy::check_induced(&induced, open, &unsafe_set, bound.value, opts), induced))
         }
     }
 }
@@ -208,13 +306,18 @@ pub struct ClassesReport {
     pub delta: f64,
     /// The shield bound.
     pub bound: f64,
+    /// Where the bound came from (`--bound`, `shield block`, `verify property`, `delta fallback`).
+    pub bound_source: BoundSource,
+    /// The shield kind the spec asks for (`recommended` when it names none).
+    pub shield_kind: &'static str,
     /// States per class.
     pub summary: BTreeMap<&'static str, usize>,
     /// The unshielded model's figures.
     pub unshielded: ShieldReport,
     /// The candidate shields.
     pub shields: Vec<ShieldReport>,
-    /// The recommended shield's name, if one meets the bound.
+    /// The chosen shield's name (the spec's `kind`, else the recommended one), if it meets the
+    /// bound.
     pub recommended_shield: Option<String>,
     /// Per state.
     pub per_state: Vec<StateRow>,
@@ -273,6 +376,8 @@ pub fn classes(spec: &Spec, bound: Option<f64>) -> Result<ClassesReport> {
         states: m.num_states(),
         delta,
         bound: a.bound,
+        bound_source: a.bound_source,
+        shield_kind: shield::kind_name(a.kind),
         summary,
         unshielded: c.unshielded.clone(),
         shields: c.shields.clone(),
@@ -513,16 +618,32 @@ pub fn verify_exact(spec: &Spec, opts: &SolveOptions, exact_opts: &ExactOptions)
         r.millis = t0.elapsed().as_secs_f64() * 1e3;
         results.push(r);
     }
-    let holds = overall(results.iter().map(|r| r.holds));
+    // Deployed properties: the float solver's sound bounds on the shielded model.
+    let deployed_props = shield::deployed_properties(spec, &m)?;
+    let deployed = if deployed_props.is_empty() {
+        None
+    } else {
+        let a = Analysis::on(spec, m.clone(), props.clone(), None, opts)?;
+        let mut d = deployed_report(spec, &m, &a, &deployed_props, None, opts)?;
+        for r in &mut d.properties {
+            r.note.get_or_insert_with(|| "exact mode covers the open model: sound float bounds under the shield".into());
+        }
+        Some(d)
+    };
+    let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
+    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts));
     Ok(VerifyReport {
         spec: spec.model.name.clone(),
         states: m.num_states(),
         choices: m.num_choices(),
         transitions: m.num_transitions(),
         deadlocks: m.deadlocks,
+        system: System::Open,
         properties: results,
+        deployed,
         holds,
         policy: None,
+        policy_bound: None,
     })
 }
 

@@ -292,6 +292,18 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A policy that chooses an action the shield blocks, so there is no "shield + policy"
+    /// system to judge deployed properties on.
+    #[error("{policy}: safespec::E0600: the policy is not allowed by the shield of {file}: {message}\n  help: a deployed policy may only choose actions the shield allows (`safespec classes SPEC` lists them per state)")]
+    #[diagnostic(code(safespec::E0600))]
+    PolicyOutsideShield {
+        /// The spec file.
+        file: String,
+        /// The policy file.
+        policy: String,
+        /// The first state where it leaves the shield.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

@@ -23,6 +23,7 @@ use crate::checks;
 use crate::discrete::{build_mdp, properties};
 use crate::error::{Error, Result};
 use crate::names::{named, verdict_name, Named, NamedBox, VarNames};
+use crate::shield::{BoundSource, System};
 use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::analytic::AnalyticSim;
@@ -38,6 +39,7 @@ use safespec_runtime::query::Runtime;
 use safespec_search::analytic::{start_states, AnalyticProblem};
 use safespec_search::sampled::SampledProblem;
 use safespec_search::SearchProblem;
+use safespec_verifier::check::PropertyResult;
 use safespec_verifier::classes::unsafe_and_goal;
 use safespec_verifier::policy::{check_induced, PathStep};
 use safespec_verifier::solve::{Quantity, SolveOptions};
@@ -73,11 +75,14 @@ pub struct Settings {
     pub falsify: usize,
     /// The observations that justify a plausible box narrower than the declared one.
     pub observations: Option<Observations>,
+    /// Discrete specs: the shield bound to hold the artifact's shield to (`run --bound`);
+    /// default the spec's (shield block, else `Pmax(F unsafe) <= b`, else δ).
+    pub bound: Option<f64>,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { heldout: None, heldout_grid: None, epsilon: 1e-6, falsify: DEFAULT_FALSIFY, observations: None }
+        Settings { heldout: None, heldout_grid: None, epsilon: 1e-6, falsify: DEFAULT_FALSIFY, observations: None, bound: None }
     }
 }
 
@@ -150,8 +155,11 @@ pub enum Figures {
     Shield {
         /// The shield's name.
         shield: String,
-        /// The bound it promises.
+        /// The bound it is held to.
         bound: f64,
+        /// Where the bound came from (`shield block`, `verify property`, `delta fallback`,
+        /// `--bound`).
+        bound_source: BoundSource,
         /// Worst-case `Pmax(F unsafe)` under the shield.
         pmax_unsafe: Quantity,
     },
@@ -275,11 +283,14 @@ pub struct Outcome {
     pub counterexample: Option<Counterexample>,
     /// How it was decided.
     pub note: String,
+    /// Discrete properties: the system it was judged on (`open model`, `under shield`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub system: Option<System>,
 }
 
 impl Outcome {
     fn new(name: &str, kind: OutcomeKind) -> Outcome {
-        Outcome { name: name.into(), kind, holds: None, figures: Figures::None {}, counterexample: None, note: String::new() }
+        Outcome { name: name.into(), kind, holds: None, figures: Figures::None {}, counterexample: None, note: String::new(), system: None }
     }
 
     /// `holds`, `VIOLATED` or `unknown`, as the summaries print it.
@@ -419,32 +430,49 @@ fn discrete(settings: &Settings, spec: &Spec, path: &str, art: &Artifact) -> Res
     shield::shield_matches(path, &m, shield)?;
     let props = properties(spec, &m)?;
     let opts = SolveOptions { epsilon: settings.epsilon, ..SolveOptions::default() };
-    let mut out: Vec<Outcome> = crate::discrete::check_properties(spec, &m, &props, &opts)
-        .into_iter()
-        .map(|r| {
-            let mut o = Outcome::new(&r.name, OutcomeKind::Probability);
-            o.holds = r.holds;
-            o.figures = Figures::Probability { formula: r.formula, quantity: r.quantity };
-            o.note = r.note.unwrap_or_default();
-            o
-        })
-        .collect();
+    let probability = |r: PropertyResult, system: System| {
+        let mut o = Outcome::new(&r.name, OutcomeKind::Probability);
+        o.holds = r.holds;
+        o.figures = Figures::Probability { formula: r.formula, quantity: r.quantity };
+        o.note = r.note.unwrap_or_default();
+        o.system = Some(system);
+        o
+    };
+    let mut out: Vec<Outcome> =
+        crate::discrete::check_properties(spec, &m, &props, &opts).into_iter().map(|r| probability(r, System::Open)).collect();
     let keep = build::shield_choices(&m, shield);
     let (restricted, open) = m.restrict(&keep);
     let (unsafe_set, _) = unsafe_and_goal(&m);
-    // The bound comes from the spec (its `Pmax(F unsafe) <= b`, else δ), never from the
-    // artifact, whose recorded bound an editor could raise.
-    let bound = safespec_verifier::classes::unsafe_bound(&props, &unsafe_set).unwrap_or(spec.model.delta);
-    let rep = check_induced(&restricted, open, &unsafe_set, bound, &opts);
+    // The bound comes from the spec (its shield block, else its `Pmax(F unsafe) <= b`, else δ)
+    // or the caller, never from the artifact, whose recorded bound an editor could raise.
+    let bound = crate::shield::bound_of(spec, &props, &unsafe_set, settings.bound);
+    // Properties of the deployed robot: on the model the artifact's shield leaves.
+    let deployed = crate::shield::deployed_properties(spec, &m)?;
+    let required = crate::shield::required_names(spec);
+    for r in crate::shield::check_deployed(spec, &restricted, &deployed, &opts) {
+        let is_required = required.contains(&r.name);
+        let mut o = probability(r, System::UnderShield);
+        let what = if is_required { "a requirement of the shield block" } else { "verify under shield" };
+        o.note = format!(
+            "{what}, judged under the artifact's shield `{}`{}",
+            shield.name,
+            if o.note.is_empty() { String::new() } else { format!("; {}", o.note) }
+        );
+        out.push(o);
+    }
+    let rep = check_induced(&restricted, open, &unsafe_set, bound.value, &opts);
     let mut o = Outcome::new("artifact_shield", OutcomeKind::Shield);
     o.holds = rep.holds;
-    o.figures = Figures::Shield { shield: shield.name.clone(), bound, pmax_unsafe: rep.pmax_unsafe };
+    o.figures =
+        Figures::Shield { shield: shield.name.clone(), bound: bound.value, bound_source: bound.source, pmax_unsafe: rep.pmax_unsafe };
     o.counterexample = rep.counterexample.map(|path| Counterexample::Path {
         path,
         probability: rep.counterexample_probability,
         replayed_probability: rep.replayed_probability,
     });
-    o.note = format!("worst case over every policy the artifact's shield allows ({open} states keep all actions)");
+    o.note =
+        format!("worst case over every policy the artifact's shield allows ({open} states keep all actions), bound {}", bound.describe());
+    o.system = Some(System::UnderShield);
     out.push(o);
     Ok(out)
 }

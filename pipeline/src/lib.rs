@@ -52,6 +52,7 @@ pub mod names;
 pub mod props;
 pub mod run;
 pub mod search;
+pub mod shield;
 pub mod sign;
 pub mod simulator;
 pub mod spec;

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::gate::{self, Outcome, Settings, Verdict};
 use crate::names::Confusion;
 use crate::names::{box_text, named, named_box, named_text, verdict_name, Named, NamedBox, VarNames};
+use crate::shield::{DeployedReport, ShieldBound, System};
 use crate::spec::Spec;
 use safespec_compiler::analytic::AnalyticSim;
 use safespec_compiler::ensemble::actions::{safe_actions, ActionSettings};
@@ -40,11 +41,13 @@ pub struct RunOptions {
     pub learn_iterations: usize,
     /// Held-out grid points per axis for the gate on physics scenes (default 12).
     pub gate_grid: u32,
+    /// Discrete specs: the shield bound (`--bound`), overriding the spec's.
+    pub bound: Option<f64>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12 }
+        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, bound: None }
     }
 }
 
@@ -160,12 +163,18 @@ pub enum KindReport {
         choices: usize,
         /// Transitions.
         transitions: usize,
-        /// The properties.
+        /// The properties, judged on the open model.
         properties: Vec<PropertyResult>,
+        /// The deployed-system properties (`verify under shield`, the shield's `require`),
+        /// judged under the chosen shield.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        deployed: Option<DeployedReport>,
         /// Classes counted.
         classes: ClassCounts,
-        /// The recommended shield.
+        /// The chosen shield (the spec's `kind`, else the recommended one).
         shield: Option<String>,
+        /// The shield bound and where it came from.
+        bound: ShieldBound,
     },
     /// Expression dynamics.
     Expressions {
@@ -314,10 +323,10 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
     let spec = r.spec;
     let compiled = match compile::build(spec, opts)? {
         Compilation::Sealed(c) => c,
-        Compilation::NoShield { .. } => {
-            // Nothing safe to ship: the classes row already failed (no shield meets the bound),
-            // and this row fails too, so the run's verdict is violated, as `compile` exits 1.
-            r.row("compile", false, "no shield meets the bound, so there is no safe artifact to ship".into());
+        Compilation::NoShield { reason, .. } => {
+            // Nothing safe to ship: this row fails, so the run's verdict is violated, as
+            // `compile` exits 1.
+            r.row("compile", false, format!("{reason}, so there is no safe artifact to ship"));
             return Ok((None, None));
         }
     };
@@ -329,7 +338,14 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
     let rt = gate::load_artifact(name, &compiled.text)?;
     // Expression dynamics are cheap to judge: the gate also searches for counterexamples.
     let falsify = if matches!(spec.model.dynamics, Dynamics::Scene(_)) || spec.is_discrete() { 0 } else { gate::DEFAULT_FALSIFY };
-    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, observations: opts.observations_data.clone(), ..Settings::default() };
+    let settings = Settings {
+        epsilon: 1e-6,
+        heldout_grid,
+        falsify,
+        observations: opts.observations_data.clone(),
+        bound: opts.bound,
+        ..Settings::default()
+    };
     let outcomes = gate::check(&settings, spec, name, &rt)?;
     let verdict = gate::verdict(&outcomes);
     let list: Vec<String> = outcomes.iter().map(|o| format!("{} {}", o.name, o.status())).collect();
@@ -343,7 +359,7 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let spec = r.spec;
     r.progress("building the explicit MDP");
     let opts = SolveOptions::default();
-    let a = Analysis::new(spec, None, &opts)?;
+    let a = Analysis::new(spec, r.opts.bound, &opts)?;
     let m = &a.mdp;
     r.row("build", true, format!("{} states, {} choices, {} transitions", m.num_states(), m.num_choices(), m.num_transitions()));
     r.progress("model checking the properties");
@@ -353,21 +369,23 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             Some(q) => crate::text::quantity(q, 6),
             None => p.note.clone().unwrap_or_default(),
         };
-        r.row("verify", p.holds == Some(true), format!("{}: {} = {val}", p.name, p.formula));
+        r.row("verify", p.holds == Some(true), format!("{}: {} = {val} ({})", p.name, p.formula, System::Open.as_str()));
     }
     r.progress("deriving safety classes and shields");
     let best = a.recommended();
+    let bound = a.shield_bound();
     let counts = ClassCounts { unsafe_: a.count(Class::Unsafe), critical: a.count(Class::Critical), safe: a.count(Class::Safe) };
     r.row(
         "classes",
         best.is_some(),
         format!(
-            "{} unsafe, {} critical, {} safe (δ = {}); shield for Pmax(F unsafe) <= {}: {}",
+            "{} unsafe, {} critical, {} safe (δ = {}); shield `{}` for Pmax(F unsafe) <= {}: {}",
             counts.unsafe_,
             counts.critical,
             counts.safe,
             spec.model.delta,
-            a.bound,
+            crate::shield::kind_name(a.kind),
+            bound.describe(),
             best.map_or("none meets the bound".to_string(), |s| format!(
                 "`{}` (worst Pmax(F unsafe) ≤ {:.6}, {} of {} choices allowed)",
                 s.name,
@@ -377,10 +395,38 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             ))
         ),
     );
+    let deployed_props = crate::shield::deployed_properties(spec, m)?;
+    let deployed = if deployed_props.is_empty() {
+        None
+    } else {
+        let (system, properties) = match best {
+            Some(b) => {
+                let (d, system) = crate::shield::deployed_model(spec, m, &b.allowed, None)?;
+                (system, crate::shield::check_deployed(spec, &d, &deployed_props, &opts))
+            }
+            None => (System::UnderShield, crate::shield::unjudged(&deployed_props, spec, &bound)),
+        };
+        for p in &properties {
+            let val = match &p.quantity {
+                Some(q) => crate::text::quantity(q, 6),
+                None => p.note.clone().unwrap_or_default(),
+            };
+            let shield = best.map_or("none".to_string(), |s| format!("`{}`", s.name));
+            r.row("verify", p.holds == Some(true), format!("{}: {} = {val} ({} {shield})", p.name, p.formula, system.as_str()));
+        }
+        Some(DeployedReport {
+            system,
+            shield: best.map(|s| s.name.clone()),
+            kind: crate::shield::kind_name(a.kind),
+            bound,
+            required: crate::shield::required_names(spec),
+            properties,
+        })
+    };
     let shield = best.map(|s| s.name.clone());
     let (states, choices, transitions) = (m.num_states(), m.num_choices(), m.num_transitions());
-    let (gate, _) = gate_stage(r, &Options { cells: 256, ..Options::default() }, None)?;
-    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, classes: counts, shield })
+    let (gate, _) = gate_stage(r, &Options { cells: 256, bound: r.opts.bound, ..Options::default() }, None)?;
+    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound })
 }
 
 fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {

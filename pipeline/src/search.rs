@@ -19,7 +19,7 @@ use safespec_search::analytic::{self, RunReport, RunSettings};
 use safespec_search::sampled::{self, SampledReport};
 use safespec_search::tabular::{self, TabularReport, TabularSettings};
 use safespec_search::StateActions;
-use safespec_verifier::classes::{classify, recommended, unsafe_and_goal, unsafe_bound};
+use safespec_verifier::classes::{classify, recommended, unsafe_and_goal};
 use safespec_verifier::policy::{check_induced, PolicyReport};
 use safespec_verifier::solve::{Quantity, SolveOptions};
 use serde::Serialize;
@@ -261,6 +261,8 @@ pub struct TabularSearchReport {
     pub objective: &'static str,
     /// The bound on Pmax(F unsafe).
     pub bound: f64,
+    /// Where the bound came from (`shield block`, `verify property`, `delta fallback`).
+    pub bound_source: crate::shield::BoundSource,
     /// The shield the start table lies in.
     pub shield: String,
     /// Every step.
@@ -517,11 +519,12 @@ fn tabular_search(spec: &Spec, opts: &SearchOptions) -> Result<TabularSearch> {
     let Some(goal) = goal else {
         return Err(fail("a tabular search maximises P(!unsafe U goal): declare a `goal` predicate".into()));
     };
-    let bound = unsafe_bound(&props, &unsafe_set).unwrap_or(model.delta);
+    let shield_bound = crate::shield::bound_of(spec, &props, &unsafe_set, None);
+    let bound = shield_bound.value;
     let solve = SolveOptions::default();
     let classes = classify(&m, &unsafe_set, Some(&goal), model.delta, bound, &solve);
     let Some(shield) = recommended(&classes) else {
-        return Err(fail(format!("no shield meets Pmax(F unsafe) <= {bound}: no safe start table")));
+        return Err(fail(format!("no shield meets Pmax(F unsafe) <= {}: no safe start table", shield_bound.describe())));
     };
     // Start: in each state the shield's first allowed choice (any table inside the shield
     // meets the bound), else the state's first choice.
@@ -566,6 +569,7 @@ fn tabular_search(spec: &Spec, opts: &SearchOptions) -> Result<TabularSearch> {
         policy: "tabular",
         objective: "P(!unsafe U goal) from the initial states",
         bound,
+        bound_source: shield_bound.source,
         shield: shield.name.clone(),
         iterations: steps,
         final_table: TabularFinal { objective: raw.objective, pmax_unsafe: fin.pmax_unsafe, holds: fin.holds, table },

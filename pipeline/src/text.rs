@@ -9,6 +9,7 @@ use crate::names::{box_text, named_text};
 use crate::train::TrainReport;
 use crate::Spec;
 use safespec_learn::algorithm::LoopReport;
+use safespec_verifier::check::PropertyResult;
 use safespec_verifier::solve::{Quantity, Status};
 use std::fmt::Write as _;
 
@@ -34,18 +35,14 @@ pub fn verify(r: &VerifyReport) -> String {
         r.transitions,
         if r.deadlocks > 0 { format!(" ({} deadlock states given self-loops)", r.deadlocks) } else { String::new() }
     );
-    for p in &r.properties {
-        let verdict = match p.holds {
-            Some(true) => "holds",
-            Some(false) => "VIOLATED",
-            None => "unknown",
-        };
-        let val = match &p.quantity {
-            Some(q) => quantity(q, 9),
-            None => p.note.clone().unwrap_or_default(),
-        };
-        let exact = p.exact.as_ref().map_or(String::new(), |q| format!(" = {q} exactly"));
-        out.push_str(&format!("  {:<24} {:<9} {}  {}{exact}\n", p.name, verdict, p.formula, val));
+    if !r.properties.is_empty() {
+        out.push_str(&format!("{}:\n", r.system.as_str()));
+    }
+    property_rows(&mut out, &r.properties);
+    if let Some(d) = &r.deployed {
+        let shield = d.shield.as_ref().map_or("no shield meets the bound".to_string(), |s| format!("shield `{s}`"));
+        out.push_str(&format!("{} ({shield}, kind {}, bound {}):\n", d.system.as_str(), d.kind, d.bound.describe()));
+        property_rows(&mut out, &d.properties);
     }
     if let Some(pr) = &r.policy {
         let verdict = match pr.holds {
@@ -57,7 +54,7 @@ pub fn verify(r: &VerifyReport) -> String {
             "  {:<24} {:<9} Pmax(F unsafe) <= {} under the policy  {} ({} states left open)\n",
             "policy",
             verdict,
-            pr.bound,
+            r.policy_bound.map_or_else(|| pr.bound.to_string(), |b| b.describe()),
             quantity(&pr.pmax_unsafe, 9),
             pr.open_states
         ));
@@ -78,9 +75,34 @@ pub fn verify(r: &VerifyReport) -> String {
     out
 }
 
+/// One line per property: name, verdict, formula, value.
+fn property_rows(out: &mut String, props: &[PropertyResult]) {
+    for p in props {
+        let verdict = match p.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        };
+        let val = match &p.quantity {
+            Some(q) => quantity(q, 9),
+            None => p.note.clone().unwrap_or_default(),
+        };
+        let exact = p.exact.as_ref().map_or(String::new(), |q| format!(" = {q} exactly"));
+        out.push_str(&format!("  {:<24} {:<9} {}  {}{exact}\n", p.name, verdict, p.formula, val));
+    }
+}
+
 /// The `classes SPEC` report as a table.
 pub fn classes(r: &ClassesReport) -> String {
-    let mut out = format!("spec {}: {} states, delta {}, bound {}\n", r.spec, r.states, r.delta, r.bound);
+    let mut out = format!(
+        "spec {}: {} states, delta {}, bound {} ({}), shield kind {}\n",
+        r.spec,
+        r.states,
+        r.delta,
+        r.bound,
+        r.bound_source.as_str(),
+        r.shield_kind
+    );
     for (k, v) in &r.summary {
         out.push_str(&format!("  {k:<9} {v}\n"));
     }
@@ -100,8 +122,11 @@ pub fn classes(r: &ClassesReport) -> String {
             s.meets_bound
         ));
     }
-    if let Some(n) = &r.recommended_shield {
-        out.push_str(&format!("recommended: {n}\n"));
+    match (&r.recommended_shield, r.shield_kind) {
+        (Some(n), "recommended") => out.push_str(&format!("recommended: {n}\n")),
+        (Some(n), kind) => out.push_str(&format!("chosen (shield kind {kind}): {n}\n")),
+        (None, "recommended") => {}
+        (None, kind) => out.push_str(&format!("chosen: none (no shield of kind {kind} meets the bound)\n")),
     }
     out
 }
@@ -145,7 +170,8 @@ pub fn gate(spec: &Spec, r: &GateReport) -> String {
             Some(false) => "VIOLATED",
             None => "UNKNOWN",
         };
-        s.push_str(&format!("  {:<24} {:<9} {} {}\n", o.name, status, figures(o).join(" "), o.note));
+        let system = o.system.map_or(String::new(), |x| format!("[{}] ", x.as_str()));
+        s.push_str(&format!("  {:<24} {:<9} {system}{} {}\n", o.name, status, figures(o).join(" "), o.note));
         if let Some(c) = &o.counterexample {
             let c = serde_json::to_value(c).unwrap_or_default();
             s.push_str(&format!("    counterexample: {c}\n"));

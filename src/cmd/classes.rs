@@ -31,8 +31,10 @@ pub struct Args {
     /// several times in the dynamics; about twice the time).
     #[arg(long)]
     pub mean_value: bool,
-    /// Required worst-case `Pmax(F unsafe)` at the initial state for the shields. Default: the
-    /// bound of the spec's first `P…(F unsafe) <= b` property, else δ. A probability in [0, 1].
+    /// Required worst-case `Pmax(F unsafe)` at the initial state for the shields, overriding
+    /// the spec's: its `shield { bound: … }`, else the bound of its first `Pmax(F unsafe) <= b`
+    /// property, else δ. The report names the bound used and where it came from. A
+    /// probability in [0, 1].
     #[arg(long, value_parser = super::args::probability())]
     pub bound: Option<f64>,
     /// Output format.

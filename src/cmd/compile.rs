@@ -37,6 +37,11 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = safespec_pipeline::limits::DEFAULT_MAX_TABLE_CELLS,
           value_parser = super::args::count::<usize>(1, u64::MAX, "cells"))]
     pub max_cells: usize,
+    /// Discrete specs: the shield's bound on the worst-case `Pmax(F unsafe)`, overriding the
+    /// spec's (its `shield { bound: … }`, else its `Pmax(F unsafe) <= b`, else δ). The summary
+    /// names the bound used and where it came from. A probability in [0, 1].
+    #[arg(long, value_parser = super::args::probability())]
+    pub bound: Option<f64>,
     /// Write the artifact here (atomically); without it the artifact goes to stdout.
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: Option<String>,
@@ -61,6 +66,9 @@ struct Summary<'a> {
     content_sha256: &'a str,
     spec: &'a str,
     summary: &'a str,
+    /// Discrete specs: the shield bound and where it came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bound: Option<safespec_pipeline::shield::ShieldBound>,
 }
 
 fn go(args: &Args) -> Result<u8, Failure> {
@@ -89,21 +97,22 @@ fn go(args: &Args) -> Result<u8, Failure> {
         theta: None,
         cells: args.cells,
         max_cells: args.max_cells,
+        bound: args.bound,
     };
-    let (art, text, summary) = match build(&spec, &opts)? {
+    let (art, text, summary, bound) = match build(&spec, &opts)? {
         Compilation::Sealed(c) => {
             let c = *c;
-            (c.artifact, c.text, c.summary)
+            (c.artifact, c.text, c.summary, c.bound)
         }
-        Compilation::NoShield { bound } => {
-            io::stderr(&format!("error: {}: no shield meets Pmax(F unsafe) <= {bound}; nothing safe to compile\n", args.spec));
+        Compilation::NoShield { reason, .. } => {
+            io::stderr(&format!("error: {}: {reason}; nothing safe to compile\n", args.spec));
             return Ok(exit::VIOLATED);
         }
     };
     match &args.out {
         Some(out) => {
             safespec_pipeline::io::write_atomic(Path::new(out), text.as_bytes())?;
-            let doc = Summary { artifact: out, content_sha256: &art.content_sha256, spec: &art.spec.name, summary: &summary };
+            let doc = Summary { artifact: out, content_sha256: &art.content_sha256, spec: &art.spec.name, summary: &summary, bound };
             match args.format {
                 Format::Json => io::stdout(&cautious::to_json(&doc)),
                 Format::Text | Format::Junit | Format::Csv => {

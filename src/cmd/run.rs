@@ -42,6 +42,11 @@ pub struct Args {
     /// most 10^6 points over all state and action axes).
     #[arg(long, default_value_t = 12, value_parser = super::args::count::<u32>(2, L::MAX_GRID_PER_AXIS, "held-out points per axis"))]
     pub gate_grid: u32,
+    /// Discrete specs: the shield's bound on the worst-case `Pmax(F unsafe)`, overriding the
+    /// spec's (its `shield { bound: … }`, else its `Pmax(F unsafe) <= b`, else δ); the
+    /// artifact gate holds the shield to the same bound. A probability in [0, 1].
+    #[arg(long, value_parser = super::args::probability())]
+    pub bound: Option<f64>,
     /// Output format.
     #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
@@ -75,6 +80,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         real: args.real.clone(),
         learn_iterations: args.learn_iterations,
         gate_grid: args.gate_grid,
+        bound: args.bound,
     };
     let out = pipeline::run(&spec, &opts, &mut progress).map_err(|e| Failure::from(e.context(&args.spec)))?;
     if let Some(dir) = &args.out {

@@ -74,6 +74,7 @@ fn go(args: &Options, path: &str, spec: &Spec) -> Result<u8, Failure> {
         epsilon: args.epsilon,
         falsify: args.falsify,
         observations,
+        bound: None,
     };
     let report = gate::gate(spec, path, text, &settings)?;
     match args.format {

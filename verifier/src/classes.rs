@@ -76,8 +76,10 @@ pub struct Classification {
     pub unshielded: ShieldReport,
 }
 
+/// A shield's report: the worst-case `Pmax(F unsafe)` and best reach-avoid value over the
+/// policies it allows (`allowed`: one flag per choice), and whether it meets `bound`.
 #[expect(clippy::too_many_arguments, reason = "one call site family; a struct would only rename the list")]
-fn evaluate(
+pub fn evaluate(
     mdp: &Mdp,
     name: &str,
     rule: String,

@@ -9,7 +9,7 @@ use super::{Checker, Ctx, Lazy, PredKind, DEFAULT_DELTA, DEFAULT_GRID};
 use crate::ast::{self, ItemKind, Span};
 use crate::diagnostics::{Code, Diagnostic};
 use crate::model::*;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 impl<'a> Checker<'a> {
     /// Pass 2: check every item in source order, then the whole-model rules, and assemble the model.
@@ -43,6 +43,8 @@ impl<'a> Checker<'a> {
         let mut starts = Vec::new();
         let mut init_ast: Option<&ast::Expr> = None;
         let mut properties: Vec<ast::Property> = Vec::new();
+        let mut deployed: Vec<&ast::Property> = Vec::new();
+        let mut shield_head = None;
         let mut has_scene = false;
 
         for item in &spec.items {
@@ -56,6 +58,7 @@ impl<'a> Checker<'a> {
                 ItemKind::Policy { .. } => Some("policy"),
                 ItemKind::Objective { .. } => Some("objective"),
                 ItemKind::Init { .. } => Some("init"),
+                ItemKind::Shield { .. } => Some("shield"),
                 _ => None,
             };
             if let Some(block) = block_name {
@@ -127,6 +130,11 @@ impl<'a> Checker<'a> {
                     }
                 }
                 ItemKind::Verify { properties: ps } => properties.extend(ps.iter().cloned()),
+                ItemKind::VerifyUnderShield { properties: ps } => {
+                    let ok = self.deployed_head(ps, item.span);
+                    deployed.extend(ok);
+                }
+                ItemKind::Shield { items } => shield_head = self.shield_head(items, item.span),
                 ItemKind::Init { pred } => {
                     init_ast = Some(pred);
                 }
@@ -230,7 +238,17 @@ impl<'a> Checker<'a> {
             }
         }
 
-        let properties = self.properties(&properties, &rewards);
+        let mut names = HashMap::new();
+        let properties = self.properties_named(&properties, &rewards, &mut names, 0);
+        let deployed_ast: Vec<ast::Property> = deployed.into_iter().cloned().collect();
+        let first = properties.len();
+        let deployed_properties = self.properties_named(&deployed_ast, &rewards, &mut names, first);
+        let shield = shield_head.map(|h| {
+            let require_ast: Vec<ast::Property> = h.require.into_iter().cloned().collect();
+            let first = properties.len() + deployed_properties.len();
+            let require = self.properties_named(&require_ast, &rewards, &mut names, first);
+            Shield { bound: h.bound, kind: h.kind, require, span: h.span }
+        });
         let init_pred = init_ast.and_then(|e| {
             let checked = self.expr(e, Ctx::new("an initial-state predicate").state())?;
             self.expect_ty(&checked, Type::Bool, "an initial-state predicate").then_some(checked)
@@ -267,6 +285,8 @@ impl<'a> Checker<'a> {
             starts,
             init_pred,
             properties,
+            shield,
+            deployed_properties,
         })
     }
 }

@@ -20,6 +20,7 @@ mod policy;
 mod properties;
 mod rewards;
 mod settings;
+mod shield;
 
 use crate::ast::{self, Ident, Span};
 use crate::diagnostics::{Code, Diagnostic};

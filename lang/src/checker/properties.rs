@@ -10,11 +10,19 @@ use std::collections::HashMap;
 
 impl<'a> Checker<'a> {
     /// Every property of the `verify` blocks, named (`property_N` when unnamed) and checked against the model kind.
-    pub(super) fn properties(&mut self, props: &[ast::Property], rewards: &[Reward]) -> Vec<Property> {
+    /// `names` is the name space shared by the open properties, `verify under shield` and a
+    /// shield's `require`; unnamed properties are numbered from `first + 1` on.
+    pub(super) fn properties_named(
+        &mut self,
+        props: &[ast::Property],
+        rewards: &[Reward],
+        names: &mut HashMap<String, Span>,
+        first: usize,
+    ) -> Vec<Property> {
         let mut out = Vec::new();
-        let mut names: HashMap<String, Span> = HashMap::new();
         let ctx = Ctx::new("a property").state().atoms();
         for (n, p) in props.iter().enumerate() {
+            let n = n + first;
             let name = match &p.name {
                 Some(id) => {
                     if let Some(prev) = names.get(&id.name) {

@@ -15,7 +15,7 @@ const EXPR_START: [&str; 8] = ["-", "!", "(", "if", "true", "false", "unsafe", "
 const OPERATORS: [&str; 14] = ["=>", "|", "&", "==", "!=", "<=", ">=", "<", ">", "+", "-", "*", "/", "^"];
 
 /// Declaration keywords that start a top-level item.
-const DECLS: [&str; 21] = [
+const DECLS: [&str; 22] = [
     "const",
     "formula",
     "state",
@@ -37,6 +37,7 @@ const DECLS: [&str; 21] = [
     "start",
     "init",
     "verify",
+    "shield",
 ];
 
 /// Reserved words (the grammar's `keyword` rule): never names.
@@ -438,6 +439,13 @@ pub(super) fn syntax_error(src: &str, e: &Error<Rule>) -> Diagnostic {
         return one(
             format!("syntax error: expected a command, found {found_desc}"),
             format!("a command starts with its action in brackets: `[{found}] guard -> (x' = e)`"),
+        );
+    }
+    if expected.has(":") && matches!(prev_word.as_str(), "bound" | "kind") {
+        // `bound 0.1` in a shield block.
+        return one(
+            format!("syntax error: expected `:` after `{prev_word}`"),
+            format!("shield entries are written `{prev_word}: …`, e.g. `bound: 0.05` or `kind: most_permissive`"),
         );
     }
     if expected.has(":") && found == "1" || expected.has(":") && found.chars().next().is_some_and(|c| c.is_ascii_digit()) {
