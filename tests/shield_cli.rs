@@ -237,3 +237,126 @@ fn a_requirement_that_fails_under_the_shield_ships_nothing() {
     assert!(!std::path::Path::new(&art).exists(), "nothing written");
     let _ = std::fs::remove_file(&spec);
 }
+
+/// A spec whose shield allows both actions everywhere (neither is risky): a policy inside the
+/// shield decides whether the deployed robot ever arrives.
+const PATIENT: &str = "spec patient
+state s: int in [0, 2] init 0
+action go, wait
+delta 0.01
+transitions {
+  [go] s == 0 -> 0.9: (s' = 1) + 0.1: true
+  [wait] s == 0 -> true
+  [] s > 0 -> true
+}
+unsafe s == 2
+goal s == 1
+shield {
+  bound: 0.05
+}
+verify under shield {
+  arrives: Pmin(F goal) >= 0.99
+}
+";
+
+fn policy_artifact(name: &str, policy: &str) -> (String, String, safespec::runtime::artifact::Artifact) {
+    let spec = temp(&format!("{name}.safe"), PATIENT);
+    let table = temp(&format!("{name}.policy.json"), policy);
+    let art = temp(&format!("{name}.json"), "");
+    let (code, _, err) = safespec(&["compile", &spec, "--policy", &table, "-o", &art]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("policy") && err.contains("under shield + policy"), "{err}");
+    let a = safespec::runtime::artifact::Artifact::from_json(&std::fs::read_to_string(&art).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&table);
+    (spec, art, a)
+}
+
+#[test]
+fn a_policy_travels_in_the_artifact_and_the_gate_judges_shield_plus_policy() {
+    use safespec::runtime::artifact::Safety;
+    let (spec, art, a) = policy_artifact("go", r#"[{"state": {"s": 0}, "action": "go"}]"#);
+    let Safety::Shield(shield) = &a.safety else { panic!("a discrete artifact has a shield") };
+    let p = shield.policy.as_ref().unwrap();
+    assert_eq!(p.rows.len(), 1);
+    assert_eq!(shield.actions[p.rows[0].actions[0] as usize], "go");
+    // The robot samples it from its own seed.
+    let rt = safespec::runtime::query::Runtime::from_json(&std::fs::read_to_string(&art).unwrap()).unwrap();
+    let mut rng = safespec::runtime::query::PolicyRng::new(3);
+    assert_eq!(rt.policy_action(&[0.0], &mut rng).unwrap(), Some(0));
+    let (code, out, err) = safespec(&["verify", &spec, "--artifact", &art, "--format", "json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let arrives = by_name(&v["properties"], "arrives");
+    assert_eq!(arrives["system"], "under shield + policy");
+    assert_eq!(arrives["holds"], true, "go until it arrives: probability 1");
+    assert_eq!(by_name(&v["properties"], "artifact_policy")["holds"], true);
+
+    // Without the policy the same property is judged under the shield alone, where waiting
+    // forever is allowed: it fails.
+    let bare = temp("bare.json", "");
+    let (code, _, _) = safespec(&["compile", &spec, "-o", &bare]);
+    assert_eq!(code, 0);
+    let (code, out, _) = safespec(&["verify", &spec, "--artifact", &bare, "--format", "json"]);
+    assert_eq!(code, 1);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(by_name(&v["properties"], "arrives")["system"], "under shield");
+    assert_eq!(by_name(&v["properties"], "arrives")["holds"], false);
+    for f in [spec, art, bare] {
+        let _ = std::fs::remove_file(f);
+    }
+}
+
+/// Re-seal an edited artifact as an attacker can (the content hash is public).
+fn reseal_raw(mut a: safespec::runtime::artifact::Artifact, name: &str) -> String {
+    a.content_sha256 = a.compute_hash().unwrap();
+    let mut text = serde_json::to_string_pretty(&a).unwrap();
+    text.push('\n');
+    temp(name, &text)
+}
+
+#[test]
+fn a_tampered_policy_is_refused_or_fails_the_gate() {
+    use safespec::runtime::artifact::Safety;
+    let (spec, art, a) = policy_artifact("tamper", r#"[{"state": {"s": 0}, "action": "go"}]"#);
+    let policy_of = |a: &mut safespec::runtime::artifact::Artifact| {
+        let Safety::Shield(shield) = &mut a.safety else { panic!() };
+        shield.policy.as_mut().unwrap().rows.remove(0)
+    };
+    // Waiting instead of going: inside the shield, so it loads, but the deployed robot never
+    // arrives and the gate says so (exit 1).
+    let mut waits = a.clone();
+    let mut row = policy_of(&mut waits);
+    row.actions = vec![1];
+    let Safety::Shield(shield) = &mut waits.safety else { panic!() };
+    shield.policy.as_mut().unwrap().rows.push(row.clone());
+    let path = reseal_raw(waits, "waits.json");
+    let (code, out, err) = safespec(&["verify", &spec, "--artifact", &path, "--format", "json"]);
+    assert_eq!(code, 1, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(by_name(&v["properties"], "arrives")["holds"], false);
+    // An action the shield blocks there (the goal state allows only its unlabelled loop), a
+    // broken distribution, a state the model never reaches: refused on load, exit 2.
+    let mut attacks = Vec::new();
+    let mut blocked = a.clone();
+    let mut r = policy_of(&mut blocked);
+    r.state = vec![1];
+    let Safety::Shield(shield) = &mut blocked.safety else { panic!() };
+    shield.policy.as_mut().unwrap().rows.push(r);
+    attacks.push((blocked, "blocked"));
+    let mut broken = a.clone();
+    let mut r = policy_of(&mut broken);
+    r.probabilities = vec![0.5];
+    let Safety::Shield(shield) = &mut broken.safety else { panic!() };
+    shield.policy.as_mut().unwrap().rows.push(r);
+    attacks.push((broken, "broken"));
+    for (attack, name) in attacks {
+        let path = reseal_raw(attack, &format!("{name}.json"));
+        let (code, _, err) = safespec(&["verify", &spec, "--artifact", &path]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(err.contains("safespec::A0007") || err.contains("safespec::E0515"), "{name}: {err}");
+        let _ = std::fs::remove_file(&path);
+    }
+    for f in [spec, art] {
+        let _ = std::fs::remove_file(f);
+    }
+}

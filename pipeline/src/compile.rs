@@ -12,8 +12,9 @@ use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::artifact::{self as build, TableSettings};
 use safespec_lang::model::{Model, ModelKind, Policy as PolicyDecl};
-use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, Provenance, Safety};
+use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, PolicyRow, Provenance, Safety, TablePolicy};
 use safespec_runtime::svm::{Svm, SvmFile};
+use safespec_verifier::policy::{Choice, PolicyTable};
 use safespec_verifier::solve::SolveOptions;
 use serde_json::Value;
 
@@ -86,7 +87,7 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
             if opts.classifier.is_some() || opts.observations.is_some() || opts.observations_data.is_some() {
                 return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
             }
-            match discrete(spec, opts.bound)? {
+            match discrete(spec, opts.bound, opts.policy_file.as_deref(), &mut data)? {
                 Ok((art, summary, b)) => {
                     shield_bound = Some(b);
                     (art, summary)
@@ -97,7 +98,10 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
         ModelKind::Continuous => continuous(file, model, opts, &mut data)?,
     };
     art.spec = build::spec_ref(model, src);
-    art.policy = policy(file, model, opts, &mut data)?;
+    // A discrete spec's policy (a table) travels inside its shield; θ is for continuous specs.
+    if model.kind == ModelKind::Continuous {
+        art.policy = policy(file, model, opts, &mut data)?;
+    }
     art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
     let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
     Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary, bound: shield_bound })))
@@ -189,7 +193,7 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
 /// or the shield fails one of the shield block's `require` properties.
 type Discrete = std::result::Result<(Artifact, String, ShieldBound), (ShieldBound, String)>;
 
-fn discrete(spec: &Spec, bound: Option<f64>) -> Result<Discrete> {
+fn discrete(spec: &Spec, bound: Option<f64>, policy_file: Option<&str>, data: &mut Vec<DataRef>) -> Result<Discrete> {
     let opts = SolveOptions::default();
     let a = Analysis::new(spec, bound, &opts)?;
     let b = a.shield_bound();
@@ -219,17 +223,67 @@ fn discrete(spec: &Spec, bound: Option<f64>) -> Result<Discrete> {
             }
         }
     }
-    let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, b.value, best.worst_pmax_unsafe.upper);
-    let summary = format!(
+    let mut shield = build::shield_table(&a.mdp, &best.allowed, &best.name, b.value, best.worst_pmax_unsafe.upper);
+    let mut summary = format!(
         "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {:.6} ≤ bound {})",
         shield.name,
         shield.states.len(),
         shield.worst_pmax_unsafe,
         b.describe()
     );
+    if let Some(path) = policy_file {
+        let (r, text) = file_ref("policy", path)?;
+        data.push(r);
+        let (table, _) = safespec_verifier::policy::parse(&text, &a.mdp).map_err(|e| Error::input(format!("{path}: {e}")))?;
+        // Allowed by the shield (else E0600), and the chain shield + policy induces meets the bound.
+        let (induced, _) = crate::shield::deployed_model(spec, &a.mdp, &best.allowed, Some((path, &table)))?;
+        let rep = safespec_verifier::policy::check_induced(&induced, 0, &a.unsafe_set, b.value, &opts);
+        if rep.holds != Some(true) {
+            return Ok(Err((
+                b,
+                format!(
+                    "the policy {path} under the shield `{}` does not provably meet Pmax(F unsafe) <= {} (worst case {})",
+                    best.name,
+                    b.describe(),
+                    crate::text::quantity(&rep.pmax_unsafe, 6)
+                ),
+            )));
+        }
+        let p = table_policy(&a.mdp, &table, &shield.actions);
+        summary.push_str(&format!(
+            "; policy {path} on {} states (under shield + policy: Pmax(F unsafe) ≤ {:.6})",
+            p.rows.len(),
+            rep.pmax_unsafe.upper
+        ));
+        shield.policy = Some(p);
+    }
     let mut vars = build::variables(&spec.model);
     vars.actions.clear();
     Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary, b)))
+}
+
+/// A verifier policy table as the artifact's [`TablePolicy`]: per decided state its values,
+/// the action indices into `labels` (sorted) and their probabilities.
+fn table_policy(m: &safespec_compiler::mdp::Mdp, table: &PolicyTable, labels: &[String]) -> TablePolicy {
+    let index = |a: &str| labels.iter().position(|l| l == a).and_then(|i| u32::try_from(i).ok());
+    let mut rows: Vec<PolicyRow> = table
+        .entries
+        .iter()
+        .map(|(s, choice)| {
+            let mut weights: Vec<(u32, f64)> = match choice {
+                Choice::Action(a) => index(a).map(|i| (i, 1.0)).into_iter().collect(),
+                Choice::Dist(d) => d.iter().filter(|(_, w)| *w > 0.0).filter_map(|(a, w)| index(a).map(|i| (i, *w))).collect(),
+            };
+            weights.sort_by_key(|(i, _)| *i);
+            PolicyRow {
+                state: m.values(*s),
+                actions: weights.iter().map(|(i, _)| *i).collect(),
+                probabilities: weights.iter().map(|(_, w)| *w).collect(),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| a.state.cmp(&b.state));
+    TablePolicy { rows }
 }
 
 /// The policy parameters: from `--policy` (every θ named, nothing else) or the spec's initial θ.

@@ -446,19 +446,41 @@ fn discrete(settings: &Settings, spec: &Spec, path: &str, art: &Artifact) -> Res
     // The bound comes from the spec (its shield block, else its `Pmax(F unsafe) <= b`, else δ)
     // or the caller, never from the artifact, whose recorded bound an editor could raise.
     let bound = crate::shield::bound_of(spec, &props, &unsafe_set, settings.bound);
-    // Properties of the deployed robot: on the model the artifact's shield leaves.
+    // The policy the artifact carries, if any: on the chain shield + policy induce.
+    let with_policy = match &shield.policy {
+        Some(p) => Some(shield::policy_table(path, &m, shield, p)?),
+        None => None,
+    };
+    let induced =
+        match &with_policy {
+            Some(t) => Some(safespec_verifier::policy::induce(&restricted, t).map_err(|e| Error::ArtifactMismatch {
+                path: path.into(),
+                what: format!("the artifact's policy leaves its shield: {e}"),
+            })?),
+            None => None,
+        };
+    // Properties of the deployed robot: the shield's requirements under the shield, the other
+    // deployed properties on the deployed system (with the policy when the artifact has one).
     let deployed = crate::shield::deployed_properties(spec, &m)?;
     let required = crate::shield::required_names(spec);
-    for r in crate::shield::check_deployed(spec, &restricted, &deployed, &opts) {
-        let is_required = required.contains(&r.name);
-        let mut o = probability(r, System::UnderShield);
-        let what = if is_required { "a requirement of the shield block" } else { "verify under shield" };
-        o.note = format!(
-            "{what}, judged under the artifact's shield `{}`{}",
-            shield.name,
-            if o.note.is_empty() { String::new() } else { format!("; {}", o.note) }
-        );
-        out.push(o);
+    let (deployed_model, deployed_system) = match &induced {
+        Some((d, _)) => (d, System::UnderShieldPolicy),
+        None => (&restricted, System::UnderShield),
+    };
+    for p in &deployed {
+        let is_required = required.contains(&p.name);
+        let (on, system) = if is_required { (&restricted, System::UnderShield) } else { (deployed_model, deployed_system) };
+        for r in crate::shield::check_deployed(spec, on, std::slice::from_ref(p), &opts) {
+            let mut o = probability(r, system);
+            let what = if is_required { "a requirement of the shield block" } else { "verify under shield" };
+            let with = if system == System::UnderShieldPolicy { " and policy" } else { "" };
+            o.note = format!(
+                "{what}, judged under the artifact's shield `{}`{with}{}",
+                shield.name,
+                if o.note.is_empty() { String::new() } else { format!("; {}", o.note) }
+            );
+            out.push(o);
+        }
     }
     let rep = check_induced(&restricted, open, &unsafe_set, bound.value, &opts);
     let mut o = Outcome::new("artifact_shield", OutcomeKind::Shield);
@@ -474,6 +496,28 @@ fn discrete(settings: &Settings, spec: &Spec, path: &str, art: &Artifact) -> Res
         format!("worst case over every policy the artifact's shield allows ({open} states keep all actions), bound {}", bound.describe());
     o.system = Some(System::UnderShield);
     out.push(o);
+    if let Some((chain, left_open)) = &induced {
+        let rep = check_induced(chain, *left_open, &unsafe_set, bound.value, &opts);
+        let mut o = Outcome::new("artifact_policy", OutcomeKind::Shield);
+        o.holds = rep.holds;
+        o.figures = Figures::Shield {
+            shield: format!("{} + policy", shield.name),
+            bound: bound.value,
+            bound_source: bound.source,
+            pmax_unsafe: rep.pmax_unsafe,
+        };
+        o.counterexample = rep.counterexample.map(|path| Counterexample::Path {
+            path,
+            probability: rep.counterexample_probability,
+            replayed_probability: rep.replayed_probability,
+        });
+        o.note = format!(
+            "the chain the artifact's policy induces under its shield ({left_open} states left to the shield), bound {}",
+            bound.describe()
+        );
+        o.system = Some(System::UnderShieldPolicy);
+        out.push(o);
+    }
     Ok(out)
 }
 

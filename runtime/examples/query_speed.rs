@@ -75,6 +75,7 @@ fn shield() -> Option<Runtime> {
         worst_pmax_unsafe: 0.0,
         actions: vec!["n".into(), "e".into(), "s".into(), "w".into()],
         states,
+        policy: None,
     };
     artifact(vec![range("x", 0.0, 99.0), range("y", 0.0, 99.0)], Vec::new(), Safety::Shield(s))
 }

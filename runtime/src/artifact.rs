@@ -95,6 +95,33 @@ pub struct Shield {
     pub actions: Vec<String>,
     /// One row per reachable state, sorted by state.
     pub states: Vec<ShieldRow>,
+    /// The policy deployed with the shield (tabular or randomised), when one was compiled in
+    /// (`compile SPEC --policy FILE`); every action it may take is allowed by the shield.
+    /// Absent in artifacts without one (so older artifacts load unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<TablePolicy>,
+}
+
+/// A stationary policy over a discrete spec's states: per state, the actions it takes with
+/// their probabilities (one action with probability 1 for a deterministic policy). States
+/// without a row are left to the caller (any action the shield allows).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TablePolicy {
+    /// One row per state it decides, sorted by state.
+    pub rows: Vec<PolicyRow>,
+}
+
+/// One state's decision.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyRow {
+    /// Values of the state variables, in [`Variables::states`] order.
+    pub state: Vec<i64>,
+    /// Indices into [`Shield::actions`], sorted, each allowed by the shield's row of the state.
+    pub actions: Vec<u32>,
+    /// Probability of each action (positive, summing to 1 within 1e-9).
+    pub probabilities: Vec<f64>,
 }
 
 /// The safety function.
@@ -394,7 +421,10 @@ impl Artifact {
                 if !(s.bound.is_finite() && s.worst_pmax_unsafe.is_finite()) {
                     return bad("shield bound and worst case must be finite".into());
                 }
-                Ok(())
+                match &s.policy {
+                    Some(p) => validate_policy(s, p, n),
+                    None => Ok(()),
+                }
             }
         }
     }
@@ -422,6 +452,41 @@ impl Artifact {
         }
         Ok(())
     }
+}
+
+/// A shield's policy: rows sorted and unique, for states the shield has, taking only actions
+/// the shield allows there, with probabilities that form a distribution.
+fn validate_policy(s: &Shield, p: &TablePolicy, n: usize) -> Result<(), ArtifactError> {
+    let bad = |m: String| Err(ArtifactError::Invalid(m));
+    let mut prev: Option<&Vec<i64>> = None;
+    for row in &p.rows {
+        if row.state.len() != n {
+            return bad(format!("a policy row has {} state values, the spec {n} state variables", row.state.len()));
+        }
+        if prev.is_some_and(|q| q >= &row.state) {
+            return bad("policy rows must be sorted by state without duplicates".into());
+        }
+        prev = Some(&row.state);
+        let Ok(k) = s.states.binary_search_by(|r| r.state.cmp(&row.state)) else {
+            return bad(format!("the policy decides state {:?}, which the shield has no row for", row.state));
+        };
+        let allowed = s.states.get(k).map_or(&[][..], |r| r.allowed.as_slice());
+        if row.actions.is_empty()
+            || row.actions.len() != row.probabilities.len()
+            || !row.actions.windows(2).all(|w| matches!(w, [a, b] if a < b))
+        {
+            return bad(format!("the policy row of state {:?} needs sorted actions, one probability each", row.state));
+        }
+        if let Some(a) = row.actions.iter().find(|a| !allowed.contains(a)) {
+            let label = usize::try_from(*a).ok().and_then(|i| s.actions.get(i)).map_or("?", String::as_str);
+            return bad(format!("the policy takes `{label}` in state {:?}, which the shield does not allow", row.state));
+        }
+        let sum: f64 = row.probabilities.iter().sum();
+        if row.probabilities.iter().any(|q| !(q.is_finite() && *q > 0.0 && *q <= 1.0)) || (sum - 1.0).abs() > 1e-9 {
+            return bad(format!("the policy's probabilities in state {:?} are not a distribution", row.state));
+        }
+    }
+    Ok(())
 }
 
 fn first_difference(a: &str, b: &str) -> (usize, usize) {

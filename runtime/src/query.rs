@@ -60,6 +60,37 @@ const CLASSIFIER_GRID: usize = 1025;
 pub struct Runtime {
     artifact: Artifact,
     function: Function,
+    /// A discrete artifact's policy: per state, action indices and their cumulative probabilities.
+    policy: Option<HashMap<Vec<i64>, PolicyChoice>>,
+}
+
+/// One state's policy: action indices and their cumulative probabilities.
+type PolicyChoice = (Vec<usize>, Vec<f64>);
+
+/// The caller's random source for [`Runtime::policy_action`]: SplitMix64 from a seed, so the
+/// same seed gives the same sequence of actions on every platform.
+#[derive(Debug, Clone)]
+pub struct PolicyRng {
+    state: u64,
+}
+
+impl PolicyRng {
+    /// A source seeded with `seed`.
+    pub fn new(seed: u64) -> PolicyRng {
+        PolicyRng { state: seed }
+    }
+
+    /// The next uniform number in `[0, 1)` (53 random bits).
+    pub fn next_f64(&mut self) -> f64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        #[expect(clippy::cast_precision_loss, reason = "53 bits fit a double's mantissa exactly")]
+        let x = (z >> 11) as f64;
+        x / (1u64 << 53) as f64
+    }
 }
 
 impl Runtime {
@@ -90,7 +121,46 @@ impl Runtime {
                     .collect(),
             },
         };
-        Ok(Runtime { artifact, function })
+        let policy = match &artifact.safety {
+            Safety::Shield(Shield { policy: Some(p), .. }) => Some(
+                p.rows
+                    .iter()
+                    .map(|r| {
+                        let actions = r.actions.iter().filter_map(|a| usize::try_from(*a).ok()).collect();
+                        let cumulative = r
+                            .probabilities
+                            .iter()
+                            .scan(0.0, |acc, q| {
+                                *acc += q;
+                                Some(*acc)
+                            })
+                            .collect();
+                        (r.state.clone(), (actions, cumulative))
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        };
+        Ok(Runtime { artifact, function, policy })
+    }
+
+    /// The action the artifact's policy takes in `state` (an index into
+    /// [`Runtime::action_labels`]), drawn from `rng` when the policy randomises there;
+    /// `None` when the policy leaves the state open (any action of
+    /// [`Runtime::safe_actions`] may be taken). Every action it returns is allowed by the
+    /// shield (checked when the artifact was loaded). An artifact without a policy is
+    /// [`QueryError::Unsupported`].
+    pub fn policy_action(&self, state: &[f64], rng: &mut PolicyRng) -> Result<Option<usize>, QueryError> {
+        self.check_state(state)?;
+        let Some(policy) = &self.policy else {
+            return Err(QueryError::Unsupported("the artifact carries no policy (compile a discrete spec with `--policy FILE`)"));
+        };
+        let key: Option<Vec<i64>> = state.iter().map(|v| discrete_value(*v)).collect();
+        let Some((actions, cumulative)) = key.and_then(|k| policy.get(&k)) else { return Ok(None) };
+        let u = rng.next_f64();
+        // The first action whose cumulative probability exceeds u; rounding leaves the last.
+        let i = cumulative.iter().position(|c| u < *c).unwrap_or(actions.len().saturating_sub(1));
+        Ok(actions.get(i).copied())
     }
 
     /// The artifact.

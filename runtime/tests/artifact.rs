@@ -44,6 +44,7 @@ fn shield() -> (Artifact, String) {
             ShieldRow { state: vec![0, 1], allowed: vec![] },
             ShieldRow { state: vec![1, 0], allowed: vec![0] },
         ],
+        policy: None,
     };
     let mut a = base(
         Safety::Shield(s),
@@ -226,7 +227,14 @@ fn collect_fields(v: &serde_json::Value, path: String, out: &mut Vec<(String, St
 fn json_schema_matches_the_serialised_fields() {
     let schema: serde_json::Value = serde_json::from_str(include_str!("../artifact.schema.json")).unwrap();
     let defs = schema["$defs"].clone();
-    for (_, text) in [table(), shield()] {
+    let (mut with_policy, _) = shield();
+    if let Safety::Shield(s) = &mut with_policy.safety {
+        s.policy = Some(safespec_runtime::artifact::TablePolicy {
+            rows: vec![safespec_runtime::artifact::PolicyRow { state: vec![0, 0], actions: vec![1, 2], probabilities: vec![0.25, 0.75] }],
+        });
+    }
+    let policy_text = with_policy.seal().unwrap();
+    for text in [table().1, shield().1, policy_text] {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         check_object(&v, &schema, &defs, "");
     }
@@ -260,10 +268,19 @@ fn check_object(v: &serde_json::Value, s: &serde_json::Value, defs: &serde_json:
             keys.sort();
             want.sort();
             if s.get("additionalProperties") == Some(&serde_json::Value::Bool(false)) {
-                assert_eq!(keys, want, "{at}: fields differ from the schema");
-                let mut req: Vec<&str> = s["required"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
-                req.sort_unstable();
-                assert_eq!(req, want.iter().map(|k| k.as_str()).collect::<Vec<_>>(), "{at}: every field is required");
+                // Every field is in the schema; every schema field is required unless the
+                // schema says it is optional (an additive field older artifacts lack).
+                let req: Vec<&str> = s["required"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+                for k in &keys {
+                    assert!(want.contains(k), "{at}: field {k} is not in the schema");
+                }
+                for w in &want {
+                    let optional = props[w.as_str()]["description"].as_str().is_some_and(|d| d.starts_with("Optional"));
+                    assert_eq!(req.contains(&w.as_str()), !optional, "{at}: {w} is required unless documented as optional");
+                    if !optional {
+                        assert!(keys.contains(w), "{at}: required field {w} missing");
+                    }
+                }
             }
             for (k, x) in m {
                 check_object(x, &props[k.as_str()], defs, &format!("{at}/{k}"));
