@@ -7,13 +7,15 @@ use crate::ensemble::plausible;
 use crate::error::{Error, Result};
 use crate::gate::plausible::OBSERVATIONS_ROLE;
 use crate::names::{box_text, VarNames};
+use crate::shield::ShieldBound;
 use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::artifact::{self as build, TableSettings};
 use safespec_compiler::invariance::InvarianceSettings;
 use safespec_lang::model::{Model, ModelKind, Policy as PolicyDecl};
-use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, Provenance, Safety};
+use safespec_runtime::artifact::{sha256_hex, Artifact, DataRef, Policy, PolicyRow, Provenance, Safety, TablePolicy};
 use safespec_runtime::svm::{Svm, SvmFile};
+use safespec_verifier::policy::{Choice, PolicyTable};
 use safespec_verifier::solve::SolveOptions;
 use serde_json::Value;
 
@@ -26,6 +28,8 @@ pub struct Compiled {
     pub text: String,
     /// What it holds, in one line.
     pub summary: String,
+    /// Discrete specs: the bound the shield was chosen for, and where it came from.
+    pub bound: Option<ShieldBound>,
 }
 
 /// What `compile` produced.
@@ -33,10 +37,13 @@ pub struct Compiled {
 pub enum Compilation {
     /// An artifact.
     Sealed(Box<Compiled>),
-    /// A discrete spec where no shield meets the bound: nothing safe to ship.
+    /// A discrete spec where no shield meets the bound (or the chosen one fails a `require`
+    /// of the shield block): nothing safe to ship.
     NoShield {
-        /// The bound no shield met.
-        bound: f64,
+        /// The bound, with where it came from.
+        bound: ShieldBound,
+        /// Why nothing ships, in one sentence.
+        reason: String,
     },
     /// `--invariant` on a continuous spec whose invariant set is empty at this resolution: no
     /// state is proven to stay safe forever, so there is nothing safe to ship.
@@ -76,6 +83,8 @@ pub struct Options {
     /// proven controlled-invariant set) instead of the one-step table. Continuous specs with
     /// one action variable and expression dynamics.
     pub invariant: bool,
+    /// Discrete specs: the shield bound (`--bound`), overriding the spec's.
+    pub bound: Option<f64>,
 }
 
 /// Build and seal the artifact of `spec`: [`Compilation::NoShield`] when a discrete spec has no
@@ -83,14 +92,18 @@ pub struct Options {
 pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     let (file, src, model) = (spec.file.as_str(), spec.source.as_str(), &spec.model);
     let mut data = Vec::new();
+    let mut shield_bound = None;
     let (mut art, summary) = match model.kind {
         ModelKind::Discrete => {
             if opts.classifier.is_some() || opts.observations.is_some() || opts.observations_data.is_some() {
                 return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
             }
-            match discrete(spec)? {
-                Ok(x) => x,
-                Err(bound) => return Ok(Compilation::NoShield { bound }),
+            match discrete(spec, opts.bound, opts.policy_file.as_deref(), &mut data)? {
+                Ok((art, summary, b)) => {
+                    shield_bound = Some(b);
+                    (art, summary)
+                }
+                Err((bound, reason)) => return Ok(Compilation::NoShield { bound, reason }),
             }
         }
         ModelKind::Continuous => match continuous(file, model, opts, &mut data)? {
@@ -99,10 +112,13 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
         },
     };
     art.spec = build::spec_ref(model, src);
-    art.policy = policy(file, model, opts, &mut data)?;
+    // A discrete spec's policy (a table) travels inside its shield; θ is for continuous specs.
+    if model.kind == ModelKind::Continuous {
+        art.policy = policy(file, model, opts, &mut data)?;
+    }
     art.provenance = Provenance { tool: format!("safespec {}", env!("CARGO_PKG_VERSION")), seed: model.ensemble.seed, data };
     let text = art.seal().map_err(|e| Error::input(format!("{}: {e}", e.code())))?;
-    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary })))
+    Ok(Compilation::Sealed(Box::new(Compiled { artifact: art, text, summary, bound: shield_bound })))
 }
 
 fn empty(vars: safespec_runtime::artifact::Variables, safety: Safety, plausible: Vec<safespec_runtime::artifact::Range>) -> Artifact {
@@ -243,23 +259,102 @@ fn invariant_cells(per_axis: u32, d: usize) -> u128 {
     (0..d).fold(1u128, |acc, _| acc.saturating_mul(fine))
 }
 
-/// The discrete artifact: the recommended shield, or `Err(bound)` when none meets the bound.
-fn discrete(spec: &Spec) -> Result<Result<(Artifact, String), f64>> {
-    let a = Analysis::new(spec, None, &SolveOptions::default())?;
-    let bound = a.bound;
+/// The discrete artifact: the shield the spec asks for (its `kind`, else the recommended
+/// one) with the bound it was chosen for, or `Err((bound, reason))` when none meets the bound
+/// or the shield fails one of the shield block's `require` properties.
+type Discrete = std::result::Result<(Artifact, String, ShieldBound), (ShieldBound, String)>;
+
+fn discrete(spec: &Spec, bound: Option<f64>, policy_file: Option<&str>, data: &mut Vec<DataRef>) -> Result<Discrete> {
+    let opts = SolveOptions::default();
+    let a = Analysis::new(spec, bound, &opts)?;
+    let b = a.shield_bound();
     let Some(best) = a.recommended() else {
-        return Ok(Err(bound));
+        let kind = crate::shield::kind_name(a.kind);
+        return Ok(Err((b, format!("no shield of kind `{kind}` meets Pmax(F unsafe) <= {}", b.describe()))));
     };
-    let shield = build::shield_table(&a.mdp, &best.allowed, &best.name, bound, best.worst_pmax_unsafe.upper);
-    let summary = format!(
-        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {} ≤ {bound})",
+    // The shield block's `require`: each must provably hold under the shield.
+    let required = crate::shield::required_names(spec);
+    if !required.is_empty() {
+        let props: Vec<_> = crate::shield::deployed_properties(spec, &a.mdp)?.into_iter().filter(|p| required.contains(&p.name)).collect();
+        let (d, _) = crate::shield::deployed_model(spec, &a.mdp, &best.allowed, None)?;
+        for r in crate::shield::check_deployed(spec, &d, &props, &opts) {
+            if r.holds != Some(true) {
+                let value = r.quantity.as_ref().map_or_else(|| r.note.clone().unwrap_or_default(), |q| crate::text::quantity(q));
+                let verdict = if r.holds == Some(false) { "fails" } else { "is not proven" };
+                return Ok(Err((
+                    b,
+                    format!(
+                        "the shield `{}` meets the bound {} but its requirement `{}: {}` {verdict} under it ({value})",
+                        best.name,
+                        b.describe(),
+                        r.name,
+                        r.formula
+                    ),
+                )));
+            }
+        }
+    }
+    let mut shield = build::shield_table(&a.mdp, &best.allowed, &best.name, b.value, best.worst_pmax_unsafe.upper);
+    let mut summary = format!(
+        "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {} ≤ bound {})",
         shield.name,
         shield.states.len(),
-        crate::text::numbers(&[(shield.worst_pmax_unsafe, crate::text::Round::Up)], &[bound]).concat()
+        crate::text::numbers(&[(shield.worst_pmax_unsafe, crate::text::Round::Up)], &[b.value]).concat(),
+        b.describe()
     );
+    if let Some(path) = policy_file {
+        let (r, text) = file_ref("policy", path)?;
+        data.push(r);
+        let (table, _) = safespec_verifier::policy::parse(&text, &a.mdp).map_err(|e| Error::input(format!("{path}: {e}")))?;
+        // Allowed by the shield (else E0600), and the chain shield + policy induces meets the bound.
+        let (induced, _) = crate::shield::deployed_model(spec, &a.mdp, &best.allowed, Some((path, &table)))?;
+        let rep = safespec_verifier::policy::check_induced(&induced, 0, &a.unsafe_set, b.value, &opts);
+        if rep.holds != Some(true) {
+            return Ok(Err((
+                b,
+                format!(
+                    "the policy {path} under the shield `{}` does not provably meet Pmax(F unsafe) <= {} (worst case {})",
+                    best.name,
+                    b.describe(),
+                    crate::text::quantity(&rep.pmax_unsafe)
+                ),
+            )));
+        }
+        let p = table_policy(&a.mdp, &table, &shield.actions);
+        summary.push_str(&format!(
+            "; policy {path} on {} states (under shield + policy: Pmax(F unsafe) ≤ {:.6})",
+            p.rows.len(),
+            rep.pmax_unsafe.upper
+        ));
+        shield.policy = Some(p);
+    }
     let mut vars = build::variables(&spec.model);
     vars.actions.clear();
-    Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary)))
+    Ok(Ok((empty(vars, Safety::Shield(shield), Vec::new()), summary, b)))
+}
+
+/// A verifier policy table as the artifact's [`TablePolicy`]: per decided state its values,
+/// the action indices into `labels` (sorted) and their probabilities.
+fn table_policy(m: &safespec_compiler::mdp::Mdp, table: &PolicyTable, labels: &[String]) -> TablePolicy {
+    let index = |a: &str| labels.iter().position(|l| l == a).and_then(|i| u32::try_from(i).ok());
+    let mut rows: Vec<PolicyRow> = table
+        .entries
+        .iter()
+        .map(|(s, choice)| {
+            let mut weights: Vec<(u32, f64)> = match choice {
+                Choice::Action(a) => index(a).map(|i| (i, 1.0)).into_iter().collect(),
+                Choice::Dist(d) => d.iter().filter(|(_, w)| *w > 0.0).filter_map(|(a, w)| index(a).map(|i| (i, *w))).collect(),
+            };
+            weights.sort_by_key(|(i, _)| *i);
+            PolicyRow {
+                state: m.values(*s),
+                actions: weights.iter().map(|(i, _)| *i).collect(),
+                probabilities: weights.iter().map(|(_, w)| *w).collect(),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| a.state.cmp(&b.state));
+    TablePolicy { rows }
 }
 
 /// The policy parameters: from `--policy` (every θ named, nothing else) or the spec's initial θ.

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::gate::{self, Outcome, Settings, Verdict};
 use crate::names::Confusion;
 use crate::names::{box_text, named, named_box, named_text, verdict_name, Named, NamedBox, VarNames};
+use crate::shield::{DeployedReport, ShieldBound, System};
 use crate::spec::Spec;
 use safespec_compiler::analytic::AnalyticSim;
 use safespec_compiler::ensemble::actions::{safe_actions, ActionSettings};
@@ -48,11 +49,13 @@ pub struct RunOptions {
     /// plausible box before anything else; continuous specs only. Its rows, with the real
     /// executions' rows after them, become [`RunOutput::observations`].
     pub observations: Option<String>,
+    /// Discrete specs: the shield bound (`--bound`), overriding the spec's.
+    pub bound: Option<f64>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, invariant: false, observations: None }
+        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, invariant: false, observations: None, bound: None }
     }
 }
 
@@ -168,12 +171,18 @@ pub enum KindReport {
         choices: usize,
         /// Transitions.
         transitions: usize,
-        /// The properties.
+        /// The properties, judged on the open model.
         properties: Vec<PropertyResult>,
+        /// The deployed-system properties (`verify under shield`, the shield's `require`),
+        /// judged under the chosen shield.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        deployed: Option<DeployedReport>,
         /// Classes counted.
         classes: ClassCounts,
-        /// The recommended shield.
+        /// The chosen shield (the spec's `kind`, else the recommended one).
         shield: Option<String>,
+        /// The shield bound and where it came from.
+        bound: ShieldBound,
     },
     /// Expression dynamics.
     Expressions {
@@ -327,10 +336,10 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
     let spec = r.spec;
     let compiled = match compile::build(spec, opts)? {
         Compilation::Sealed(c) => c,
-        Compilation::NoShield { .. } => {
-            // Nothing safe to ship: the classes row already failed (no shield meets the bound),
-            // and this row fails too, so the run's verdict is violated, as `compile` exits 1.
-            r.row("compile", false, "no shield meets the bound, so there is no safe artifact to ship".into());
+        Compilation::NoShield { reason, .. } => {
+            // Nothing safe to ship: this row fails, so the run's verdict is violated, as
+            // `compile` exits 1.
+            r.row("compile", false, format!("{reason}, so there is no safe artifact to ship"));
             return Ok((None, None));
         }
         Compilation::NoInvariantSet { .. } => {
@@ -351,7 +360,7 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
         (None, Some(path)) => Some(gate::Observations { file: path.clone(), bytes: crate::io::read_text(path)?.into_bytes() }),
         (None, None) => None,
     };
-    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, observations, ..Settings::default() };
+    let settings = Settings { epsilon: 1e-6, heldout_grid, falsify, observations, bound: opts.bound, ..Settings::default() };
     let outcomes = gate::check(&settings, spec, name, &rt)?;
     let verdict = gate::verdict(&outcomes);
     let list: Vec<String> = outcomes.iter().map(|o| format!("{} {}", o.name, o.status())).collect();
@@ -365,7 +374,7 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let spec = r.spec;
     r.progress("building the explicit MDP");
     let opts = SolveOptions::default();
-    let a = Analysis::new(spec, None, &opts)?;
+    let a = Analysis::new(spec, r.opts.bound, &opts)?;
     let m = &a.mdp;
     r.row("build", true, format!("{} states, {} choices, {} transitions", m.num_states(), m.num_choices(), m.num_transitions()));
     r.progress("model checking the properties");
@@ -375,21 +384,23 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             Some(q) => crate::text::quantity(q),
             None => p.note.clone().unwrap_or_default(),
         };
-        r.row("verify", p.holds == Some(true), format!("{}: {} = {val}", p.name, p.formula));
+        r.row("verify", p.holds == Some(true), format!("{}: {} = {val} ({})", p.name, p.formula, System::Open.as_str()));
     }
     r.progress("deriving safety classes and shields");
     let best = a.recommended();
+    let bound = a.shield_bound();
     let counts = ClassCounts { unsafe_: a.count(Class::Unsafe), critical: a.count(Class::Critical), safe: a.count(Class::Safe) };
     r.row(
         "classes",
         best.is_some(),
         format!(
-            "{} unsafe, {} critical, {} safe (δ = {}); shield for Pmax(F unsafe) <= {}: {}",
+            "{} unsafe, {} critical, {} safe (δ = {}); shield `{}` for Pmax(F unsafe) <= {}: {}",
             counts.unsafe_,
             counts.critical,
             counts.safe,
             spec.model.delta,
-            a.bound,
+            crate::shield::kind_name(a.kind),
+            bound.describe(),
             best.map_or("none meets the bound".to_string(), |s| format!(
                 "`{}` (worst Pmax(F unsafe) ≤ {}, {} of {} choices allowed)",
                 s.name,
@@ -399,10 +410,38 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             ))
         ),
     );
+    let deployed_props = crate::shield::deployed_properties(spec, m)?;
+    let deployed = if deployed_props.is_empty() {
+        None
+    } else {
+        let (system, properties) = match best {
+            Some(b) => {
+                let (d, system) = crate::shield::deployed_model(spec, m, &b.allowed, None)?;
+                (system, crate::shield::check_deployed(spec, &d, &deployed_props, &opts))
+            }
+            None => (System::UnderShield, crate::shield::unjudged(&deployed_props, spec, &bound)),
+        };
+        for p in &properties {
+            let val = match &p.quantity {
+                Some(q) => crate::text::quantity(q),
+                None => p.note.clone().unwrap_or_default(),
+            };
+            let shield = best.map_or("none".to_string(), |s| format!("`{}`", s.name));
+            r.row("verify", p.holds == Some(true), format!("{}: {} = {val} ({} {shield})", p.name, p.formula, system.as_str()));
+        }
+        Some(DeployedReport {
+            system,
+            shield: best.map(|s| s.name.clone()),
+            kind: crate::shield::kind_name(a.kind),
+            bound,
+            required: crate::shield::required_names(spec),
+            properties,
+        })
+    };
     let shield = best.map(|s| s.name.clone());
     let (states, choices, transitions) = (m.num_states(), m.num_choices(), m.num_transitions());
-    let (gate, _) = gate_stage(r, &Options { cells: 256, ..Options::default() }, None)?;
-    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, classes: counts, shield })
+    let (gate, _) = gate_stage(r, &Options { cells: 256, bound: r.opts.bound, ..Options::default() }, None)?;
+    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound })
 }
 
 fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {

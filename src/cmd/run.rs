@@ -54,6 +54,11 @@ pub struct Args {
     /// the real executions' rows), the file whose SHA-256 the artifact's provenance records.
     #[arg(long, value_name = "CSV")]
     pub observations: Option<String>,
+    /// Discrete specs: the shield's bound on the worst-case `Pmax(F unsafe)`, overriding the
+    /// spec's (its `shield { bound: … }`, else its `Pmax(F unsafe) <= b`, else δ); the
+    /// artifact gate holds the shield to the same bound. A probability in [0, 1].
+    #[arg(long, value_parser = super::args::probability())]
+    pub bound: Option<f64>,
     /// Output format.
     #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
@@ -89,6 +94,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         gate_grid: args.gate_grid,
         invariant: args.invariant,
         observations: args.observations.clone(),
+        bound: args.bound,
     };
     let out = pipeline::run(&spec, &opts, &mut progress).map_err(|e| Failure::from(e.context(&args.spec)))?;
     if let Some(dir) = &args.out {
