@@ -360,3 +360,34 @@ fn a_tampered_policy_is_refused_or_fails_the_gate() {
         let _ = std::fs::remove_file(f);
     }
 }
+
+#[test]
+fn the_warehouse_ships_the_best_shield_for_its_bound_and_the_gate_passes() {
+    // Issue 23's question, stated in the spec: collisions <= 0.05 under the deployed shield,
+    // the dock reached with probability >= 0.939 there.
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warehouse.safe")).unwrap();
+    let src = format!(
+        "{src}\nshield {{\n  bound: 0.05\n  kind: best\n}}\n\nverify under shield {{\n  docks: Pmax(!unsafe U goal) >= 0.939\n  collides: Pmax(F unsafe) <= 0.05\n}}\n"
+    );
+    let spec = temp("warehouse.safe", &src);
+    let art = temp("warehouse.json", "");
+    let (code, _, err) = safespec(&["compile", &spec, "-o", &art]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("shield `best`") && err.contains("bound 0.05 (shield block)"), "{err}");
+    let (code, out, err) = safespec(&["verify", &spec, "--artifact", &art, "--format", "json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let docks = by_name(&v["properties"], "docks");
+    assert_eq!(docks["system"], "under shield");
+    let reach = docks["lower"].as_f64().unwrap();
+    assert!(reach >= 0.939, "{docks}");
+    let collides = by_name(&v["properties"], "collides");
+    assert!(collides["upper"].as_f64().unwrap() <= 0.05, "{collides}");
+    // No shield beats the LP's optimum (an upper bound on every policy's reach at this bound).
+    let (_, lp, _) = safespec(&["pareto", &spec, "--bound", "0.05", "--format", "json"]);
+    let lp: Value = serde_json::from_str(&lp).unwrap();
+    assert!(reach <= lp["chosen"]["lp"]["reach"].as_f64().unwrap() + 1e-6, "{lp}");
+    for f in [spec, art] {
+        let _ = std::fs::remove_file(f);
+    }
+}

@@ -106,7 +106,14 @@ impl Analysis {
                     "the actions of the constrained-optimal policy (occupancy LP: maximise P(!unsafe U goal) s.t. P(F unsafe) <= {}; its re-checked reach >= {reach:.6})",
                     b.value
                 );
-                classification.shields.push(classes::evaluate(&m, "best", rule, allowed, &unsafe_set, goal.as_deref(), b.value, opts));
+                let goal_set = goal.as_deref();
+                let support = classes::evaluate(&m, "best", rule, allowed.clone(), &unsafe_set, goal_set, b.value, opts);
+                let best = if support.meets_bound {
+                    support
+                } else {
+                    purified(&m, &allowed, &unsafe_set, goal_set, b.value, opts).unwrap_or(support)
+                };
+                classification.shields.push(best);
             }
         }
         Ok(Analysis { mdp: m, properties: props, unsafe_set, goal, bound: b.value, bound_source: b.source, kind, classification })
@@ -128,6 +135,52 @@ impl Analysis {
     pub fn count(&self, k: Class) -> usize {
         self.classification.classes.iter().filter(|x| **x == k).count()
     }
+}
+
+/// Most deterministic choices of the constrained-optimal policy's support tried: where the
+/// policy randomises, a shield allowing every action it mixes may exceed the bound (the bound
+/// holds for the mix, not for each action); one action per such state can meet it.
+const MAX_PURIFICATIONS: usize = 64;
+
+/// The best shield among the purifications of `allowed` (one action kept in each state where
+/// it allows several), evaluated soundly; `None` when there are too many or none meets `bound`.
+fn purified(
+    m: &Mdp,
+    allowed: &[bool],
+    unsafe_set: &[bool],
+    goal: Option<&[bool]>,
+    bound: f64,
+    opts: &SolveOptions,
+) -> Option<ShieldReport> {
+    let mixed: Vec<Vec<usize>> = (0..m.num_states())
+        .map(|s| m.choices(s).filter(|c| allowed.get(*c).copied().unwrap_or(false)).collect::<Vec<_>>())
+        .filter(|cs| cs.len() > 1)
+        .collect();
+    let total = mixed.iter().try_fold(1usize, |acc, cs| acc.checked_mul(cs.len()).filter(|t| *t <= MAX_PURIFICATIONS))?;
+    let mut best: Option<ShieldReport> = None;
+    for k in 0..total {
+        let mut keep = allowed.to_vec();
+        let mut rest = k;
+        for cs in &mixed {
+            let pick = cs.get(rest % cs.len()).copied();
+            rest /= cs.len().max(1);
+            for c in cs {
+                if let Some(flag) = keep.get_mut(*c) {
+                    *flag = Some(*c) == pick;
+                }
+            }
+        }
+        let rule = format!(
+            "the actions of the constrained-optimal policy, one per state where it randomises (purification {} of {total}), whose verified worst case meets the bound",
+            k + 1
+        );
+        let r = classes::evaluate(m, "best", rule, keep, unsafe_set, goal, bound, opts);
+        let value = |r: &ShieldReport| r.best_reach_avoid.map_or(0.0, |q| q.lower);
+        if r.meets_bound && best.as_ref().is_none_or(|b| value(&r) > value(b)) {
+            best = Some(r);
+        }
+    }
+    best
 }
 
 /// `verify SPEC` on a discrete spec: the properties (and a policy's check, if asked).

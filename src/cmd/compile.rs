@@ -23,8 +23,11 @@ pub struct Args {
     /// continuous spec with one action gets a sound action table.
     #[arg(long, value_name = "MODEL")]
     pub classifier: Option<String>,
-    /// Policy parameters to ship (`search --out` / `run --out` writes `{"theta": {...}}`);
-    /// default: the spec's declared initial θ.
+    /// Policy to ship. Continuous specs: parameters (`search --out` / `run --out` writes
+    /// `{"theta": {...}}`; default: the spec's declared initial θ). Discrete specs: a policy
+    /// table in the format of `verify --policy` (deterministic or randomised, e.g. `pareto
+    /// --policy-out`), which must only take actions the shield allows (`safespec::E0600`) and
+    /// meet the bound on the chain shield + policy induce; it ships inside the shield.
     #[arg(long, value_name = "FILE")]
     pub policy: Option<String>,
     /// Action-table cells per state axis (one state variable; several share 16 384 cells).
