@@ -165,10 +165,11 @@ fn tabular_text(t: &TabularSearch) -> String {
         ));
     }
     s.push_str(&format!(
-        "final P(!unsafe U goal) = {:.6}; Pmax(F unsafe) = {} (bound {}, {}), {} verifier checks\n",
+        "final P(!unsafe U goal) = {:.6}; Pmax(F unsafe) = {} (bound {} ({}), {}), {} verifier checks\n",
         t.raw.objective,
         safespec_pipeline::text::quantity(&t.check.pmax_unsafe, 6),
         t.report.bound,
+        t.report.bound_source.as_str(),
         if t.check.holds == Some(true) { "holds" } else { "NOT proven" },
         t.report.verifier_checks
     ));
