@@ -391,3 +391,22 @@ fn the_warehouse_ships_the_best_shield_for_its_bound_and_the_gate_passes() {
         let _ = std::fs::remove_file(f);
     }
 }
+
+#[test]
+fn the_discrete_search_reports_the_exact_constrained_answer_beside_its_own() {
+    // The local search stops at about 0.869; the occupancy LP at the same bound (the shield
+    // block's 0.05) proves more than 0.939 is reachable.
+    let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/specs/warehouse.safe")).unwrap();
+    let spec = temp("search.safe", &format!("{src}\nshield {{\n  bound: 0.05\n}}\n"));
+    let (code, out, err) = safespec(&["search", &spec, "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["bound_source"], "shield block");
+    let local = v["final"]["objective"].as_f64().unwrap();
+    let c = &v["constrained"];
+    assert_eq!(c["feasible"], true, "{c}");
+    let exact = c["reach"].as_f64().unwrap();
+    assert!(exact >= 0.939 && exact >= local, "LP {exact} vs local {local}");
+    assert!(c["unsafe_probability"].as_f64().unwrap() <= 0.05);
+    let _ = std::fs::remove_file(&spec);
+}

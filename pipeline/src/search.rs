@@ -276,6 +276,25 @@ pub struct TabularSearchReport {
     pub real_evaluations: usize,
     /// Always 0.
     pub unsafe_executions: usize,
+    /// The exact answer beside the local search: the constrained-optimal (possibly randomised)
+    /// policy of the occupancy LP at the same bound, re-checked soundly (`safespec pareto SPEC
+    /// --bound B --policy-out FILE` writes it); `null` when the LP could not be solved.
+    pub constrained: Option<ConstrainedSummary>,
+}
+
+/// The occupancy LP's answer at the search's bound.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConstrainedSummary {
+    /// Whether a re-checked policy meets the bound.
+    pub feasible: bool,
+    /// Its proven `P(!unsafe U goal)` (lower bound), when feasible.
+    pub reach: Option<f64>,
+    /// Its proven `Pmax(F unsafe)` (upper bound), when feasible.
+    pub unsafe_probability: Option<f64>,
+    /// States where it randomises.
+    pub randomised_states: Option<usize>,
+    /// Why it is missing or what to do with it.
+    pub note: String,
 }
 
 /// The policy file of a continuous search (`search --out`).
@@ -576,8 +595,32 @@ fn tabular_search(spec: &Spec, opts: &SearchOptions) -> Result<TabularSearch> {
         verifier_checks: checks,
         real_evaluations: 0,
         unsafe_executions: 0,
+        constrained: Some(constrained_summary(spec, bound, shield_bound.source)),
     };
     Ok(TabularSearch { report, check: fin, raw })
+}
+
+/// The occupancy LP at `bound`, summarised (a solver failure is a note, never a search error).
+fn constrained_summary(spec: &Spec, bound: f64, source: crate::shield::BoundSource) -> ConstrainedSummary {
+    match crate::constrained::constrained(spec, &crate::constrained::Objectives::default(), bound, source.as_str()) {
+        Ok(r) => {
+            let chosen = r.chosen.as_ref().filter(|_| r.feasible);
+            ConstrainedSummary {
+                feasible: r.feasible,
+                reach: chosen.map(|a| a.recheck.reach.lower),
+                unsafe_probability: chosen.map(|a| a.recheck.unsafe_probability.upper),
+                randomised_states: chosen.map(|a| a.lp.randomised_states),
+                note: if r.feasible {
+                    format!("write it with `safespec pareto {} --bound {bound} --policy-out FILE`; ship it with `compile --policy FILE` or `shield {{ kind: best }}`", spec.file)
+                } else {
+                    "no policy meets the bound".into()
+                },
+            }
+        }
+        Err(e) => {
+            ConstrainedSummary { feasible: false, reach: None, unsafe_probability: None, randomised_states: None, note: e.to_string() }
+        }
+    }
 }
 
 /// The table's rows for states that are neither unsafe nor goal.

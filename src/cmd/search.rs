@@ -173,5 +173,15 @@ fn tabular_text(t: &TabularSearch) -> String {
         if t.check.holds == Some(true) { "holds" } else { "NOT proven" },
         t.report.verifier_checks
     ));
+    if let Some(c) = &t.report.constrained {
+        match (c.reach, c.unsafe_probability) {
+            (Some(r), Some(u)) => s.push_str(&format!(
+                "exact (occupancy LP, re-checked): P(!unsafe U goal) >= {r:.6} with Pmax(F unsafe) <= {u:.6}{}; {}\n",
+                c.randomised_states.map_or(String::new(), |k| format!(", randomised in {k} states")),
+                c.note
+            )),
+            _ => s.push_str(&format!("exact (occupancy LP): {}\n", c.note)),
+        }
+    }
     s
 }
