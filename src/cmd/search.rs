@@ -167,12 +167,23 @@ fn tabular_text(t: &TabularSearch) -> String {
         ));
     }
     s.push_str(&format!(
-        "final P(!unsafe U goal) = {}; Pmax(F unsafe) = {} (bound {}, {}), {} verifier checks\n",
+        "final P(!unsafe U goal) = {}; Pmax(F unsafe) = {} (bound {} ({}), {}), {} verifier checks\n",
         number(t.raw.objective),
         safespec_pipeline::text::quantity(&t.check.pmax_unsafe),
         t.report.bound,
+        t.report.bound_source.as_str(),
         if t.check.holds == Some(true) { "holds" } else { "NOT proven" },
         t.report.verifier_checks
     ));
+    if let Some(c) = &t.report.constrained {
+        match (c.reach, c.unsafe_probability) {
+            (Some(r), Some(u)) => s.push_str(&format!(
+                "exact (occupancy LP, re-checked): P(!unsafe U goal) >= {r:.6} with Pmax(F unsafe) <= {u:.6}{}; {}\n",
+                c.randomised_states.map_or(String::new(), |k| format!(", randomised in {k} states")),
+                c.note
+            )),
+            _ => s.push_str(&format!("exact (occupancy LP): {}\n", c.note)),
+        }
+    }
     s
 }
