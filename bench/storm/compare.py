@@ -19,7 +19,7 @@ SAFESPEC = os.path.join(ROOT, "target", "release", "safespec")
 STORM_CHILD = r'''
 import sys, time, json, stormpy
 path, consts, label, goal, mode = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
-t0 = time.time()
+t0, c0 = time.time(), time.process_time()
 prog = stormpy.parse_prism_program(path)
 if goal:
     props = ['Pmax=? [ !"%s" U "%s" ]' % (label, goal)]
@@ -40,7 +40,7 @@ if consts:
     prog = prog.define_undefined_constants(defs).substitute_constants()
 formulas = stormpy.parse_properties(";".join(props), prog)
 model = stormpy.build_model(prog, formulas)
-t1 = time.time()
+t1, c1 = time.time(), time.process_time()
 vals = []
 init = model.initial_states[0]
 for f in formulas:
@@ -54,9 +54,9 @@ for f in formulas:
             mm.precision = stormpy.Rational("1e-12")
         r = stormpy.model_checking(model, f, environment=env)
     vals.append(r.get_value(init))
-t2 = time.time()
+t2, c2 = time.time(), time.process_time()
 print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "values": vals,
-                  "build": t1 - t0, "check": t2 - t1}))
+                  "build": t1 - t0, "check": t2 - t1, "cpu_build": c1 - c0, "cpu_check": c2 - c1}))
 '''
 
 
@@ -90,6 +90,7 @@ def run(cmd):
             os.execvp(cmd[0], cmd)
         _, status, ru = os.wait4(pid, 0)
     wall = time.time() - t0
+    run.cpu = ru.ru_utime + ru.ru_stime  # the last child's user + system CPU seconds
     return open(outf).read(), open(errf).read(), os.waitstatus_to_exitcode(status), wall, ru.ru_maxrss / 1024.0
 
 
@@ -103,6 +104,7 @@ def main():
         storm, storm_mode = None, "default (sound)"
         for mode, limit in (("default", m.get("sound_timeout", 240)), ("vi", 900)):
             so, se, rc, wall_s, mem_s = run(["timeout", str(limit), py, "-c", STORM_CHILD, path, consts, label, goal, mode])
+            cpu_s = run.cpu
             if rc == 0:
                 storm = json.loads(so.strip().splitlines()[-1])
                 storm_mode = "default (sound)" if mode == "default" else "plain value iteration (unsound stopping rule)"
@@ -115,6 +117,7 @@ def main():
         if consts:
             cmd += ["--const", consts]
         oo, oe, rc, wall_o, mem_o = run(["timeout", "240"] + cmd)
+        cpu_o = run.cpu
         if rc != 0:
             print(f"{m['name']}: safespec failed: {oe.strip()[-400:]}")
             continue
@@ -148,9 +151,144 @@ def main():
         worst = max([worst] + agreement)
         st = storm["build"] + storm["check"]
         print(f"  time: safespec build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s); storm build {storm['build']:.3f}s check {storm['check']:.3f}s (process {wall_s:.3f}s)")
-        print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")
+        print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, process CPU {cpu_o:.2f} s / {cpu_s:.2f} s = {cpu_o / cpu_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")
     print(f"max distance of Storm's values from safespec's proven intervals: {worst:.2e} ({'agree' if worst <= 1e-6 else 'DISAGREE'} within 1e-6; Storm at precision 1e-12 where its default-precision value was unsound)")
 
 
+STORM_PROPS_CHILD = r"""
+import sys, time, json, stormpy
+path, consts, props = sys.argv[1], sys.argv[2], sys.argv[3]
+t0, c0 = time.time(), time.process_time()
+prog = stormpy.parse_prism_program(path)
+if consts:
+    em = prog.expression_manager
+    defs = {}
+    for kv in consts.split(","):
+        k, v = kv.split("=")
+        var = prog.get_constant(k).expression_variable
+        if v in ("true", "false"):
+            defs[var] = em.boolean(v == "true")
+        elif "." in v:
+            defs[var] = em.rational(stormpy.Rational(v))
+        else:
+            defs[var] = em.integer(int(v))
+    prog = prog.define_undefined_constants(defs)
+prog = prog.substitute_constants()
+formulas = stormpy.parse_properties(props, prog)
+model = stormpy.build_model(prog, formulas)
+t1, c1 = time.time(), time.process_time()
+vals = []
+init = model.initial_states[0]
+for f in formulas:
+    r = stormpy.model_checking(model, f)
+    vals.append(r.get_value(init) if hasattr(r, "get_value") else None)
+t2, c2 = time.time(), time.process_time()
+print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions,
+                  "cpu_build": c1 - c0, "cpu_check": c2 - c1, "values": [v if isinstance(v, (bool, int, float)) else float(v) for v in vals],
+                  "build": t1 - t0, "check": t2 - t1}))
+"""
+
+
+def qvbs_instances(max_states):
+    """(tag, model path, model constants, props file) of every QVBS instance within max_states."""
+    import re
+    qvbs = os.path.normpath(os.path.join(ROOT, "..", "shared", "benchmarks", "qvbs"))
+    refs = json.load(open(os.path.join(qvbs, "references.json")))
+    seen = set()
+    for inst in refs:
+        states = inst.get("states")
+        if not isinstance(states, int) or states > max_states:
+            continue
+        model_file, props_file = inst["original"]
+        path = os.path.join(qvbs, inst["model"], model_file)
+        text = open(path).read()
+        params = {k: v for k, v in inst.get("params", {}).items() if re.search(rf"\bconst\b[^;]*\b{k}\b", text)}
+        consts = ",".join(f"{k}={'true' if v is True else 'false' if v is False else v}" for k, v in params.items())
+        if (path, consts) in seen:
+            continue
+        seen.add((path, consts))
+        yield f"{inst['model']}/{model_file} {consts}".strip(), path, consts, os.path.join(qvbs, inst["model"], props_file)
+
+
+_supported = {}
+
+
+def supported_props(path, consts, props_file):
+    """The named properties of props_file that safespec accepts (each tried alone; refusals
+    happen before the model is built, so `--max-states 1` keeps this cheap)."""
+    import re, tempfile
+    key = (os.path.dirname(path), props_file)
+    if key in _supported:
+        return _supported[key]
+    lines = [l.strip() for l in open(props_file)]
+    const_lines = [l for l in lines if l.startswith("const ")]
+    text = " ".join(l for l in lines if not l.startswith("//") and not l.startswith("const "))
+    props = [p.strip() for p in re.split(r';|(?="[^"]+"\s*:)', text) if p.strip()]
+    ok = []
+    with tempfile.TemporaryDirectory() as d:
+        for prop in props:
+            f = os.path.join(d, "one.props")
+            open(f, "w").write("\n".join(const_lines + [prop]) + "\n")
+            cmd = [SAFESPEC, "verify", "--prism", path, "--props", f, "--max-states", "1", "--format", "json"]
+            if consts:
+                cmd += ["--const", consts]
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            if "E0520" in p.stderr or p.returncode in (0, 1):
+                ok.append(prop)
+    _supported[key] = ok
+    return ok
+
+
+def main_qvbs(max_states):
+    """Build+check time of safespec vs Storm on every QVBS instance within max_states, with
+    the properties of the instance's file that safespec supports (the same list for both)."""
+    import tempfile
+    py = os.path.join(ROOT, "bench", ".venv", "bin", "python")
+    rows = []
+    print("b+c: build+check seconds as each tool reports its phases (wall clock); cpu: safespec's whole-process CPU"
+          " seconds vs Storm's build+check CPU seconds (time.process_time, Python startup excluded); RSS: peak resident"
+          " memory of each process (Storm's includes the Python interpreter and stormpy)")
+    print(f"{'instance':52} {'states':>8} {'props':>5} {'ours b+c':>9} {'storm b+c':>9} {'ratio':>6} {'ours cpu':>9} {'storm cpu':>9} {'ratio':>6} {'RSS ratio':>9}")
+    for tag, path, consts, props_file in qvbs_instances(max_states):
+        props = supported_props(path, consts, props_file)
+        if not props:
+            print(f"{tag:52} no supported property")
+            continue
+        with tempfile.TemporaryDirectory() as d:
+            f = os.path.join(d, "bench.props")
+            open(f, "w").write("\n".join(props) + "\n")
+            cmd = [SAFESPEC, "verify", "--prism", path, "--props", f, "--format", "json", "--stats"]
+            if consts:
+                cmd += ["--const", consts]
+            oo, oe, rc, wall_o, mem_o = run(cmd)
+            cpu_o = run.cpu
+        if rc not in (0, 1):
+            print(f"{tag:52} safespec failed: {oe.strip()[-300:]}")
+            continue
+        stats = dict(l.split() for l in oe.strip().splitlines() if len(l.split()) == 2)
+        ours = float(stats["build_seconds"]) + float(stats["check_seconds"])
+        # Storm reads `"name": formula` lines; names are kept.
+        so, se, rc, wall_s, mem_s = run([py, "-c", STORM_PROPS_CHILD, path, consts, ";".join(props)])
+        if rc != 0:
+            print(f"{tag:52} storm failed: {se.strip()[-300:]}")
+            continue
+        storm = json.loads(so.strip().splitlines()[-1])
+        st = storm["build"] + storm["check"]
+        st_cpu = storm["cpu_build"] + storm["cpu_check"]
+        states = json.loads(oo)["states"]
+        r, rc_ = ours / st, cpu_o / max(st_cpu, 1e-3)
+        rows.append((tag, r, rc_))
+        print(f"{tag:52} {states:>8} {len(props):>5} {ours:>9.3f} {st:>9.3f} {r:>6.2f} {cpu_o:>9.3f} {st_cpu:>9.3f} {rc_:>6.2f} {mem_o / mem_s:>9.2f}", flush=True)
+    if rows:
+        for k, what in ((1, "build+check wall"), (2, "CPU")):
+            worst = max(rows, key=lambda x: x[k])
+            over = [t for t in rows if t[k] > 1.0]
+            print(f"{what} ratio safespec/storm: worst {worst[k]:.2f} ({worst[0]}); {len(over)} of {len(rows)} instances above 1x")
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--qvbs":
+        main_qvbs(int(sys.argv[2]) if len(sys.argv) > 2 else 1_000_000)
+        sys.exit(0)
     main()
+
