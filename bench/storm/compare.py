@@ -14,7 +14,7 @@ import json, os, subprocess, sys, time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
-SAFESPEC = os.path.join(ROOT, "target", "release", "safespec")
+SAFESPEC = os.environ.get("SAFESPEC_BIN", os.path.join(ROOT, "target", "release", "safespec"))
 
 STORM_CHILD = r'''
 import sys, time, json, stormpy
@@ -184,7 +184,7 @@ for f in formulas:
     vals.append(r.get_value(init) if hasattr(r, "get_value") else None)
 t2, c2 = time.time(), time.process_time()
 print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions,
-                  "cpu_build": c1 - c0, "cpu_check": c2 - c1, "values": [v if isinstance(v, (bool, int, float)) else float(v) for v in vals],
+                  "cpu_build": c1 - c0, "cpu_check": c2 - c1, "values": [v if v is None or isinstance(v, (bool, int, float)) else float(v) for v in vals],
                   "build": t1 - t0, "check": t2 - t1}))
 """
 
@@ -257,7 +257,7 @@ def main_qvbs(max_states):
         with tempfile.TemporaryDirectory() as d:
             f = os.path.join(d, "bench.props")
             open(f, "w").write("\n".join(props) + "\n")
-            cmd = [SAFESPEC, "verify", "--prism", path, "--props", f, "--format", "json", "--stats"]
+            cmd = [SAFESPEC, "verify", "--prism", path, "--props", f, "--format", "json", "--stats", "--max-states", str(10 * max_states)]
             if consts:
                 cmd += ["--const", consts]
             oo, oe, rc, wall_o, mem_o = run(cmd)

@@ -23,13 +23,25 @@ pub fn parse_consts(raw: &[String]) -> Result<Vec<(String, String)>> {
 pub struct Translation {
     /// The PRISM file.
     pub file: String,
-    /// The spec, formatted.
-    pub text: String,
+    /// The spec, formatted: printed on first use ([`Translation::text`]), since checking
+    /// and building read the syntax tree and printing a large synchronised product costs
+    /// as much as checking it.
+    text: std::sync::OnceLock<String>,
     /// The translation (syntax tree, labels, model type, warnings).
     pub imported: safespec_prism::Imported,
 }
 
 impl Translation {
+    /// A translation of `file` into `imported`.
+    pub fn new(file: &str, imported: safespec_prism::Imported) -> Translation {
+        Translation { file: file.to_string(), text: std::sync::OnceLock::new(), imported }
+    }
+
+    /// The spec, formatted.
+    pub fn text(&self) -> &str {
+        self.text.get_or_init(|| lang::fmt::format_spec(&self.imported.spec, ""))
+    }
+
     /// What the translation could not carry over exactly.
     pub fn warnings(&self) -> &[String] {
         &self.imported.warnings
@@ -44,7 +56,7 @@ impl Translation {
         if let Some(model) = model.filter(|_| !diagnostics.iter().any(lang::Diagnostic::is_error)) {
             return Ok(model);
         }
-        let checked = lang::check_source(&self.text);
+        let checked = lang::check_source(self.text());
         match checked.model {
             Some(model) if !checked.has_errors() => Ok(model),
             _ => Err(self.errors("the imported spec does not check (unsupported construct?)", checked.diagnostics)),
@@ -53,7 +65,7 @@ impl Translation {
 
     /// Check the printed text itself (not only the tree it was formatted from).
     pub fn check_text(&self) -> Result<()> {
-        let checked = lang::check_source(&self.text);
+        let checked = lang::check_source(self.text());
         if checked.has_errors() {
             return Err(self.errors("the imported spec text does not check", checked.diagnostics));
         }
@@ -61,7 +73,7 @@ impl Translation {
     }
 
     fn errors(&self, what: &'static str, diagnostics: Vec<lang::Diagnostic>) -> Error {
-        Error::Imported(Box::new(ImportErrors { file: self.file.clone(), what, text: self.text.clone(), diagnostics }))
+        Error::Imported(Box::new(ImportErrors { file: self.file.clone(), what, text: self.text().to_string(), diagnostics }))
     }
 }
 
@@ -102,8 +114,7 @@ pub fn translate(file: &str, raw_consts: &[String], unsafe_label: Option<&str>, 
     })?;
     let mut imported = imported;
     imported.spec.name = lang::ast::Ident::synthetic(&spec_name(file));
-    let text = lang::fmt::format_spec(&imported.spec, "");
-    Ok(Translation { file: file.to_string(), text, imported })
+    Ok(Translation::new(file, imported))
 }
 
 /// The spec name for an imported file: its stem as an identifier (`brp-2.prism` → `brp_2`),

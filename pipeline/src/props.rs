@@ -123,8 +123,7 @@ pub fn prepare(file: &str, raw_consts: &[String], sources: Vec<PropsSource>) -> 
             None => Error::input(error.message),
         },
     })?;
-    let text = safespec_lang::fmt::format_spec(&imported.spec, "");
-    Ok(Prepared { translation: Translation { file: file.to_string(), text, imported }, names, items, sources })
+    Ok(Prepared { translation: Translation::new(file, imported), names, items, sources })
 }
 
 /// The result of one property.

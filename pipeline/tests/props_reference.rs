@@ -134,7 +134,7 @@ fn run(model_text: &str, props_text: &str, tag: &str) -> Vec<Got> {
     let file = file.to_string_lossy().into_owned();
     let prepared = props::prepare(&file, &[], vec![PropsSource { name: "p".into(), text: props_text.into() }]).unwrap();
     let model = prepared.translation.check().unwrap();
-    let spec = Spec { file: file.clone(), source: prepared.translation.text.clone(), model, warnings: Vec::new() };
+    let spec = Spec { file: file.clone(), source: prepared.translation.text().to_string(), model, warnings: Vec::new() };
     let (m, _) = prepared.translation.build(&spec).unwrap();
     let report = props::check_all(&prepared, &spec.model, &m, &SolveOptions::default()).unwrap();
     report.properties.iter().map(|p| (p.quantity.lower, p.quantity.upper, p.quantity.value, p.holds)).collect()

@@ -60,7 +60,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         // The spec language has no DTMCs: where guards overlap, the spec's choices are
         // nondeterministic, while PRISM picks each enabled command with equal probability.
         let file = &args.file;
-        let spec = Spec { file: file.clone(), source: t.text.clone(), model, warnings: Vec::new() };
+        let spec = Spec { file: file.clone(), source: t.text().to_string(), model, warnings: Vec::new() };
         match t.build(&spec) {
             Ok((_, Some(w))) => io::stderr(&format!(
                 "{file}: warning: {w}; in the imported spec (an MDP) these are nondeterministic choices (`verify --prism` checks the DTMC)\n"
@@ -72,8 +72,8 @@ fn go(args: &Args) -> Result<u8, Failure> {
         }
     }
     match &args.output {
-        Some(path) => safespec_pipeline::io::write_atomic(path, t.text.as_bytes())?,
-        None => io::stdout(&t.text),
+        Some(path) => safespec_pipeline::io::write_atomic(path, t.text().as_bytes())?,
+        None => io::stdout(t.text()),
     }
     Ok(exit::OK)
 }

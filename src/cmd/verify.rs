@@ -218,7 +218,9 @@ fn run_prism(args: &Args, file: &str, opts: &SolveOptions) -> u8 {
         Ok(x) => x,
         Err(f) => return f.report(),
     };
-    let spec = Spec { file: file.to_string(), source: translation.text.clone(), model, warnings: Vec::new() };
+    // The imported syntax tree has no source positions (every span is empty), so nothing
+    // reads the spec's text here: it is not printed.
+    let spec = Spec { file: file.to_string(), source: String::new(), model, warnings: Vec::new() };
     let m = match translation.build(&spec) {
         Ok((m, warning)) => {
             if let Some(w) = warning {
@@ -277,7 +279,8 @@ fn run_props(args: &Args, file: &str, opts: &SolveOptions) -> Result<u8, Failure
         io::stderr(&format!("{file}: warning: {w}\n"));
     }
     let model = prepared.translation.check()?;
-    let spec = Spec { file: file.to_string(), source: prepared.translation.text.clone(), model, warnings: Vec::new() };
+    // As in `run_prism`: spans are empty, the text is not needed.
+    let spec = Spec { file: file.to_string(), source: String::new(), model, warnings: Vec::new() };
     let (m, warning) = prepared.translation.build(&spec)?;
     if let Some(w) = warning {
         io::stderr(&format!("{file}: warning: {w}\n"));

@@ -100,6 +100,63 @@ pub fn enclose(c: f64, terms: impl IntoIterator<Item = (f64, f64)>) -> (f64, f64
     (next_down(s - e), next_up(s + e))
 }
 
+/// Both ends at once: a lower bound of `c + Σ p_j·lo_j` and an upper bound of
+/// `c + Σ p_j·hi_j` (non-negative terms), each exactly as [`enclose`] computes it (`.0` of
+/// `enclose(c, (p, lo))` and `.1` of `enclose(c, (p, hi))`), in one pass over the terms.
+pub fn enclose_both(c: f64, terms: impl IntoIterator<Item = (f64, f64, f64)>) -> (f64, f64) {
+    let (mut sl, mut sh) = (c, c);
+    let (mut el, mut eh) = (0.0f64, 0.0f64);
+    let (mut nl, mut nh) = (1usize, 1usize);
+    let (mut ul, mut uh) = (false, false);
+    let (mut inf_l, mut inf_h) = (None, None);
+    for (p, vl, vh) in terms {
+        if p == 0.0 {
+            continue;
+        }
+        if vl != 0.0 && inf_l.is_none() {
+            let prod = p * vl;
+            if prod.is_finite() {
+                let pe = p.mul_add(vl, -prod);
+                ul |= prod.abs() < 1e-290;
+                let (t, se) = two_sum(sl, prod);
+                sl = t;
+                el += pe.abs() + se.abs();
+                nl += 1;
+            } else {
+                inf_l = Some(prod);
+            }
+        }
+        if vh != 0.0 && inf_h.is_none() {
+            let prod = p * vh;
+            if prod.is_finite() {
+                let pe = p.mul_add(vh, -prod);
+                uh |= prod.abs() < 1e-290;
+                let (t, se) = two_sum(sh, prod);
+                sh = t;
+                eh += pe.abs() + se.abs();
+                nh += 1;
+            } else {
+                inf_h = Some(prod);
+            }
+        }
+    }
+    let finish = |s: f64, err: f64, n: usize, underflow: bool, inf: Option<f64>, lower: bool| -> f64 {
+        if let Some(x) = inf {
+            return x;
+        }
+        if !s.is_finite() || (err == 0.0 && !underflow) {
+            return s;
+        }
+        let e = up(err, 2 * n) + if underflow { TINY } else { 0.0 };
+        if lower {
+            next_down(s - e)
+        } else {
+            next_up(s + e)
+        }
+    };
+    (finish(sl, el, nl, ul, inf_l, true), finish(sh, eh, nh, uh, inf_h, false))
+}
+
 /// `a / b` rounded down (`b > 0`, `a ≥ 0` finite); exact when the quotient is a float.
 pub fn div_down(a: f64, b: f64) -> f64 {
     let q = a / b;
@@ -158,6 +215,26 @@ pub fn one_minus(x: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn enclose_both_is_two_encloses(c in 0.0f64..2.0,
+                                        terms in proptest::collection::vec((0.0f64..1.0, 0.0f64..1e3, 0.0f64..1e3), 0..8),
+                                        specials in proptest::collection::vec(0usize..4, 0..8)) {
+            // Some exact zeros, tiny values and infinities among the values.
+            let terms: Vec<(f64, f64, f64)> = terms.iter().zip(specials.iter().chain(std::iter::repeat(&0))).map(|(&(p, l, h), &k)| match k {
+                1 => (p, 0.0, h),
+                2 => (p, l * 1e-300, f64::INFINITY),
+                3 => (0.0, l, h),
+                _ => (p, l, h),
+            }).collect();
+            let (lo, _) = enclose(c, terms.iter().map(|&(p, l, _)| (p, l)));
+            let (_, hi) = enclose(c, terms.iter().map(|&(p, _, h)| (p, h)));
+            let (blo, bhi) = enclose_both(c, terms.iter().copied());
+            proptest::prop_assert_eq!(lo.to_bits(), blo.to_bits());
+            proptest::prop_assert_eq!(hi.to_bits(), bhi.to_bits());
+        }
+    }
 
     #[test]
     fn complements_enclose_the_exact_difference() {

@@ -20,6 +20,7 @@
 //! rounds. Past a limit the exact mode refuses with an [`ExactError`] (the fallback then
 //! leaves the float bounds as they were), so it never hangs and never guesses.
 
+pub mod fast;
 pub mod linear;
 pub mod rational;
 pub mod reach;

@@ -2,7 +2,8 @@
 //! pre-computation and exact policy iteration, and the per-component solve behind the float
 //! solver's fallback ([`Fallback`]).
 
-use super::linear::{self, Row};
+use super::fast;
+use super::linear::{self, Row, RowF};
 use super::rational::{bits, exact_f64, show, simplest_f64, simplest_near, to_f64, Rational, Round};
 use super::{Budget, ExactError, ExactOptions};
 use crate::graph::{self, Preds};
@@ -183,11 +184,11 @@ impl Region {
         let mut v = ch.b.clone();
         if !ch.self_p.is_zero() {
             work += bits(&ch.self_p) + bits(&x[i]);
-            v += &ch.self_p * &x[i];
+            v = fast::mul_add(&v, &ch.self_p, &x[i]);
         }
         for (j, p) in &ch.inner {
             work += bits(p) + bits(&x[*j as usize]);
-            v += p * &x[*j as usize];
+            v = fast::mul_add(&v, p, &x[*j as usize]);
         }
         budget.charge(work)?;
         Ok(v)
@@ -232,6 +233,52 @@ impl Region {
         pol
     }
 
+    /// Policy iteration in floating point from `pol`: each policy evaluated by [`linear::solve_f64`],
+    /// a node switched only when another choice is better by more than the float noise. Only
+    /// a first policy for the exact iteration (each exact round costs far more than a float
+    /// one, and near ties make the exact iteration switch a few nodes per round); the exact
+    /// iteration decides optimality on its own. Stops at the first policy the floats cannot
+    /// improve, after [`FLOAT_ROUNDS`] rounds, or when a solve fails or exceeds its work cap.
+    #[expect(clippy::indexing_slicing, reason = "pol has one choice index per node; choice indices from range(i)")]
+    fn float_policy_iteration(&self, opt: OptDir, mut pol: Vec<usize>) -> Vec<usize> {
+        let n = self.nodes();
+        let max_work = self.choices.iter().map(|c| c.inner_f.len() as u64 + 1).sum::<u64>().saturating_mul(1000).max(1 << 20);
+        for _ in 0..FLOAT_ROUNDS {
+            let rows: Vec<RowF> = pol
+                .iter()
+                .map(|&c| {
+                    let ch = &self.choices[c];
+                    RowF { diag: ch.self_f, entries: ch.inner_f.clone(), b: ch.b_f }
+                })
+                .collect();
+            let Some(x) = linear::solve_f64(rows, max_work) else { return pol };
+            let mut switched = false;
+            for i in 0..n {
+                let cur = pol[i];
+                let mut best = (self.value_f(cur, i, &x), cur);
+                for c in self.range(i) {
+                    let v = self.value_f(c, i, &x);
+                    let tol = 1e-12 * (1.0 + v.abs());
+                    let wins = match opt {
+                        OptDir::Max => v > best.0 + tol,
+                        OptDir::Min => v < best.0 - tol,
+                    };
+                    if wins {
+                        best = (v, c);
+                    }
+                }
+                if best.1 != cur {
+                    pol[i] = best.1;
+                    switched = true;
+                }
+            }
+            if !switched {
+                break;
+            }
+        }
+        pol
+    }
+
     /// Exact policy iteration from `pol` (one choice index per node): the optimal values, an
     /// optimal policy and the number of rounds.
     #[expect(clippy::indexing_slicing, reason = "pol has one choice index per node; x one value per node")]
@@ -243,6 +290,7 @@ impl Region {
         budget: &mut Budget,
     ) -> Result<(Vec<Rational>, Vec<usize>, usize), ExactError> {
         let n = self.nodes();
+        pol = self.float_policy_iteration(opt, pol);
         for round in 1..=opts.max_iterations {
             let rows: Vec<Row> = pol
                 .iter()
@@ -419,7 +467,9 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32, opts: &ExactOptions) 
     first.push(dists.len());
     let mut x: Vec<Rational> = (0..n).map(|s| if q.target[s] { Rational::one() } else { Rational::zero() }).collect();
     let mut policy = vec![0u32; n];
+    let mut rounds = 0usize;
     for _ in 0..steps {
+        rounds += 1;
         let mut y = x.clone();
         for s in (0..n).filter(|&s| free(s)) {
             let mut best: Option<(Rational, usize)> = None;
@@ -448,10 +498,18 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32, opts: &ExactOptions) 
                 policy[s] = c as u32;
             }
         }
+        // A round that changes no value is a fixed point: every later round is the same.
+        let fixed = y == x;
         x = y;
+        if fixed {
+            break;
+        }
     }
-    Ok(ExactSolution { values: x, policy, maybe_states: undecided, iterations: steps as usize, work: budget.spent() })
+    Ok(ExactSolution { values: x, policy, maybe_states: undecided, iterations: rounds, work: budget.spent() })
 }
+
+/// Most rounds of [`Region::float_policy_iteration`].
+const FLOAT_ROUNDS: usize = 200;
 
 /// One component of the float solver, handed over when its bounds stall: its nodes (states
 /// that stand for themselves or a collapsed end component) and their usable choices.

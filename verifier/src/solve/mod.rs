@@ -275,7 +275,9 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32) -> Solution {
         OptDir::Max => a > b,
         OptDir::Min => a < b,
     };
+    let mut sweeps = 0u64;
     for _ in 0..steps {
+        sweeps += 1;
         for s in 0..n {
             let (l, h) = if q.target[s] {
                 (1.0, 1.0)
@@ -285,8 +287,15 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32) -> Solution {
                 // Every state has a choice (Mdp::validate).
                 let mut best: Option<(f64, f64, usize)> = None;
                 for c in mdp.choices(s) {
-                    let (l, _) = rounding::enclose(0.0, mdp.dist(c).map(|(t, p)| (p, lo[t])));
-                    let (_, h) = rounding::enclose(0.0, mdp.dist(c).map(|(t, p)| (p, hi[t])));
+                    let tr = mdp.transitions(c);
+                    let (l, h) = if tr.len() == 1 && mdp.prob[tr.start] == 1.0 {
+                        // A deterministic choice copies its successor's bounds: a product
+                        // by 1 and a sum of one term are exact.
+                        let t = mdp.succ[tr.start] as usize;
+                        (lo[t], hi[t])
+                    } else {
+                        rounding::enclose_both(0.0, mdp.dist(c).map(|(t, p)| (p, lo[t], hi[t])))
+                    };
                     best = Some(match best {
                         None => (l, h, c),
                         Some((bl, bh, bc)) => {
@@ -303,8 +312,14 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32) -> Solution {
             lo_next[s] = l;
             hi_next[s] = h;
         }
+        // A step that changes no bound is a fixed point of the (deterministic) step map:
+        // every later step gives the same bounds, so the remaining ones are skipped.
+        let fixed = lo_next == lo && hi_next == hi;
         std::mem::swap(&mut lo, &mut lo_next);
         std::mem::swap(&mut hi, &mut hi_next);
+        if fixed {
+            break;
+        }
     }
     let method =
         (0..n).map(|s| if q.target[s] || q.stay.is_some_and(|st| !st[s]) { Method::Graph } else { Method::StepIteration }).collect();
@@ -314,7 +329,7 @@ pub fn bounded_reach(mdp: &Mdp, q: &Reach<'_>, steps: u32) -> Solution {
         method,
         epsilon: SolveOptions::default().epsilon,
         maybe_states: n,
-        sweeps: u64::from(steps),
+        sweeps,
         exact_components: 0,
         unknown_components: 0,
         policy,
