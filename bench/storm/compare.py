@@ -221,7 +221,9 @@ def supported_props(path, consts, props_file):
     if key in _supported:
         return _supported[key]
     lines = [l.strip() for l in open(props_file)]
-    const_lines = [l for l in lines if l.startswith("const ")]
+    # A property-file constant without a value (eajs's `const int B;`) is left out: the
+    # properties that need it are then refused and not timed, for either tool.
+    const_lines = [l for l in lines if l.startswith("const ") and "=" in l]
     text = " ".join(l for l in lines if not l.startswith("//") and not l.startswith("const "))
     props = [p.strip() for p in re.split(r';|(?="[^"]+"\s*:)', text) if p.strip()]
     ok = []

@@ -241,7 +241,6 @@ impl Region {
     /// improve, after [`FLOAT_ROUNDS`] rounds, or when a solve fails or exceeds its work cap.
     #[expect(clippy::indexing_slicing, reason = "pol has one choice index per node; choice indices from range(i)")]
     fn float_policy_iteration(&self, opt: OptDir, mut pol: Vec<usize>) -> Vec<usize> {
-        let n = self.nodes();
         let max_work = self.choices.iter().map(|c| c.inner_f.len() as u64 + 1).sum::<u64>().saturating_mul(1000).max(1 << 20);
         for _ in 0..FLOAT_ROUNDS {
             let rows: Vec<RowF> = pol
@@ -253,8 +252,8 @@ impl Region {
                 .collect();
             let Some(x) = linear::solve_f64(rows, max_work) else { return pol };
             let mut switched = false;
-            for i in 0..n {
-                let cur = pol[i];
+            for (i, slot) in pol.iter_mut().enumerate() {
+                let cur = *slot;
                 let mut best = (self.value_f(cur, i, &x), cur);
                 for c in self.range(i) {
                     let v = self.value_f(c, i, &x);
@@ -268,7 +267,7 @@ impl Region {
                     }
                 }
                 if best.1 != cur {
-                    pol[i] = best.1;
+                    *slot = best.1;
                     switched = true;
                 }
             }
