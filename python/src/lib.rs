@@ -11,6 +11,7 @@
 mod errors;
 mod model;
 mod runtime;
+mod spec;
 
 use pyo3::prelude::*;
 
@@ -24,6 +25,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(errors::check, m)?)?;
     m.add_class::<runtime::Runtime>()?;
     m.add_class::<model::DiscreteModel>()?;
+    m.add_class::<spec::Spec>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

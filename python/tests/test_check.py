@@ -64,3 +64,23 @@ def test_tampered_artifact_is_refused(artifacts: dict, tmp_path: Path) -> None:
     with pytest.raises(safespec.ArtifactError) as e:
         safespec.Runtime.load(str(tampered))
     assert e.value.code.startswith("safespec::A")
+
+
+def test_spec_reports_equal_the_cli_json(tmp_path: Path) -> None:
+    import json
+    import subprocess
+
+    from conftest import cli
+
+    path = str(SPECS / "cliff_grid.safe")
+    spec = safespec.Spec.load(path)
+    assert spec.is_discrete
+    for method, cmd in ((spec.verify, "verify"), (spec.classes, "classes")):
+        ours = method()
+        run = subprocess.run([cli(), cmd, path, "--format", "json"], capture_output=True, text=True)
+        theirs = json.loads(run.stdout)
+        # Timing fields differ run to run; everything else is deterministic.
+        for d in (ours, theirs):
+            for k in [k for k in d if "time" in k or k.endswith("_ms") or k.endswith("_s")]:
+                d.pop(k)
+        assert ours == theirs, cmd
