@@ -279,7 +279,7 @@ fn discrete(spec: &Spec, bound: Option<f64>, policy_file: Option<&str>, data: &m
         let (d, _) = crate::shield::deployed_model(spec, &a.mdp, &best.allowed, None)?;
         for r in crate::shield::check_deployed(spec, &d, &props, &opts) {
             if r.holds != Some(true) {
-                let value = r.quantity.as_ref().map_or_else(|| r.note.clone().unwrap_or_default(), |q| crate::text::quantity(q));
+                let value = r.quantity.as_ref().map_or_else(|| r.note.clone().unwrap_or_default(), crate::text::quantity);
                 let verdict = if r.holds == Some(false) { "fails" } else { "is not proven" };
                 return Ok(Err((
                     b,
