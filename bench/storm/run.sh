@@ -42,3 +42,5 @@ if [ "${SKIP_QVBS:-0}" != 1 ]; then
 fi
 echo "== gridworlds: whole process, safespec vs Storm"
 "$venv/bin/python" "$here/compare.py" "$tmp/models.json"
+echo "== constrained-optimal policies (pareto) vs Storm's multi-objective model checking"
+"$venv/bin/python" "$here/multi.py"
