@@ -723,27 +723,42 @@ fn policy_safe(spec: &Spec, rt: &Runtime, ens: &Ensemble<'_>, name: &str) -> Res
     }
     // Not proven: look for a concrete unsafe rollout, and replay it on a freshly compiled
     // simulator before reporting it.
-    let names = VarNames::of(model);
     let starts = start_states(model).map_err(Error::eval)?;
-    let horizon = problem.horizon();
-    let fresh = AnalyticSim::new(model).map_err(Error::eval)?;
-    for s0 in &starts {
-        for p in &instances {
-            let Some(trace) = checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, horizon).map_err(Error::eval)? else {
-                continue;
-            };
-            let replay = checks::unsafe_rollout(&fresh, &problem, s0, p, &pol.theta, horizon).map_err(Error::eval)?;
-            let steps: Vec<RolloutStep> =
-                trace.iter().map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
-            o.holds = Some(false);
-            o.counterexample =
-                Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
-            o.note = "an unsafe rollout under a plausible parameter".into();
-            return Ok(o);
-        }
+    if let Some(ce) = replayed_rollout(model, &asim, &problem, &starts, &instances, &pol.theta, problem.horizon())? {
+        o.holds = Some(false);
+        o.counterexample = Some(ce);
+        o.note = "an unsafe rollout under a plausible parameter".into();
+        return Ok(o);
     }
     o.note = "not proven safe, and no unsafe rollout found at the probed parameters".into();
     Ok(o)
+}
+
+/// The first unsafe rollout of `horizon` steps from one of `starts` at one of `instances`
+/// under θ, replayed on a freshly compiled simulator, as a counterexample (`None`: none found).
+fn replayed_rollout(
+    model: &safespec_lang::model::Model,
+    asim: &AnalyticSim,
+    problem: &AnalyticProblem<'_>,
+    starts: &[Vec<f64>],
+    instances: &[Vec<f64>],
+    theta: &[f64],
+    horizon: usize,
+) -> Result<Option<Counterexample>> {
+    let names = VarNames::of(model);
+    let fresh = AnalyticSim::new(model).map_err(Error::eval)?;
+    for s0 in starts {
+        for p in instances {
+            let Some(trace) = checks::unsafe_rollout(asim, problem, s0, p, theta, horizon).map_err(Error::eval)? else {
+                continue;
+            };
+            let replay = checks::unsafe_rollout(&fresh, problem, s0, p, theta, horizon).map_err(Error::eval)?;
+            let steps: Vec<RolloutStep> =
+                trace.iter().map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
+            return Ok(Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) }));
+        }
+    }
+    Ok(None)
 }
 
 /// Steps of the rollout searched for a counterexample when `policy safe horizon inf` is not
@@ -781,22 +796,11 @@ fn policy_forever(spec: &Spec, rt: &Runtime, name: &str) -> Result<Outcome> {
         );
         return Ok(o);
     }
-    let names = VarNames::of(model);
-    let fresh = AnalyticSim::new(model).map_err(Error::eval)?;
-    for s0 in &forever.outside {
-        for p in &instances {
-            let Some(trace) = checks::unsafe_rollout(&asim, &problem, s0, p, &pol.theta, FOREVER_ROLLOUT).map_err(Error::eval)? else {
-                continue;
-            };
-            let replay = checks::unsafe_rollout(&fresh, &problem, s0, p, &pol.theta, FOREVER_ROLLOUT).map_err(Error::eval)?;
-            let steps: Vec<RolloutStep> =
-                trace.iter().map(|(s, a)| RolloutStep { state: named(&names.states, s), action: named(&names.actions, a) }).collect();
-            o.holds = Some(false);
-            o.counterexample =
-                Some(Counterexample::Rollout { params: named(&names.params, p), steps, replays: replay.as_ref() == Some(&trace) });
-            o.note = "an unsafe rollout under a plausible parameter (unbounded horizon)".into();
-            return Ok(o);
-        }
+    if let Some(ce) = replayed_rollout(model, &asim, &problem, &forever.outside, &instances, &pol.theta, FOREVER_ROLLOUT)? {
+        o.holds = Some(false);
+        o.counterexample = Some(ce);
+        o.note = "an unsafe rollout under a plausible parameter (unbounded horizon)".into();
+        return Ok(o);
     }
     o.note = format!(
         "not proven safe forever: {} start state(s) lie outside the closed loop's invariant set at this resolution ({} of {elements} elements), and no unsafe rollout of {FOREVER_ROLLOUT} steps was found at the probed parameters",

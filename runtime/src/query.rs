@@ -390,9 +390,10 @@ impl Runtime {
     }
 }
 
-/// Sorted disjoint closed intervals covering the union of `all`.
-fn union(mut all: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    all.sort_by(|a, b| a[0].total_cmp(&b[0]));
+/// Sorted disjoint closed intervals covering the union of `all` (overlapping or touching ones
+/// joined): how the runtime answers from several elements, and how compilers store intervals.
+pub fn union(mut all: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    all.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     let mut out: Vec<[f64; 2]> = Vec::with_capacity(all.len());
     for iv in all {
         match out.last_mut() {

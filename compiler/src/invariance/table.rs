@@ -15,19 +15,7 @@ use crate::sim::IntervalSimulator;
 use rayon::prelude::*;
 use safespec_lang::model::{Expr, Model};
 use safespec_runtime::artifact::InvariantTable;
-
-/// Sorted disjoint closed intervals covering the union of `all` (touching ones joined).
-fn merge(mut all: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    all.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    let mut out: Vec<[f64; 2]> = Vec::with_capacity(all.len());
-    for iv in all {
-        match out.last_mut() {
-            Some(last) if iv[0] <= last[1] => last[1] = last[1].max(iv[1]),
-            _ => out.push(iv),
-        }
-    }
-    out
-}
+use safespec_runtime::query::union;
 
 impl Kernel {
     /// The invariant action table of the set: per element of the finest grid, the merged
@@ -47,7 +35,7 @@ impl Kernel {
                     return Vec::new();
                 }
                 let kept = self.cell_actions(isim, i);
-                merge(kept.iter().filter_map(|k| self.candidates.get(*k)?.first().map(|a| [a.lo, a.hi])).collect())
+                union(kept.iter().filter_map(|k| self.candidates.get(*k)?.first().map(|a| [a.lo, a.hi])).collect())
             })
             .collect();
         let cells_per_axis = self.grid.n.iter().map(|n| u32::try_from(*n).unwrap_or(u32::MAX)).collect();
