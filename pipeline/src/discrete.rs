@@ -227,6 +227,33 @@ pub enum PolicyInput<'a> {
     },
 }
 
+/// The report of `verify` and `verify --exact`: the model's figures, the open and deployed
+/// results and the policy check (with the bound it was held to), and one verdict over all.
+fn verify_report(
+    spec: &Spec,
+    m: &Mdp,
+    results: Vec<PropertyResult>,
+    deployed: Option<DeployedReport>,
+    policy: Option<(PolicyReport, ShieldBound)>,
+) -> VerifyReport {
+    let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
+    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts).chain(policy.as_ref().map(|(r, _)| r.holds)));
+    let (policy, policy_bound) = policy.map_or((None, None), |(r, b)| (Some(r), Some(b)));
+    VerifyReport {
+        spec: spec.model.name.clone(),
+        states: m.num_states(),
+        choices: m.num_choices(),
+        transitions: m.num_transitions(),
+        deadlocks: m.deadlocks,
+        system: System::Open,
+        properties: results,
+        deployed,
+        holds,
+        policy,
+        policy_bound,
+    }
+}
+
 /// Model-check a discrete spec's properties, and `policy` if given. The open properties are
 /// judged on the open model; the deployed ones on the model restricted to the spec's shield
 /// (and, with a policy table, to the policy too).
@@ -255,21 +282,8 @@ pub fn verify(spec: &Spec, policy: Option<PolicyInput<'_>>, opts: &SolveOptions)
         }
         _ => None,
     };
-    let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
-    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts).chain(policy.as_ref().map(|r| r.holds)));
-    Ok(VerifyReport {
-        spec: spec.model.name.clone(),
-        states: m.num_states(),
-        choices: m.num_choices(),
-        transitions: m.num_transitions(),
-        deadlocks: m.deadlocks,
-        system: System::Open,
-        properties: results,
-        deployed,
-        holds,
-        policy_bound: policy.as_ref().map(|_| bound),
-        policy,
-    })
+    let policy = policy.map(|r| (r, bound));
+    Ok(verify_report(spec, &m, results, deployed, policy))
 }
 
 /// The deployed properties `props` judged under the shield `a` chooses (and `table`'s policy).
@@ -683,21 +697,7 @@ pub fn verify_exact(spec: &Spec, opts: &SolveOptions, exact_opts: &ExactOptions)
         }
         Some(d)
     };
-    let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
-    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts));
-    Ok(VerifyReport {
-        spec: spec.model.name.clone(),
-        states: m.num_states(),
-        choices: m.num_choices(),
-        transitions: m.num_transitions(),
-        deadlocks: m.deadlocks,
-        system: System::Open,
-        properties: results,
-        deployed,
-        holds,
-        policy: None,
-        policy_bound: None,
-    })
+    Ok(verify_report(spec, &m, results, deployed, None))
 }
 
 /// The verdict over several: violated (`false`) if one is, else undecided (`None`) if one

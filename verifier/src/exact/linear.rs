@@ -28,6 +28,24 @@ pub struct Row {
     pub b: Rational,
 }
 
+/// The column index both eliminations keep: `cols[j]` lists the rows that (once) had an entry
+/// in column `j` (stale ones, of eliminated rows, are skipped when read); `col_count[j]` counts
+/// the live ones. `rows` yields each row's column indices, all `< n` (checked by the callers).
+#[expect(clippy::indexing_slicing, reason = "column indices are checked to be below n by the callers")]
+fn column_index<R: Iterator<Item = u32>>(rows: impl Iterator<Item = R>, n: usize) -> (Vec<Vec<u32>>, Vec<u64>) {
+    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut col_count = vec![0u64; n];
+    for (i, r) in rows.enumerate() {
+        for j in r {
+            // Row numbers fit u32 (callers index their unknowns by u32).
+            #[expect(clippy::cast_possible_truncation, reason = "row numbers fit u32")]
+            cols[j as usize].push(i as u32);
+            col_count[j as usize] += 1;
+        }
+    }
+    (cols, col_count)
+}
+
 /// Solve the system `rows` (row `i` is the equation of unknown `i`; every column index is a
 /// row index). Charges `budget` for the arithmetic and fails with [`ExactError::Budget`] when
 /// it runs out, or [`ExactError::Singular`] when a state returns to itself with probability 1
@@ -38,17 +56,7 @@ pub fn solve(mut rows: Vec<Row>, budget: &mut Budget) -> Result<Vec<Rational>, E
     if rows.iter().any(|r| r.entries.iter().any(|&(j, _)| j as usize >= n)) {
         return Err(ExactError::Internal("a column index outside the system".into()));
     }
-    // cols[j]: rows that (once) had an entry in column j; stale entries (eliminated rows) are
-    // skipped when read. col_count[j]: the live ones.
-    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut col_count = vec![0u64; n];
-    for (i, r) in rows.iter().enumerate() {
-        for &(j, _) in &r.entries {
-            // Row numbers fit u32 (callers index their unknowns by u32).
-            cols[j as usize].push(i as u32);
-            col_count[j as usize] += 1;
-        }
-    }
+    let (mut cols, mut col_count) = column_index(rows.iter().map(|r| r.entries.iter().map(|e| e.0)), n);
     let cost = |rows: &[Row], col_count: &[u64], k: usize| rows[k].entries.len() as u64 * col_count[k];
     let mut heap: BinaryHeap<Reverse<(u64, u32)>> = (0..n).map(|k| Reverse((cost(&rows, &col_count, k), k as u32))).collect();
     let mut eliminated = vec![false; n];
@@ -173,14 +181,7 @@ pub fn solve_f64(mut rows: Vec<RowF>, max_work: u64) -> Option<Vec<f64>> {
     if rows.iter().any(|r| r.entries.iter().any(|&(j, _)| j as usize >= n)) {
         return None;
     }
-    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut col_count = vec![0u64; n];
-    for (i, r) in rows.iter().enumerate() {
-        for &(j, _) in &r.entries {
-            cols[j as usize].push(i as u32);
-            col_count[j as usize] += 1;
-        }
-    }
+    let (mut cols, mut col_count) = column_index(rows.iter().map(|r| r.entries.iter().map(|e| e.0)), n);
     let cost = |rows: &[RowF], col_count: &[u64], k: usize| rows[k].entries.len() as u64 * col_count[k];
     let mut heap: BinaryHeap<Reverse<(u64, u32)>> = (0..n).map(|k| Reverse((cost(&rows, &col_count, k), k as u32))).collect();
     let mut eliminated = vec![false; n];
