@@ -331,3 +331,15 @@ fn horizon_inf_is_refused_in_a_discrete_spec() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("E0410") && err.contains("horizon inf"), "{err}");
 }
+
+#[test]
+fn a_huge_cell_count_is_lowered_to_the_limit_at_once() {
+    // `--cells` at u32::MAX must not walk down one count at a time: the coarse grid is the
+    // largest whose refined cells fit `--max-cells`.
+    let out = tmp("huge.json");
+    let (code, _, err) = safespec(&["compile", CART, "--invariant", "--cells", "4294967295", "--max-cells", "4096", "--out", &out]);
+    assert_eq!(code, 0, "{err}");
+    let art = Artifact::from_json(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let Safety::Invariant(t) = &art.safety else { panic!() };
+    assert_eq!(t.cells_per_axis, vec![64, 64], "32 coarse cells per axis, refined once: 64² = 4096 cells");
+}

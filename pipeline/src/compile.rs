@@ -245,7 +245,18 @@ pub const INVARIANT_REFINEMENTS: usize = 1;
 /// one cell) so that the refined grid's cells fit `limit`, since the refinement doubles every
 /// axis.
 fn invariant_per_axis(per_axis: u32, limit: usize, d: usize) -> u32 {
-    let mut per = per_axis.max(1);
+    // Start at the d-th root of the limit (no walk down from a huge `--cells`), then correct
+    // the float estimate by exact counts.
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        clippy::cast_precision_loss,
+        reason = "a positive root, clamped to u32"
+    )]
+    let root = ((limit as f64).powf(1.0 / d.max(1) as f64) / f64::from(1u32 << INVARIANT_REFINEMENTS))
+        .floor()
+        .clamp(1.0, f64::from(u32::MAX)) as u32;
+    let mut per = per_axis.clamp(1, root.saturating_add(1));
     while per > 1 && invariant_cells(per, d) > limit as u128 {
         per -= 1;
     }
