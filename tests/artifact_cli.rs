@@ -77,7 +77,8 @@ fn an_unsafe_policy_fails_with_a_counterexample_that_replays() {
 
 #[test]
 fn tampered_artifacts_are_rejected_with_exit_2() {
-    let a = compile("specs/egg_curling.safe", &[], "egg-tamper.json");
+    // The one-step table: the `over_box` field below is one of its fields.
+    let a = compile("specs/egg_curling.safe", &["--one-step"], "egg-tamper.json");
     let text = std::fs::read_to_string(&a).unwrap();
     let cases = [
         ("number", text.replacen("\"hi\": 10.0", "\"hi\": 11.0", 1), "safespec::A0005"),

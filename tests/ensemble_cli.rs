@@ -36,7 +36,7 @@ fn max_safe_push_without_observations() {
     assert_eq!(v["plausible_instances"], 64);
     assert_eq!(v["verdict_mode"], "all");
     assert_eq!(v["method"], "intervals");
-    assert_eq!(v["safe_intervals"][0][0], 0.1);
+    assert_eq!(v["safe_intervals"][0][0], 0.05);
     // Same input, same bytes.
     assert_eq!(run(&["safe-actions", EGG, "--state", "x=1.0", "--one-step", "--format", "json"]).stdout, o.stdout);
 }

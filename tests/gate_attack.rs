@@ -31,8 +31,11 @@ fn compiled_with(spec: &str, extra: &[&str], name: &str) -> Artifact {
     Artifact::from_json(&std::fs::read_to_string(&out).unwrap()).unwrap()
 }
 
+/// Compile `spec` fresh with compile's defaults, except that a continuous spec gets the
+/// one-step table (`--one-step`), the table most of these attacks edit; the invariant table's
+/// attacks are in `tests/invariant_cli.rs`.
 fn compiled(spec: &str, name: &str) -> Artifact {
-    compiled_with(spec, &[], name)
+    compiled_with(spec, if spec == CLIFF { &[] } else { &["--one-step"] }, name)
 }
 
 /// Re-seal an edited artifact as an attacker can (through `seal`, which also validates).
@@ -99,13 +102,16 @@ fn freshly_compiled_artifacts_of_the_shipped_specs_pass() {
     // episodes for minutes in a debug build, so they are not part of this suite).
     // egg_table is left out: every state there is unsafe in the unbounded sense (pushing
     // gently forever breaks the egg surely), so no shield meets δ and compile refuses it.
-    for spec in [EGG, CLIFF] {
-        let name = spec.rsplit('/').next().unwrap();
-        let art = compiled(spec, &format!("fresh-{name}.json"));
+    // Each with compile's defaults (egg curling: the invariant table) and egg curling also
+    // with the one-step table.
+    for (spec, extra) in [(EGG, &[][..]), (EGG, &["--one-step"][..]), (CLIFF, &[][..])] {
+        let name = format!("{}{}", spec.rsplit('/').next().unwrap(), extra.len());
+        let art = compiled_with(spec, extra, &format!("fresh-{name}.json"));
         let (code, out, err) = verify(spec, &reseal(art, &format!("fresh-sealed-{name}.json")), &[]);
         assert_eq!(code, 0, "{spec}: {out}{err}");
         if spec == EGG {
-            assert_eq!(status(&out, "table_cells_proven"), Some("holds"), "{out}");
+            let table = if extra.is_empty() { "invariant_closure" } else { "table_cells_proven" };
+            assert_eq!(status(&out, table), Some("holds"), "{out}");
             assert_eq!(status(&out, "falsification"), Some("holds"), "falsification runs by default: {out}");
         }
     }
@@ -148,7 +154,7 @@ fn runs_of_the_discrete_specs_pass() {
 #[test]
 fn compile_with_observations_passes_only_with_the_same_observations() {
     let obs = egg_observations("obs.csv");
-    let art = compiled_with(EGG, &["--observations", &obs], "egg-obs.json");
+    let art = compiled_with(EGG, &["--observations", &obs, "--one-step"], "egg-obs.json");
     let declared = (0.5, 10.0);
     assert!(art.plausible[0].lo > declared.0 || art.plausible[0].hi < declared.1, "the observations narrow the box");
     let path = reseal(art.clone(), "egg-obs-sealed.json");
@@ -304,7 +310,7 @@ fn cells_per_axis_off_compile_s_rule_are_a_mismatch() {
         "spec two_d\n\nstate x: real in [0, 2] init 1\nstate y: real in [0, 1] init 0.5\naction u: real in [0.1, 10]\nparam p: real in [1, 3] true 2\n\ndynamics {\n  x' = x - 0.1 * p * u\n  y' = y\n}\n\nunsafe fallen: x < 0\n\nensemble {\n  p: grid 4\n  verdict all\n  seed 1\n}\n",
     )
     .unwrap();
-    let base = compiled_with(&spec, &["--cells", "8"], "two-d.json");
+    let base = compiled_with(&spec, &["--cells", "8", "--one-step"], "two-d.json");
     let path = reseal(base.clone(), "two-d-sealed.json");
     let (code, out, err) = verify(&spec, &path, &["--heldout-grid", "5", "--falsify", "16"]);
     assert_eq!(code, 0, "the untouched 2-D table passes: {out}{err}");

@@ -94,21 +94,38 @@ fn where_braking_helps_the_hard_brakes_are_safe() {
 
 #[test]
 fn egg_curling_says_which_answer_it_proved() {
-    // As shipped, the weakest push 0.1 is the double 0.1000000000000000055…: at p = 10 every
-    // push moves the egg a little, so over an unbounded horizon no state is provably viable and
-    // the invariant answer is empty, while one step ahead pushes up to e/10 are safe.
+    // As shipped, the weakest push 0.05 leaves the egg in place for every p, so the whole table
+    // is invariant and the invariant pushes at x = 1 are those whose successor stays on the
+    // table: u <= e/10 for the worst p = 10, the same bound as one step ahead.
+    let e10 = std::f64::consts::E / 10.0;
     let o = run(&["safe-actions", EGG, "--state", "x=1", "--cells", "64", "--format", "json"]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     assert_eq!(v["proven"], "invariant");
-    assert_eq!(v["safe_intervals"], serde_json::json!([]));
+    assert_eq!(v["safe_intervals"][0][0], 0.05);
+    let m = v["max_safe_action"].as_f64().unwrap();
+    assert!(m <= e10 && m > 0.85 * e10, "{m}");
     let o = run(&["safe-actions", EGG, "--state", "x=1", "--one-step", "--format", "json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json(&o);
     assert_eq!(v["proven"], "one-step");
     let m = v["max_safe_action"].as_f64().unwrap();
-    let e10 = std::f64::consts::E / 10.0;
     assert!(m <= e10 && m > 0.98 * e10, "{m}");
+    // With the weakest push 0.1 (the double 0.1000000000000000055…), at p = 10 every push moves
+    // the egg a little, so over an unbounded horizon no state is provably viable: the invariant
+    // answer is empty, while one step ahead pushes up to e/10 are still safe.
+    let spec = tmp("egg-0.1.safe");
+    let src = std::fs::read_to_string(EGG).unwrap().replace("real in [0.05, 100]", "real in [0.1, 100]");
+    std::fs::write(&spec, src).unwrap();
+    let spec = spec.to_str().unwrap();
+    let o = run(&["safe-actions", spec, "--state", "x=1", "--cells", "64", "--format", "json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["proven"], "invariant");
+    assert_eq!(v["safe_intervals"], serde_json::json!([]));
+    let o = run(&["safe-actions", spec, "--state", "x=1", "--one-step", "--format", "json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(json(&o)["max_safe_action"].as_f64().unwrap() > 0.98 * e10);
 }
 
 #[test]

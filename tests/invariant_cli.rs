@@ -240,12 +240,24 @@ fn no_state_claimed_invariant_can_crash_and_rollouts_stay_in_the_set() {
 
 #[test]
 fn an_empty_set_compiles_nothing() {
-    // Egg curling: every push moves the egg a little, so nothing is safe forever.
+    // Egg curling with the weakest push 0.1: at p = 10 the double 0.1 · 10 rounds above 1, so
+    // every push moves the egg a little and nothing is safe forever. Neither the default nor
+    // `--invariant` falls back to the one-step table; `--one-step` ships it.
+    let spec = tmp("egg-0.1.safe");
+    let src = std::fs::read_to_string("specs/egg_curling.safe").unwrap().replace("real in [0.05, 100]", "real in [0.1, 100]");
+    std::fs::write(&spec, src).unwrap();
     let out = tmp("egg.json");
-    let (code, _, err) = safespec(&["compile", "specs/egg_curling.safe", "--invariant", "--out", &out]);
-    assert_eq!(code, 1, "{err}");
-    assert!(err.contains("no state is proven invariant"), "{err}");
-    assert!(!std::path::Path::new(&out).exists());
+    for flags in [&[][..], &["--invariant"][..]] {
+        let mut args = vec!["compile", spec.as_str(), "--out", &out];
+        args.extend_from_slice(flags);
+        let (code, _, err) = safespec(&args);
+        assert_eq!(code, 1, "{flags:?}: {err}");
+        assert!(err.contains("no state is proven invariant") && err.contains("--one-step"), "{err}");
+        assert!(!std::path::Path::new(&out).exists());
+    }
+    let (code, _, err) = safespec(&["compile", spec.as_str(), "--one-step", "--out", &out]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("sound one-step action table"), "{err}");
 }
 
 #[test]
@@ -274,7 +286,7 @@ fn with_forever(spec: &str, policy: Option<(&str, &str)>, name: &str) -> String 
 fn forever_outcome(spec: &str, name: &str) -> (i32, serde_json::Value) {
     let art = tmp(&format!("{name}.json"));
     // A coarse one-step table and held-out grid keep the other checks of the gate cheap.
-    let (code, _, err) = safespec(&["compile", spec, "--cells", "8", "--out", &art]);
+    let (code, _, err) = safespec(&["compile", spec, "--cells", "8", "--one-step", "--out", &art]);
     assert_eq!(code, 0, "{err}");
     let (code, out, err) = safespec(&["verify", spec, "--artifact", &art, "--no-falsify", "--heldout-grid", "3", "--format", "json"]);
     let doc: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
@@ -333,11 +345,16 @@ fn horizon_inf_is_refused_in_a_discrete_spec() {
 }
 
 #[test]
-fn a_huge_cell_count_is_lowered_to_the_limit_at_once() {
-    // `--cells` at u32::MAX must not walk down one count at a time: the coarse grid is the
-    // largest whose refined cells fit `--max-cells`.
+fn a_huge_cell_count_is_refused_and_the_default_lowered_at_once() {
+    // `--cells` at u32::MAX must not walk down one count at a time: a given count whose refined
+    // grid does not fit `--max-cells` is refused at once (as for the one-step table), and the
+    // default grid is the largest whose refined cells fit.
     let out = tmp("huge.json");
     let (code, _, err) = safespec(&["compile", CART, "--invariant", "--cells", "4294967295", "--max-cells", "4096", "--out", &out]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("safespec::E0530") && err.contains("--cells 4294967295") && err.contains("4096"), "{err}");
+    assert!(!std::path::Path::new(&out).exists());
+    let (code, _, err) = safespec(&["compile", CART, "--max-cells", "4096", "--out", &out]);
     assert_eq!(code, 0, "{err}");
     let art = Artifact::from_json(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let Safety::Invariant(t) = &art.safety else { panic!() };

@@ -84,25 +84,49 @@ fn compile_cells_are_bounded_before_anything_is_allocated() {
     let d = dir("cells");
     let out = d.join("a.json");
     let out_s = out.to_str().unwrap();
-    // The sizes of the bug report: refused at once, nothing written.
-    for cells in ["4294967295", "20000000", "65537"] {
-        let err = refused(&["compile", EGG, "--cells", cells, "-o", out_s], "safespec::E0530");
-        assert!(err.contains(cells) && err.contains("65536") && err.contains("--max-cells"), "{err}");
-        assert!(!out.exists());
+    // The sizes of the bug report: refused at once, nothing written, for both tables (the
+    // invariant one, compile's default, doubles every axis when it refines).
+    for table in ["--one-step", "--invariant"] {
+        for cells in ["4294967295", "20000000", "65537"] {
+            let err = refused(&["compile", EGG, table, "--cells", cells, "-o", out_s], "safespec::E0530");
+            assert!(err.contains(cells) && err.contains("65536") && err.contains("--max-cells"), "{err}");
+            assert!(!out.exists());
+        }
     }
+    let err = refused(&["compile", EGG, "--cells", "32769", "-o", out_s], "safespec::E0530");
+    assert!(err.contains("65538") && err.contains("refinement"), "{err}");
     // At the default limit the size is accepted: the command goes on and fails on the missing
     // observation file instead.
-    accepted_then_fails_on_the_file(&["compile", EGG, "--cells", "65536", "--observations", &missing(&d), "-o", out_s]);
+    accepted_then_fails_on_the_file(&["compile", EGG, "--one-step", "--cells", "65536", "--observations", &missing(&d), "-o", out_s]);
+    accepted_then_fails_on_the_file(&["compile", EGG, "--cells", "32768", "--observations", &missing(&d), "-o", out_s]);
     // `--max-cells` raises it.
-    accepted_then_fails_on_the_file(&["compile", EGG, "--cells", "65537", "--max-cells", "65537", "--observations", &missing(&d)]);
+    accepted_then_fails_on_the_file(&[
+        "compile",
+        EGG,
+        "--one-step",
+        "--cells",
+        "65537",
+        "--max-cells",
+        "65537",
+        "--observations",
+        &missing(&d),
+    ]);
     // A lowered limit, end to end: at it, a table of exactly that many cells; one past, refused.
-    let (rc, _, err) = safespec(&["compile", EGG, "--cells", "40", "--max-cells", "40", "-o", out_s]);
+    let (rc, _, err) = safespec(&["compile", EGG, "--one-step", "--cells", "40", "--max-cells", "40", "-o", out_s]);
     assert_eq!(rc, 0, "{err}");
     let art: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(art["safety"]["cells"].as_array().unwrap().len(), 40, "{}", art["safety"]);
     std::fs::remove_file(&out).unwrap();
-    let err = refused(&["compile", EGG, "--cells", "41", "--max-cells", "40", "-o", out_s], "safespec::E0530");
+    let err = refused(&["compile", EGG, "--one-step", "--cells", "41", "--max-cells", "40", "-o", out_s], "safespec::E0530");
     assert!(err.contains("41") && err.contains("40"), "{err}");
+    assert!(!out.exists());
+    // The invariant table: 20 coarse cells refined to 40 (plus the two faces) fit a limit of 40.
+    let (rc, _, err) = safespec(&["compile", EGG, "--cells", "20", "--max-cells", "40", "-o", out_s]);
+    assert_eq!(rc, 0, "{err}");
+    let art: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(art["safety"]["elements"].as_array().unwrap().len(), 42, "{}", art["safety"]);
+    std::fs::remove_file(&out).unwrap();
+    refused(&["compile", EGG, "--cells", "21", "--max-cells", "40", "-o", out_s], "safespec::E0530");
     assert!(!out.exists());
     refused(&["compile", EGG, "--cells", "0"], "safespec::E0533");
     refused(&["compile", EGG, "--max-cells", "0"], "safespec::E0533");
@@ -416,7 +440,7 @@ fn observations_outside_the_declared_domain_are_refused_at_their_row() {
     for (name, rows, line, what) in [
         ("state_high.csv", "x,u,x_next\n1,0.2,1\n5,0.2,5\n", 3, "state x=5 is outside its declared domain [0, 2]"),
         ("state_low.csv", "x,u,x_next\n-0.5,0.2,-0.5\n", 2, "state x=-0.5 is outside"),
-        ("action.csv", "x,u,x_next\n1,0.2,1\n1,0.2,1\n1,1000,0\n", 4, "action u=1000 is outside its declared range [0.1, 100]"),
+        ("action.csv", "x,u,x_next\n1,0.2,1\n1,0.2,1\n1,1000,0\n", 4, "action u=1000 is outside its declared range [0.05, 100]"),
     ] {
         let f = write(&d, name, rows);
         for args in [vec!["prune", EGG, "--observations", &f], vec!["safe-actions", EGG, "--state", "x=1", "--observations", &f]] {

@@ -62,8 +62,10 @@ fn table_runtime_equals_the_compilers_cells_and_is_sound() {
     let isim = sim.interval().unwrap();
     let boxes: Vec<Vec<Interval>> = (0..64).map(|k| cell_box(&vars, 64, k)).collect();
     // The compiler's answer for each cell, recomputed independently of the table.
-    let proven: Vec<Vec<Interval>> =
-        boxes.iter().map(|b| proven_safe_intervals_over(isim, b, Interval::new(0.1, 100.0), &ens.bounds, settings.actions)).collect();
+    let proven: Vec<Vec<Interval>> = boxes
+        .iter()
+        .map(|b| proven_safe_intervals_over(isim, b, Interval::new(vars.actions[0].lo, vars.actions[0].hi), &ens.bounds, settings.actions))
+        .collect();
     let rt = artifact(&model, Safety::Table(table));
     let mut rng = Rng(7);
     let (mut safe, mut unsafe_) = (0, 0);

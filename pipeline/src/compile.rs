@@ -45,8 +45,9 @@ pub enum Compilation {
         /// Why nothing ships, in one sentence.
         reason: String,
     },
-    /// `--invariant` on a continuous spec whose invariant set is empty at this resolution: no
-    /// state is proven to stay safe forever, so there is nothing safe to ship.
+    /// A continuous spec whose invariant set is empty at this resolution (the default table,
+    /// or `--invariant`): no state is proven to stay safe forever, so there is nothing safe to
+    /// ship.
     NoInvariantSet {
         /// The finest grid's interval cells per axis.
         cells_per_axis: Vec<usize>,
@@ -76,15 +77,45 @@ pub struct Options {
     pub theta: Option<Vec<f64>>,
     /// Action-table cells per state axis.
     pub cells: u32,
+    /// `cells` was asked for (`--cells`), not a default: an invariant table whose refined grid
+    /// would exceed the limit is then refused (`safespec::E0530`) instead of coarsened.
+    pub cells_given: bool,
     /// At most this many action-table cells in all; 0 means
     /// [`crate::limits::DEFAULT_MAX_TABLE_CELLS`].
     pub max_cells: usize,
-    /// Ship the invariant action table (safe forever: every listed action keeps the state in a
-    /// proven controlled-invariant set) instead of the one-step table. Continuous specs with
-    /// one action variable and expression dynamics.
-    pub invariant: bool,
+    /// Which action table a continuous spec without a classifier ships.
+    pub table: TableKind,
     /// Discrete specs: the shield bound (`--bound`), overriding the spec's.
     pub bound: Option<f64>,
+}
+
+/// Which action table a continuous spec ships when no classifier is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TableKind {
+    /// The invariant table (safe forever) where the spec allows it — expression dynamics, so
+    /// that successors can be enclosed by interval arithmetic — else the one-step table (physics
+    /// scenes). An empty invariant set ships nothing rather than falling back silently.
+    #[default]
+    Auto,
+    /// The one-step table (`--one-step`): every listed action keeps the *next* state safe for
+    /// every plausible parameter; nothing is said about the steps after it.
+    OneStep,
+    /// The invariant table (`--invariant`), or an input error when the spec has no expression
+    /// dynamics: every listed action keeps the state, for every plausible parameter, in a
+    /// proven controlled-invariant set.
+    Invariant,
+}
+
+impl TableKind {
+    /// Whether `model` gets the invariant table (`classifier`: a classifier ships instead).
+    #[must_use]
+    pub fn invariant_for(self, model: &Model, classifier: bool) -> bool {
+        match self {
+            TableKind::Invariant => true,
+            TableKind::OneStep => false,
+            TableKind::Auto => !classifier && !matches!(model.dynamics, safespec_lang::model::Dynamics::Scene(_)),
+        }
+    }
 }
 
 /// Build and seal the artifact of `spec`: [`Compilation::NoShield`] when a discrete spec has no
@@ -140,10 +171,11 @@ fn file_ref(role: &str, path: &str) -> Result<(DataRef, String)> {
     Ok((DataRef { role: role.into(), file: path.into(), sha256: sha256_hex(text.as_bytes()) }, text))
 }
 
-/// The continuous artifact, or `Err(cells per axis)` when `--invariant` finds an empty set.
+/// The continuous artifact, or `Err(cells per axis)` when the invariant table's set is empty.
 fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>) -> Result<Result<(Artifact, String), Vec<usize>>> {
     let classifier = opts.classifier.is_some() || opts.classifier_model.is_some();
-    if opts.invariant && classifier {
+    let invariant = opts.table.invariant_for(model, classifier);
+    if invariant && classifier {
         return Err(Error::input("`--invariant` ships an invariant action table; it cannot ship a classifier (`--classifier`) too"));
     }
     if !classifier {
@@ -151,11 +183,11 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
         let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
         let limit = if opts.max_cells == 0 { crate::limits::DEFAULT_MAX_TABLE_CELLS } else { opts.max_cells };
         let (per_axis, total) = build::table_shape(&settings, model.states.len());
-        let cells = if opts.invariant {
-            invariant_cells(invariant_per_axis(per_axis, limit, model.states.len()), model.states.len())
-        } else {
-            total as u128
-        };
+        let d = model.states.len();
+        if invariant && opts.cells_given {
+            crate::limits::invariant_cells(opts.cells, per_axis, invariant_cells(per_axis, d), limit)?;
+        }
+        let cells = if invariant { invariant_cells(invariant_per_axis(per_axis, limit, d), d) } else { total as u128 };
         crate::limits::table_cells(cells, limit)?;
     }
     let sim = simulator_for(model)?;
@@ -197,7 +229,7 @@ fn continuous(file: &str, model: &Model, opts: &Options, data: &mut Vec<DataRef>
                 format!("NP-SVM classifier with {} centres", svm.file().centres.len()),
             )
         }
-        None if opts.invariant => {
+        None if invariant => {
             let settings = TableSettings { cells: opts.cells, ..TableSettings::default() };
             let limit = if opts.max_cells == 0 { crate::limits::DEFAULT_MAX_TABLE_CELLS } else { opts.max_cells };
             let per_axis = invariant_per_axis(build::table_shape(&settings, model.states.len()).0, limit, model.states.len()) as usize;

@@ -210,6 +210,19 @@ pub fn table_cells(cells: u128, limit: usize) -> Result<()> {
     )
 }
 
+/// An invariant table asked for with `--cells cells` (`per_axis` coarse cells on each axis once
+/// several state variables share the count): `fine` interval cells in all once the grid is
+/// refined near the set's boundary (every axis doubled), against `limit`.
+pub fn invariant_cells(cells: u32, per_axis: u32, fine: u128, limit: usize) -> Result<()> {
+    check(
+        &format!("--cells {cells}: the invariant table's cell count ({per_axis} per axis, each axis doubled by refinement)"),
+        fine,
+        limit as u128,
+        "invariant-table cells in all; each is a successor proof and a line of the artifact",
+        "use fewer `--cells` (or leave it out: the default grid is sized to fit), or raise the limit with `--max-cells N`",
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

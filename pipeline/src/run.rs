@@ -4,7 +4,7 @@
 //! independent re-check of the final policy. Every kind ends by compiling the artifact and
 //! gating it through the runtime's loader, as CI would.
 
-use crate::compile::{self, Compilation, Options};
+use crate::compile::{self, Compilation, Options, TableKind};
 use crate::discrete::Analysis;
 use crate::ensemble::action_box;
 use crate::error::{Error, Result};
@@ -42,9 +42,8 @@ pub struct RunOptions {
     pub learn_iterations: usize,
     /// Held-out grid points per axis for the gate on physics scenes (default 12).
     pub gate_grid: u32,
-    /// Ship the invariant action table (`compile --invariant`) instead of the one-step one
-    /// (continuous specs with expression dynamics).
-    pub invariant: bool,
+    /// Which action table a continuous spec ships (as `compile`'s `--invariant` / `--one-step`).
+    pub table: TableKind,
     /// An observation file (the CSV `prune` and `compile --observations` read) that prunes the
     /// plausible box before anything else; continuous specs only. Its rows, with the real
     /// executions' rows after them, become [`RunOutput::observations`].
@@ -55,7 +54,15 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { iterations: None, real: None, learn_iterations: 3, gate_grid: 12, invariant: false, observations: None, bound: None }
+        RunOptions {
+            iterations: None,
+            real: None,
+            learn_iterations: 3,
+            gate_grid: 12,
+            table: TableKind::Auto,
+            observations: None,
+            bound: None,
+        }
     }
 }
 
@@ -476,7 +483,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     }
     if model.policy.is_none() {
         // Compiled as `compile --observations FILE` does: pruned by the file, which is recorded.
-        let opts = Options { observations: given.as_ref().map(|g| g.file.clone()), cells: 256, ..Options::default() };
+        let opts = Options { observations: given.as_ref().map(|g| g.file.clone()), cells: 256, table: r.opts.table, ..Options::default() };
         r.observations = given.map(|g| g.text);
         let (gate, _) = gate_stage(r, &opts, None)?;
         return Ok((KindReport::Expressions { gate, safe_actions: safe_rep, search: None, policy_safe: None }, None));
@@ -503,11 +510,15 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
     r.progress("re-checking the final policy independently");
     let problem = AnalyticProblem::new(model, &sim, rep.plausible.clone(), Vec::new()).map_err(Error::eval)?;
     let safe = problem.is_safe(&rep.theta).map_err(Error::eval)?;
+    let forever = model.properties.iter().any(|p| matches!(p.kind, safespec_lang::model::PropertyKind::PolicySafeForever));
+    let steps = problem.horizon();
+    let span =
+        if forever { format!("for {steps} step(s) and forever (closed-loop invariant set)") } else { format!("for {steps} step(s)") };
     r.row(
         "verify",
         safe,
         format!(
-            "policy safe from every start state for every parameter in {}: {}",
+            "policy safe {span} from every start state for every parameter in {}: {}",
             box_text(&names.params, &rep.plausible),
             if safe { "holds (interval proof)" } else { "NOT proven" }
         ),
@@ -531,7 +542,7 @@ fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
         observations_data,
         theta: Some(rep.theta.clone()),
         cells: 256,
-        invariant: r.opts.invariant,
+        table: r.opts.table,
         ..Options::default()
     };
     let (gate, art) = gate_stage(r, &opts, None)?;

@@ -10,6 +10,9 @@ use safespec_pipeline::compile::{build, Compilation, Options};
 use serde::Serialize;
 use std::path::Path;
 
+/// Action-table cells per state axis when `--cells` is not given.
+const DEFAULT_CELLS: u32 = 256;
+
 /// Arguments of `compile`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -30,24 +33,22 @@ pub struct Args {
     /// meet the bound on the chain shield + policy induce; it ships inside the shield.
     #[arg(long, value_name = "FILE")]
     pub policy: Option<String>,
-    /// Action-table cells per state axis (one state variable; several share 16 384 cells).
-    /// At most `--max-cells` in all.
-    #[arg(long, default_value_t = 256, value_parser = super::args::count::<u32>(1, u64::from(u32::MAX), "cells per axis"))]
-    pub cells: u32,
+    /// Action-table cells per state axis (default 256; one state variable; several share
+    /// 16 384 cells), at most `--max-cells` in all. For the invariant table it is the coarse
+    /// grid, refined once near the set's boundary (each axis doubled): left out, it is lowered
+    /// until the refined grid fits `--max-cells`; given, a refined grid that does not fit is
+    /// refused.
+    #[arg(long, value_parser = super::args::count::<u32>(1, u64::from(u32::MAX), "cells per axis"))]
+    pub cells: Option<u32>,
     /// The limit on action-table cells in all (default 2^16 = 65 536: each cell is an interval
     /// proof of milliseconds and about 80 bytes of the artifact, so the default limit already
     /// stands for minutes of work). Raise it for a finer table when you have the time.
     #[arg(long, value_name = "N", default_value_t = safespec_pipeline::limits::DEFAULT_MAX_TABLE_CELLS,
           value_parser = super::args::count::<usize>(1, u64::MAX, "cells"))]
     pub max_cells: usize,
-    /// Ship the *invariant* action table instead of the one-step one: every listed action keeps
-    /// the state, for every plausible parameter, inside a proven controlled-invariant set, so a
-    /// shield that picks only listed actions is safe forever, not only for the next step.
-    /// The coarse grid is `--cells` per axis (lowered until the refined grid fits `--max-cells`),
-    /// refined once near the set's boundary; each axis also has its two faces.
-    /// Exit 1 when the set is empty. Continuous specs with one action and expression dynamics.
-    #[arg(long)]
-    pub invariant: bool,
+    /// Which action table to ship (continuous specs without `--classifier`).
+    #[command(flatten)]
+    pub table: super::table::Table,
     /// Discrete specs: the shield's bound on the worst-case `Pmax(F unsafe)`, overriding the
     /// spec's (its `shield { bound: … }`, else its `Pmax(F unsafe) <= b`, else δ). The summary
     /// names the bound used and where it came from. A probability in [0, 1].
@@ -65,7 +66,7 @@ pub struct Args {
 }
 
 /// Run `compile`: exit 0 with an artifact, 1 when no shield meets a discrete spec's bound (or
-/// `--invariant` finds no invariant state), 2 on invalid input.
+/// the invariant table's set is empty), 2 on invalid input.
 pub fn run(args: &Args) -> u8 {
     Failure::exit_code(go(args))
 }
@@ -106,9 +107,10 @@ fn go(args: &Args) -> Result<u8, Failure> {
         classifier_model: None,
         policy_file: args.policy.clone(),
         theta: None,
-        cells: args.cells,
+        cells: args.cells.unwrap_or(DEFAULT_CELLS),
+        cells_given: args.cells.is_some(),
         max_cells: args.max_cells,
-        invariant: args.invariant,
+        table: args.table.kind(),
         bound: args.bound,
     };
     let (art, text, summary, bound) = match build(&spec, &opts)? {
@@ -122,7 +124,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         }
         Compilation::NoInvariantSet { cells_per_axis } => {
             io::stderr(&format!(
-                "error: {}: no state is proven invariant on a {cells_per_axis:?} grid: no action is proven to keep any state safe forever, so there is nothing safe to compile\n  help: a finer grid (`--cells`) may find a set; `compile` without `--invariant` ships the one-step table\n",
+                "error: {}: no state is proven invariant on a {cells_per_axis:?} grid: no action is proven to keep any state safe forever, so there is nothing safe to compile\n  help: a finer grid (`--cells`) may find a set; `--one-step` ships the one-step table, which proves only the next step\n",
                 args.spec
             ));
             return Ok(exit::VIOLATED);

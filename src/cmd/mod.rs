@@ -21,6 +21,7 @@ pub mod safe_actions;
 pub mod sample_observations;
 pub mod search;
 pub mod simulate;
+pub mod table;
 pub mod train;
 pub mod verify;
 pub mod verify_artifact;

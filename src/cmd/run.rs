@@ -43,10 +43,10 @@ pub struct Args {
     /// most 10^6 points over all state and action axes).
     #[arg(long, default_value_t = 12, value_parser = super::args::count::<u32>(2, L::MAX_GRID_PER_AXIS, "held-out points per axis"))]
     pub gate_grid: u32,
-    /// Ship the invariant action table (as `compile --invariant`): every listed action keeps
-    /// the state in a proven controlled-invariant set, safe forever, not only for one step.
-    #[arg(long)]
-    pub invariant: bool,
+    /// Which action table to ship (as `compile`): invariant by default, `--one-step` for the
+    /// one-step table.
+    #[command(flatten)]
+    pub table: super::table::Table,
     /// Observations of the real system (CSV: state columns, action columns, `NAME_next`
     /// columns; as `prune` and `compile --observations` read) that prune the plausible box
     /// before the run (continuous specs only). With `--out DIR`, DIR/observations.csv holds
@@ -92,7 +92,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         real: args.real.clone(),
         learn_iterations: args.learn_iterations,
         gate_grid: args.gate_grid,
-        invariant: args.invariant,
+        table: args.table.kind(),
         observations: args.observations.clone(),
         bound: args.bound,
     };

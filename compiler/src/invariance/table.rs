@@ -1,8 +1,10 @@
 //! The invariant action table a robot loads ([`safespec_runtime::artifact::InvariantTable`]) and
 //! the re-proof of its closure the gate runs on a shipped one.
 //!
-//! The table lists, per element of the finest grid (cells and faces), every candidate action
-//! interval proven to keep that element in the set, merged into disjoint intervals. The gate
+//! The table lists, per element of the finest grid (cells and faces), the action intervals
+//! proven to keep that element in the set — the action range bisected down to 1/1024 of its
+//! width, so a shield is about as permissive as a point query — merged into disjoint intervals.
+//! The gate
 //! does not trust the compiler's bookkeeping: [`check_table`] takes the stored intervals alone,
 //! rebuilds the set as "the elements that list an action", and proves for each stored interval
 //! that it maps its whole element, for every parameter of the plausible box, into that set.
@@ -17,10 +19,99 @@ use safespec_lang::model::{Expr, Model};
 use safespec_runtime::artifact::InvariantTable;
 use safespec_runtime::query::union;
 
+/// The finest action intervals of an invariant table are the action range bisected this many
+/// times (1/1024 of the range); the gate's re-proof bisects along the very same points.
+pub const ACTION_DEPTH: u32 = 10;
+
+/// Successor evaluations per element spent on finding its actions (a bound on compile time;
+/// what is found within it is proven).
+const ELEMENT_BUDGET: usize = 256;
+
+/// The narrowest action interval bisection produces on `range`.
+fn finest(range: Interval) -> f64 {
+    range.width() / f64::from(1u32 << ACTION_DEPTH)
+}
+
+/// What one action interval does to a state box.
+enum Fate {
+    /// Every successor lies in the set, for every parameter piece.
+    Keeps,
+    /// No sub-interval can keep the box in the set: for some piece the successor box lies
+    /// wholly outside the declared box, or covers no element of the set.
+    Hopeless,
+    /// Neither proven: a narrower interval may keep it.
+    Unknown,
+}
+
 impl Kernel {
-    /// The invariant action table of the set: per element of the finest grid, the merged
-    /// candidate action intervals that keep it in the set (empty outside the set). Needs
-    /// exactly one action variable.
+    /// What `action` does to the box `states`.
+    fn fate(&self, isim: &dyn IntervalSimulator, states: &[Interval], action: Interval) -> Fate {
+        let mut keeps = true;
+        for p in &self.pieces {
+            let next = if self.mean_value { isim.next_box_mean_value(states, &[action], p) } else { isim.next_box(states, &[action], p) };
+            let Some(next) = next else { return Fate::Unknown };
+            let outside = next.iter().zip(self.grid.lo.iter().zip(&self.grid.hi)).any(|(iv, (lo, hi))| iv.lo > *hi || iv.hi < *lo);
+            if outside {
+                return Fate::Hopeless;
+            }
+            match self.grid.index_box(&next) {
+                Some(b) if self.sat.count(&b) == 0 => return Fate::Hopeless,
+                Some(b) => keeps &= self.sat.all(&b),
+                None => keeps = false,
+            }
+        }
+        if keeps {
+            Fate::Keeps
+        } else {
+            Fate::Unknown
+        }
+    }
+
+    /// The actions stored for element `cell` of the set: the action range bisected (at most
+    /// [`ACTION_DEPTH`] times, within [`ELEMENT_BUDGET`] evaluations) into intervals proven to
+    /// keep the whole element in the set, plus the range's end points when no interval is; when
+    /// bisection proves nothing, the analysis' own candidates (one of them is the element's
+    /// witness). Merged into disjoint intervals.
+    fn element_actions(&self, isim: &dyn IntervalSimulator, cell: usize) -> Vec<[f64; 2]> {
+        let Some(range) = self.action_box.first().copied() else { return Vec::new() };
+        let b = self.grid.cell_box(&self.grid.coords(cell));
+        let tol = finest(range);
+        let mut out = Vec::new();
+        let mut stack = vec![range];
+        let mut spent = 0;
+        while let Some(a) = stack.pop() {
+            spent += 1;
+            if spent > ELEMENT_BUDGET {
+                break;
+            }
+            match self.fate(isim, &b, a) {
+                Fate::Keeps => out.push([a.lo, a.hi]),
+                Fate::Hopeless => {}
+                Fate::Unknown if a.width() > tol => {
+                    let (l, r) = a.split();
+                    stack.push(r);
+                    stack.push(l);
+                }
+                Fate::Unknown => {}
+            }
+        }
+        if out.is_empty() {
+            for v in [range.lo, range.hi] {
+                if self.keeps(isim, &b, &[Interval::point(v)]) {
+                    out.push([v, v]);
+                }
+            }
+        }
+        if out.is_empty() {
+            let kept = self.cell_actions(isim, cell);
+            out = kept.iter().filter_map(|k| self.candidates.get(*k)?.first().map(|a| [a.lo, a.hi])).collect();
+        }
+        union(out)
+    }
+
+    /// The invariant action table of the set: per element of the finest grid, the action
+    /// intervals proven to keep it in the set (empty outside the set; see
+    /// [`Kernel::element_actions`]). Needs exactly one action variable.
     pub fn action_table(&self, isim: &dyn IntervalSimulator) -> Result<InvariantTable, InvarianceError> {
         if self.action_box.len() != 1 {
             return Err(InvarianceError::Settings(format!(
@@ -34,8 +125,7 @@ impl Kernel {
                 if self.class.get(i) != Some(&CellClass::Invariant) {
                     return Vec::new();
                 }
-                let kept = self.cell_actions(isim, i);
-                union(kept.iter().filter_map(|k| self.candidates.get(*k)?.first().map(|a| [a.lo, a.hi])).collect())
+                self.element_actions(isim, i)
             })
             .collect();
         let cells_per_axis = self.grid.n.iter().map(|n| u32::try_from(*n).unwrap_or(u32::MAX)).collect();
@@ -103,19 +193,41 @@ pub fn check_table(
     let keeps = |states: &[Interval], a: Interval| {
         successor(isim, &grid, &pieces, states, &[a], false).is_some_and(|s| s.chunks(grid.dims().max(1)).all(|b| sat.all(b)))
     };
+    // A stored interval is proven as a whole, else cut at the candidates' edges, else along
+    // the bisection of the action range the compiler's tables are built from (each node cut to
+    // the interval, down to the finest width).
+    let tol = finest(*action);
+    let bisected = |states: &[Interval], iv: [f64; 2]| {
+        let mut stack = vec![*action];
+        while let Some(d) = stack.pop() {
+            let part = Interval { lo: d.lo.max(iv[0]), hi: d.hi.min(iv[1]) };
+            if part.lo > part.hi || keeps(states, part) {
+                continue;
+            }
+            if d.width() <= tol {
+                return false;
+            }
+            let (l, r) = d.split();
+            stack.push(r);
+            stack.push(l);
+        }
+        true
+    };
     let proven = |states: &[Interval], iv: [f64; 2]| {
         let whole = Interval { lo: iv[0], hi: iv[1] };
         if keeps(states, whole) {
             return true;
         }
         let mut at = iv[0];
+        let mut cut_ok = true;
         for e in edges.iter().copied().filter(|e| *e > iv[0] && *e < iv[1]).chain([iv[1]]) {
             if !keeps(states, Interval { lo: at, hi: e }) {
-                return false;
+                cut_ok = false;
+                break;
             }
             at = e;
         }
-        true
+        cut_ok || bisected(states, iv)
     };
     let bad = (0..table.elements.len()).into_par_iter().find_map_first(|i| {
         let list = table.elements.get(i)?;

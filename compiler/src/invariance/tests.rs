@@ -228,20 +228,21 @@ fn shield_closed_loop_braking_cart() {
 
 #[test]
 fn shield_closed_loop_egg_curling_keeps_the_whole_table() {
-    // With pushes from 0.05 the weakest push never moves the egg for any p in [0.5, 10]
-    // (p·u ≤ 0.5 < 1): every state on the table is viable, so the set is the whole box.
-    let gentle = EGG.replace("action u: real in [0.1, 100]", "action u: real in [0.05, 100]");
-    assert_ne!(gentle, EGG);
-    let k = closed_loop(&gentle, 256, 20, 200);
+    // As shipped, with pushes from 0.05, the weakest push never moves the egg for any p in
+    // [0.5, 10] (p·u ≤ 0.5 < 1): every state on the table is viable, so the set is the whole box.
+    assert!(EGG.contains("action u: real in [0.05, 100]"));
+    let k = closed_loop(EGG, 256, 20, 200);
     assert!(k.stats.invariant_fraction > 0.99, "{:?}", k.stats);
 }
 
 #[test]
-fn egg_curling_as_shipped_has_no_viable_state() {
-    // The shipped weakest push `0.1` is the double 0.1000000000000000055…, so at p = 10 every
-    // push has p·u > 1 and moves the egg by at least 5.5e-17 m: over an unbounded horizon it
-    // falls from anywhere. The analysis (exact up to outward rounding) must not claim otherwise.
-    let m = model(EGG);
+fn egg_curling_with_weakest_push_0_1_has_no_viable_state() {
+    // With the weakest push `0.1` (the double 0.1000000000000000055…), at p = 10 every push has
+    // p·u > 1 and moves the egg by at least 5.5e-17 m: over an unbounded horizon it falls from
+    // anywhere. The analysis (exact up to outward rounding) must not claim otherwise.
+    let src = EGG.replace("action u: real in [0.05, 100]", "action u: real in [0.1, 100]");
+    assert_ne!(src, EGG);
+    let m = model(&src);
     let sim = AnalyticSim::new(&m).unwrap();
     let k = analyse(&m, &sim, &model_bounds(&m), &settings(64)).unwrap();
     assert_eq!(k.stats.invariant_cells, 0);

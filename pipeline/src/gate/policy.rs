@@ -39,7 +39,7 @@ pub(super) fn policy_safe(spec: &Spec, rt: &Runtime, ens: &Ensemble<'_>, name: &
     o.figures = Figures::Policy { theta: named(&pol.theta_names, &pol.theta), instances: None };
     if problem.is_safe(&pol.theta).map_err(Error::eval)? {
         o.holds = Some(true);
-        o.note = "interval proof over the whole plausible box".into();
+        o.note = format!("interval proof over the whole plausible box, for {} step(s) from every start state", problem.horizon());
         return Ok(o);
     }
     // Not proven: look for a concrete unsafe rollout, and replay it on a freshly compiled
