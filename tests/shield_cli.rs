@@ -219,9 +219,69 @@ fn every_report_names_the_bound_and_its_source() {
     let v: Value = serde_json::from_str(&out).unwrap();
     let report = &v["report"];
     assert_eq!(report["bound"], serde_json::json!({"value": 0.1, "source": "--bound"}), "{report}");
+    // The artifact records the bound's source beside the bound.
+    let a: Value = serde_json::from_str(&std::fs::read_to_string(&art).unwrap()).unwrap();
+    assert_eq!((a["safety"]["bound"].as_f64(), a["safety"]["bound_source"].as_str()), (Some(0.1), Some("--bound")), "{}", a["safety"]);
     for p in [with_prop, bare, art] {
         let _ = std::fs::remove_file(p);
     }
+}
+
+/// `pareto` without `--bound` answers the question at the shield block's bound and says so;
+/// `--points` still draws the front; `--min-reach` without any bound is an input error.
+#[test]
+fn pareto_takes_the_shield_blocks_bound() {
+    let (code, out, err) = safespec(&["pareto", "specs/courier.safe", "--format", "json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!((v["bound"].as_f64(), v["bound_source"].as_str()), (Some(0.05), Some("shield block")));
+    // Dash from the start with probability 1/6 (crash 0.3 · 1/6 = 0.05), else walk and walk:
+    // reach 0.7/6 + 0.4 · 5/6 = 0.45.
+    let reach = &v["chosen"]["recheck"]["reach"];
+    assert!((reach["lower"].as_f64().unwrap() - 0.45).abs() < 1e-5, "{reach}");
+    let (code, text, _) = safespec(&["pareto", "specs/courier.safe"]);
+    assert_eq!(code, 0);
+    assert!(text.contains("P(F unsafe) <= 0.05 (bound from shield block)"), "{text}");
+    let (code, out, _) = safespec(&["pareto", "specs/courier.safe", "--points", "3", "--format", "json"]);
+    assert_eq!(code, 0);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["points"].as_array().unwrap().len(), 3);
+    // The warehouse has no shield block: the front, and --min-reach needs --bound.
+    let (code, _, err) = safespec(&["pareto", "specs/warehouse.safe", "--min-reach", "0.9"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("give --bound B"), "{err}");
+}
+
+/// `verify --exact` judges the deployed properties exactly too: fractions under the shield,
+/// the same verdicts as the brute force of the courier under its one-step shield.
+#[test]
+fn verify_exact_judges_deployed_properties_exactly() {
+    let (code, out, err) = safespec(&["verify", "specs/courier.safe", "--exact", "--format", "json"]);
+    assert_eq!(code, 1, "open_safe is violated\n{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let d = &v["deployed"];
+    assert_eq!(d["system"], "under shield");
+    for (name, fraction, holds) in [("deployed_fast", "2/5", false), ("deployed_safe", "0", true), ("deployed_sure", "2/5", true)] {
+        let p = by_name(&d["properties"], name);
+        assert_eq!(p["exact"], fraction, "{p}");
+        assert_eq!(p["holds"], holds, "{p}");
+        assert!(p.get("note").is_none_or(Value::is_null), "{p}");
+    }
+}
+
+/// At an attained bound (dash from the start: crash exactly 0.3) the float re-check's
+/// outward-rounded bound is above 0.3; the exact re-check proves the optimum 0.7 itself.
+#[test]
+fn pareto_proves_an_attained_bound_exactly() {
+    let (code, out, err) = safespec(&["pareto", "specs/courier.safe", "--bound", "0.3", "--format", "json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let rc = &v["chosen"]["recheck"];
+    assert_eq!(rc["exact"], true, "{rc}");
+    assert_eq!(rc["reach"]["value"], 0.7, "{rc}");
+    assert_eq!(rc["unsafe_probability"]["value"], 0.3, "{rc}");
+    let (_, text, _) = safespec(&["pareto", "specs/courier.safe", "--bound", "0.3"]);
+    assert!(text.contains("exact, in rational arithmetic"), "{text}");
 }
 
 #[test]

@@ -306,6 +306,7 @@ fn discrete(spec: &Spec, bound: Option<f64>, policy_file: Option<&str>, data: &m
         }
     }
     let mut shield = build::shield_table(&a.mdp, &best.allowed, &best.name, b.value, best.worst_pmax_unsafe.upper);
+    shield.bound_source = Some(b.source.as_str().to_string());
     let mut summary = format!(
         "shield `{}` over {} states (worst Pmax(F unsafe) ≤ {} ≤ bound {})",
         shield.name,

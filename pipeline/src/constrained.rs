@@ -17,8 +17,9 @@
 use crate::discrete::{build_mdp, state_map};
 use crate::error::{Error, Result};
 use crate::spec::Spec;
-use safespec_compiler::mdp::{Mdp, OptDir};
+use safespec_compiler::mdp::{Mdp, OptDir, Relation};
 use safespec_search::constrained::{self as lp, ConstrainedError, ConstrainedSettings, ConstrainedSolution, Goal};
+use safespec_verifier::exact::{self, ExactOptions};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::policy::{self, Choice, PolicyTable};
 use safespec_verifier::solve::{self, Quantity, Reach, SolveOptions};
@@ -88,6 +89,10 @@ pub struct Recheck {
     pub holds: Option<bool>,
     /// States the policy leaves to the model (goal and unsafe states).
     pub open_states: usize,
+    /// `true` when the float bounds of `unsafe_probability` straddled the bound (the policy
+    /// attains it, up to rounding) and both figures were then solved in rational arithmetic
+    /// on the induced chain ([`exact_recheck`]); the figures above are then exact.
+    pub exact: bool,
 }
 
 /// One solve-and-recheck attempt.
@@ -183,7 +188,8 @@ fn table(spec: &Spec, m: &Mdp, sol: &ConstrainedSolution) -> Result<PolicyTable>
     Ok(t)
 }
 
-/// Re-check a policy table on the chain it induces.
+/// Re-check a policy table on the chain it induces: sound float bounds, and where they
+/// straddle the bound, the exact answer ([`exact_recheck`]).
 fn recheck(m: &Mdp, t: &PolicyTable, goal: &[bool], unsafe_set: &[bool], bound: f64, opts: &SolveOptions) -> Result<Recheck> {
     let (induced, open) = policy::induce(m, t).map_err(|e| Error::input(format!("internal error: the LP's policy does not apply: {e}")))?;
     let report = policy::check_induced(&induced, open, unsafe_set, bound, opts);
@@ -191,7 +197,48 @@ fn recheck(m: &Mdp, t: &PolicyTable, goal: &[bool], unsafe_set: &[bool], bound: 
     let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
     let reach =
         solve::reach(&induced, &preds, &Reach { stay: Some(&safe), target: goal, opt: OptDir::Min }, opts).over_initial(&induced, false);
-    Ok(Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open })
+    let float = Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open, exact: false };
+    if float.holds.is_none() && deterministic(t) {
+        if let Some(exact) = exact_recheck(&induced, &preds, goal, unsafe_set, &safe, bound, open) {
+            return Ok(exact);
+        }
+    }
+    Ok(float)
+}
+
+/// Whether a policy table picks one action in every state it decides. Its induced chain then
+/// has the model's own probabilities (no products of weights), which the exact mode reads as
+/// the fractions they were written as; a randomised policy's mixed probabilities are floats.
+fn deterministic(t: &PolicyTable) -> bool {
+    t.entries.values().all(|c| matches!(c, Choice::Action(_)))
+}
+
+/// The re-check in rational arithmetic, for a policy whose `Pmax(F unsafe)` the float bounds
+/// place on both sides of `bound`: the optimum often *attains* the bound (a deterministic
+/// policy with unsafe probability exactly `b`), and an outward-rounded upper bound then
+/// exceeds `b` by rounding alone. The exact value decides `≤ b` without rounding; `None` when
+/// the exact mode refuses (too large, budget), so the float answer (undecided) stands.
+fn exact_recheck(
+    induced: &Mdp,
+    preds: &Preds,
+    goal: &[bool],
+    unsafe_set: &[bool],
+    safe: &[bool],
+    bound: f64,
+    open: usize,
+) -> Option<Recheck> {
+    let opts = ExactOptions::default();
+    let worst = exact::reach(induced, preds, &Reach { stay: None, target: unsafe_set, opt: OptDir::Max }, &opts).ok()?;
+    let unsafe_value = worst.over_initial(induced, true);
+    let reach = exact::reach(induced, preds, &Reach { stay: Some(safe), target: goal, opt: OptDir::Min }, &opts).ok()?;
+    let reach_value = reach.over_initial(induced, false);
+    Some(Recheck {
+        reach: exact::quantity(&reach_value),
+        unsafe_probability: exact::quantity(&unsafe_value),
+        holds: Some(exact::decide(&unsafe_value, Relation::Le, bound)),
+        open_states: open,
+        exact: true,
+    })
 }
 
 fn figures(sol: &ConstrainedSolution, stay: bool) -> LpFigures {
@@ -504,6 +551,51 @@ mod tests {
         let r = constrained(&s, &Objectives::default(), 1.0, "--bound").unwrap();
         let reach = r.chosen.unwrap().recheck.reach.estimate();
         assert!((reach - (0.9f64 / 0.95).powi(3)).abs() < 1e-6, "{reach}");
+    }
+
+    /// A shortcut that crashes with probability 0.1, a slow route that gets stuck half the
+    /// time, and waiting: the front is exactly `0.5 + 4b` for `b ≤ 0.1`, and at `b = 0.1` the
+    /// optimum is the deterministic shortcut, whose unsafe probability is exactly the bound.
+    const SHORTCUT: &str = "spec shortcut\ndelta 0.01\nstate s: int in [0, 3] init 0\naction risky, slow, wait\n\
+        transitions {\n  [risky] s == 0 -> 0.9: (s' = 1) + 0.1: (s' = 2)\n  [slow] s == 0 -> 0.5: (s' = 1) + 0.5: (s' = 3)\n  \
+        [wait] s == 0 -> true\n  [] s > 0 -> true\n}\nunsafe crash: s == 2\ngoal home: s == 1\n";
+
+    #[test]
+    fn an_attained_bound_is_proven_exactly() {
+        let s = Spec::from_source("shortcut.safe", SHORTCUT.to_string()).unwrap();
+        let r = constrained(&s, &Objectives::default(), 0.1, "--bound").unwrap();
+        assert!(r.feasible, "{r:?}");
+        let a = r.chosen.as_ref().unwrap();
+        // The optimum itself, not the retry with a larger margin (0.8996).
+        assert!(a.recheck.exact, "{a:?}");
+        assert_eq!(a.margin, ConstrainedSettings::default().margin, "{r:?}");
+        assert_eq!(a.recheck.reach.status, safespec_verifier::solve::Status::Exact);
+        assert_eq!(a.recheck.reach.value, Some(0.9));
+        assert!(a.recheck.reach.lower <= 0.9 && 0.9 <= a.recheck.reach.upper);
+        assert_eq!(a.recheck.unsafe_probability.value, Some(0.1));
+        assert_eq!(a.recheck.holds, Some(true));
+        let start = r.policy.iter().find(|row| row.state.get("s") == Some(&serde_json::Value::from(0))).unwrap();
+        assert_eq!(start.action, serde_json::Value::String("risky".into()));
+        // The float re-check alone cannot prove it: its outward-rounded bound is above 0.1.
+        let m = build_mdp(&s).unwrap();
+        let unsafe_set = m.label("unsafe").unwrap().to_vec();
+        let (t, _) = policy::parse_json(&serde_json::to_string(&r.policy).unwrap(), &m).unwrap();
+        let float = policy::check(&m, &t, &unsafe_set, 0.1, &Objectives::default().solve).unwrap();
+        assert_ne!(float.holds, Some(true), "{float:?}");
+        // A bound just below the attained one is not proven by the exact check (it is exact,
+        // not lenient): the LP's randomised policy below it is taken instead.
+        let r = constrained(&s, &Objectives::default(), 0.099_999_9, "--bound").unwrap();
+        assert!(r.feasible);
+        let a = r.chosen.as_ref().unwrap();
+        assert!(a.recheck.unsafe_probability.upper <= 0.099_999_9, "{a:?}");
+        // Against the exact front 0.5 + 4b elsewhere; the float re-check decides those.
+        for b in [0.0, 0.01, 0.05] {
+            let r = constrained(&s, &Objectives::default(), b, "--bound").unwrap();
+            let a = r.chosen.as_ref().unwrap();
+            assert!(!a.recheck.exact, "bound {b}: {a:?}");
+            assert!(a.recheck.reach.lower <= 0.5 + 4.0 * b + 1e-9, "bound {b}: {a:?}");
+            assert!(a.recheck.reach.lower >= 0.5 + 4.0 * b - 1e-5, "bound {b}: {a:?}");
+        }
     }
 
     #[test]

@@ -652,52 +652,77 @@ pub fn check_prism_exact(
 pub fn verify_exact(spec: &Spec, opts: &SolveOptions, exact_opts: &ExactOptions) -> Result<VerifyReport> {
     let m = build_mdp(spec)?;
     let props = properties(spec, &m)?;
-    let preds = Preds::new(&m);
-    let mut results = Vec::with_capacity(props.len());
-    for p in &props {
-        let t0 = std::time::Instant::now();
-        let mut r = match &p.kind {
-            mdp::PropertyKindIr::Bounded { opt, objective, relation, bound } => {
-                match exact::solve_objective(&m, &preds, *opt, objective, exact_opts) {
-                    Some(sol) => {
-                        let sol = sol.map_err(|e| exact_error(&spec.file, &m, &e))?;
-                        let worst_high = matches!(relation, mdp::Relation::Lt | mdp::Relation::Le | mdp::Relation::Eq);
-                        let q = sol.over_initial(&m, worst_high);
-                        PropertyResult {
-                            name: p.name.clone(),
-                            holds: Some(exact::decide(&q, *relation, *bound)),
-                            quantity: Some(exact::quantity(&q)),
-                            exact: Some(exact::show(&q)),
-                            formula: written_formula(spec, p).unwrap_or_else(|| check::formula(*opt, objective, &m, *relation, *bound)),
-                            note: None,
-                            millis: 0.0,
-                        }
-                    }
-                    None => {
-                        let mut r = float_check(spec, &m, p, opts);
-                        r.note = Some("exact mode does not cover expected rewards yet: sound float bounds".into());
-                        r
-                    }
-                }
-            }
-            _ => float_check(spec, &m, p, opts),
-        };
-        r.millis = t0.elapsed().as_secs_f64() * 1e3;
-        results.push(r);
-    }
-    // Deployed properties: the float solver's sound bounds on the shielded model.
+    let results = exact_results(spec, &m, &props, opts, exact_opts)?;
+    // Deployed properties: exactly too, on the model restricted to the shield (a restriction
+    // keeps the model's own probabilities, so they are read as the same fractions). The
+    // shield's choices come from the float analysis; its properties are then judged exactly.
     let deployed_props = shield::deployed_properties(spec, &m)?;
     let deployed = if deployed_props.is_empty() {
         None
     } else {
         let a = Analysis::on(spec, m.clone(), props.clone(), None, opts)?;
-        let mut d = deployed_report(spec, &m, &a, &deployed_props, None, opts)?;
-        for r in &mut d.properties {
-            r.note.get_or_insert_with(|| "exact mode covers the open model: sound float bounds under the shield".into());
-        }
-        Some(d)
+        Some(match a.recommended() {
+            Some(best) => {
+                let (d, system) = shield::deployed_model(spec, &m, &best.allowed, None)?;
+                DeployedReport {
+                    system,
+                    shield: Some(best.name.clone()),
+                    kind: shield::kind_name(a.kind),
+                    bound: a.shield_bound(),
+                    required: shield::required_names(spec),
+                    properties: exact_results(spec, &d, &deployed_props, opts, exact_opts)?,
+                }
+            }
+            None => deployed_report(spec, &m, &a, &deployed_props, None, opts)?,
+        })
     };
     Ok(verify_report(spec, &m, results, deployed, None))
+}
+
+/// `props` judged on `m` (the open model, or the model restricted to a shield) in rational
+/// arithmetic where the exact mode covers them (reachability, unbounded or step-bounded),
+/// else by the float solver with a note saying so.
+fn exact_results(
+    spec: &Spec,
+    m: &Mdp,
+    props: &[PropertyIr],
+    opts: &SolveOptions,
+    exact_opts: &ExactOptions,
+) -> Result<Vec<PropertyResult>> {
+    let preds = Preds::new(m);
+    let mut results = Vec::with_capacity(props.len());
+    for p in props {
+        let t0 = std::time::Instant::now();
+        let mut r = match &p.kind {
+            mdp::PropertyKindIr::Bounded { opt, objective, relation, bound } => {
+                match exact::solve_objective(m, &preds, *opt, objective, exact_opts) {
+                    Some(sol) => {
+                        let sol = sol.map_err(|e| exact_error(&spec.file, m, &e))?;
+                        let worst_high = matches!(relation, mdp::Relation::Lt | mdp::Relation::Le | mdp::Relation::Eq);
+                        let q = sol.over_initial(m, worst_high);
+                        PropertyResult {
+                            name: p.name.clone(),
+                            holds: Some(exact::decide(&q, *relation, *bound)),
+                            quantity: Some(exact::quantity(&q)),
+                            exact: Some(exact::show(&q)),
+                            formula: written_formula(spec, p).unwrap_or_else(|| check::formula(*opt, objective, m, *relation, *bound)),
+                            note: None,
+                            millis: 0.0,
+                        }
+                    }
+                    None => {
+                        let mut r = float_check(spec, m, p, opts);
+                        r.note = Some("exact mode does not cover expected rewards yet: sound float bounds".into());
+                        r
+                    }
+                }
+            }
+            _ => float_check(spec, m, p, opts),
+        };
+        r.millis = t0.elapsed().as_secs_f64() * 1e3;
+        results.push(r);
+    }
+    Ok(results)
 }
 
 /// The verdict over several: violated (`false`) if one is, else undecided (`None`) if one

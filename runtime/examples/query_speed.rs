@@ -72,6 +72,7 @@ fn shield() -> Option<Runtime> {
     let s = Shield {
         name: "bench".into(),
         bound: 0.01,
+        bound_source: None,
         worst_pmax_unsafe: 0.0,
         actions: vec!["n".into(), "e".into(), "s".into(), "w".into()],
         states,

@@ -106,6 +106,11 @@ pub struct Shield {
     pub name: String,
     /// The bound on `Pmax(F unsafe)` it was chosen to meet.
     pub bound: f64,
+    /// Where the bound came from: `--bound`, `shield block`, `verify property` or `delta
+    /// fallback`. Absent in artifacts written before it was recorded (so they keep their
+    /// bytes and load unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_source: Option<String>,
     /// Verified upper bound of the worst-case `Pmax(F unsafe)` under the shield.
     pub worst_pmax_unsafe: f64,
     /// Action labels.

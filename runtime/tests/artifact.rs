@@ -92,6 +92,7 @@ fn shield() -> (Artifact, String) {
     let s = Shield {
         name: "most_permissive".into(),
         bound: 0.01,
+        bound_source: None,
         worst_pmax_unsafe: 0.001,
         actions: vec!["left".into(), "right".into(), "stay".into()],
         states: vec![
@@ -111,6 +112,23 @@ fn shield() -> (Artifact, String) {
     a.policy = None;
     let text = a.seal().unwrap();
     (a, text)
+}
+
+/// The bound's source is optional: an artifact written before it was recorded has no
+/// `bound_source` field, loads, and seals to its own bytes; one that records it round-trips.
+#[test]
+fn the_bound_source_is_optional_and_round_trips() {
+    let (_, old) = shield();
+    assert!(!old.contains("bound_source"));
+    let back = Artifact::from_json(&old).unwrap();
+    assert_eq!(back.clone().seal().unwrap(), old);
+    let (mut a, _) = shield();
+    if let Safety::Shield(s) = &mut a.safety {
+        s.bound_source = Some("shield block".into());
+    }
+    let text = a.seal().unwrap();
+    assert!(text.contains("\"bound_source\": \"shield block\""), "{text}");
+    assert_eq!(Artifact::from_json(&text).unwrap(), a);
 }
 
 #[test]
@@ -284,6 +302,7 @@ fn json_schema_matches_the_serialised_fields() {
     let defs = schema["$defs"].clone();
     let (mut with_policy, _) = shield();
     if let Safety::Shield(s) = &mut with_policy.safety {
+        s.bound_source = Some("shield block".into());
         s.policy = Some(safespec_runtime::artifact::TablePolicy {
             rows: vec![safespec_runtime::artifact::PolicyRow { state: vec![0, 0], actions: vec![1, 2], probabilities: vec![0.25, 0.75] }],
         });

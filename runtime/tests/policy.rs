@@ -13,6 +13,7 @@ fn artifact(policy: Option<TablePolicy>) -> Artifact {
     let shield = Shield {
         name: "best".into(),
         bound: 0.05,
+        bound_source: None,
         worst_pmax_unsafe: 0.04,
         actions: vec!["dash".into(), "walk".into(), "wait".into()],
         states: vec![ShieldRow { state: vec![0], allowed: vec![0, 1] }, ShieldRow { state: vec![1], allowed: vec![1, 2] }],

@@ -1,14 +1,17 @@
 //! `safespec pareto SPEC`: what is achievable between reaching the goal and risking unsafe
-//! states. Without `--bound`, the two-objective front `P(¬unsafe U goal)` against
-//! `P(F unsafe)` (text, JSON or SVG); with `--bound B`, the one constrained-optimal policy
-//! for "maximise reach subject to `P(F unsafe) ≤ B`". Every point is solved exactly by the
-//! occupancy LP and re-checked on the chain its policy induces with the sound checker; only
-//! re-checked figures are called feasible.
+//! states. With `--bound B` (or, without it, the bound of the spec's `shield { bound: B }`
+//! block), the one constrained-optimal policy for "maximise reach subject to
+//! `P(F unsafe) ≤ B`", the report naming where B came from; with `--points N`, or when
+//! neither gives a bound, the two-objective front `P(¬unsafe U goal)` against `P(F unsafe)`
+//! (text, JSON or SVG). Every point is solved exactly by the occupancy LP and re-checked on
+//! the chain its policy induces with the sound checker (in rational arithmetic when the
+//! policy attains the bound); only re-checked figures are called feasible.
 
 use super::cautious::{self, Failure};
 use super::io;
 use safespec::exit;
 use safespec_pipeline::constrained::{self, ConstrainedReport, Objectives, ParetoReport};
+use safespec_pipeline::shield::BoundSource;
 use safespec_pipeline::text::{number, numbers, Round};
 use safespec_verifier::solve::Quantity;
 use std::fmt::Write;
@@ -20,7 +23,7 @@ pub enum ParetoFormat {
     Text,
     /// One JSON document.
     Json,
-    /// An SVG picture of the front (not with `--bound`).
+    /// An SVG picture of the front (not with `--bound`; the shield block's bound is not used).
     Svg,
 }
 
@@ -35,20 +38,22 @@ pub struct Args {
     /// name works.
     #[arg(long, value_name = "GOAL,UNSAFE", value_delimiter = ',', default_values_t = ["goal".to_string(), "unsafe".to_string()])]
     pub objectives: Vec<String>,
-    /// Points of the front, spread evenly from the smallest achievable `P(F unsafe)` to that
-    /// of the unconstrained optimum.
-    #[arg(long, default_value_t = 11, conflicts_with = "bound")]
-    pub points: usize,
+    /// Draw the front with N points, spread evenly from the smallest achievable `P(F unsafe)`
+    /// to that of the unconstrained optimum [default: 11, used when neither --bound nor the
+    /// spec's shield block gives a bound].
+    #[arg(long, value_name = "N", conflicts_with = "bound")]
+    pub points: Option<usize>,
     /// Answer one question instead of sweeping: the best policy with `P(F unsafe) <= B`
-    /// (exit 0 when a re-checked policy meets it, 1 when none does).
+    /// (exit 0 when a re-checked policy meets it, 1 when none does). Without it, the bound of
+    /// the spec's `shield { bound: B }` block is used (unless --points asks for the front).
     #[arg(long, value_name = "B")]
     pub bound: Option<f64>,
-    /// With --bound: also require the re-checked reach probability's lower bound to be at least
-    /// R (exit 1 otherwise).
-    #[arg(long, value_name = "R", requires = "bound")]
+    /// With a bound: also require the re-checked reach probability's lower bound to be at
+    /// least R (exit 1 otherwise).
+    #[arg(long, value_name = "R", conflicts_with = "points")]
     pub min_reach: Option<f64>,
-    /// With --bound: write the policy (JSON, the format `verify --policy` reads) to FILE.
-    #[arg(long, value_name = "FILE", requires = "bound")]
+    /// With a bound: write the policy (JSON, the format `verify --policy` reads) to FILE.
+    #[arg(long, value_name = "FILE", conflicts_with = "points")]
     pub policy_out: Option<String>,
     /// Output format.
     #[arg(long, value_enum, default_value = "text")]
@@ -71,12 +76,23 @@ fn go(args: &Args) -> Result<u8, Failure> {
     }
     let spec = cautious::load(&args.spec)?;
     let objectives = Objectives { goal: goal.clone(), unsafe_label: unsafe_label.clone(), ..Objectives::default() };
-    match args.bound {
-        Some(bound) => {
+    let block = spec.model.shield.as_ref().and_then(|s| s.bound).filter(|_| args.points.is_none() && args.format != ParetoFormat::Svg);
+    let question = match (args.bound, block) {
+        (Some(b), _) => Some((b, BoundSource::Flag)),
+        (None, Some(b)) => Some((b, BoundSource::ShieldBlock)),
+        (None, None) => None,
+    };
+    if question.is_none() && (args.min_reach.is_some() || args.policy_out.is_some()) {
+        return Err(Failure::invalid(
+            "--min-reach and --policy-out answer one question: give --bound B (the spec has no shield block bound)",
+        ));
+    }
+    match question {
+        Some((bound, source)) => {
             if args.format == ParetoFormat::Svg {
                 return Err(Failure::invalid("--format svg draws the front: drop --bound"));
             }
-            let report = constrained::constrained(&spec, &objectives, bound, "--bound")?;
+            let report = constrained::constrained(&spec, &objectives, bound, source.as_str())?;
             if let Some(path) = &args.policy_out {
                 if report.feasible {
                     let text = format!("{}\n", serde_json::to_string_pretty(&report.policy).unwrap_or_default());
@@ -93,7 +109,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
             Ok(if yes { exit::OK } else { exit::VIOLATED })
         }
         None => {
-            let report = constrained::pareto(&spec, &objectives, args.points)?;
+            let report = constrained::pareto(&spec, &objectives, args.points.unwrap_or(11))?;
             match args.format {
                 ParetoFormat::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
                 ParetoFormat::Svg => io::stdout(&constrained::svg(&report)),
@@ -144,7 +160,12 @@ fn text_point(r: &ConstrainedReport, min_reach: Option<f64>, yes: bool) -> Strin
             a.lp.randomised_states,
             if a.lp.attains { "" } else { "; the LP stays in places a stationary policy only approximates" }
         );
-        let _ = writeln!(s, "re-checked on the induced chain (sound bounds):");
+        let how = if a.recheck.exact {
+            "exact, in rational arithmetic: the float bounds straddled the bound the policy attains"
+        } else {
+            "sound bounds"
+        };
+        let _ = writeln!(s, "re-checked on the induced chain ({how}):");
         let _ = writeln!(s, "  P(!{} U {}) = {}", r.unsafe_label, r.goal, interval(&a.recheck.reach));
         let _ = writeln!(s, "  Pmax(F {}) = {}", r.unsafe_label, interval(&a.recheck.unsafe_probability));
     }
