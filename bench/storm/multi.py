@@ -4,7 +4,10 @@
 For each model and bound b: safespec runs
 `safespec pareto SPEC --objectives GOAL,UNSAFE --bound b --format json` (the occupancy LP, its
 policy re-checked on the induced chain, exactly when the policy attains the bound), and Storm
-(stormpy) checks `multi(Pmax=? [ !"UNSAFE" U "GOAL" ], P<=b [ F "UNSAFE" ])`.
+(stormpy) checks `multi(Pmax=? [ !"UNSAFE" U ("GOAL" & !"UNSAFE") ], P<=b [ F "UNSAFE" ])`: a state
+that is both goal and unsafe counts as unsafe, as in safespec's LP (consensus.2 has such states;
+with plain `U "GOAL"` Storm counts them as reached and reports 1.0 where both tools agree on
+5/9 here).
 
 Models:
 - shortcut: a hand-made MDP with the exact front 0.5 + 4b (b <= 0.1); at b = 0.1 the optimum
@@ -152,7 +155,7 @@ if consts:
         var = prog.get_constant(k).expression_variable
         defs[var] = em.rational(stormpy.Rational(v)) if "." in v else em.integer(int(v))
     prog = prog.define_undefined_constants(defs).substitute_constants()
-f = f'multi(Pmax=? [ !"{unsafe}" U "{goal}" ], P<={bound} [ F "{unsafe}" ])'
+f = f'multi(Pmax=? [ !"{unsafe}" U ("{goal}" & !"{unsafe}") ], P<={bound} [ F "{unsafe}" ])'
 props = stormpy.parse_properties(f, prog)
 model = stormpy.build_model(prog, props)
 r = stormpy.model_checking(model, props[0])

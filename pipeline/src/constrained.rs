@@ -18,7 +18,7 @@ use crate::discrete::{build_mdp, state_map};
 use crate::error::{Error, Result};
 use crate::spec::Spec;
 use safespec_compiler::mdp::{Mdp, OptDir, Relation};
-use safespec_search::constrained::{self as lp, ConstrainedError, ConstrainedSettings, ConstrainedSolution, Goal};
+use safespec_search::constrained::{self as lp, ConstrainedError, ConstrainedSettings, ConstrainedSolution, Goal, StatePolicy};
 use safespec_verifier::exact::{self, ExactOptions};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::policy::{self, Choice, PolicyTable};
@@ -142,6 +142,11 @@ pub struct ConstrainedReport {
     pub attempts: Vec<Attempt>,
     /// The chosen policy (states that are neither goal nor unsafe), for `verify --policy`.
     pub policy: Vec<PolicyRow>,
+    /// States where an action the policy takes names several commands (an imported PRISM
+    /// model's unlabelled commands, say). The re-check follows the LP's choices themselves;
+    /// `policy` names actions only, so `verify --policy` on it takes the worst case over such
+    /// commands and may prove less. 0 when every chosen action is one command.
+    pub ambiguous_states: usize,
 }
 
 /// A label's state set, or a located input error naming the labels there are.
@@ -155,9 +160,13 @@ fn label(spec: &Spec, m: &Mdp, name: &str) -> Result<Vec<bool>> {
     }
 }
 
-/// The policy table of an LP solution (goal and unsafe states left open).
-fn table(spec: &Spec, m: &Mdp, sol: &ConstrainedSolution) -> Result<PolicyTable> {
+/// The policy table of an LP solution (goal and unsafe states left open), by action name
+/// (the format `verify --policy` reads), and the number of states where a chosen action names
+/// several commands (an imported PRISM model's unlabelled commands): there the table cannot
+/// say which command the policy takes, and a table reader takes the worst case over them.
+fn table(m: &Mdp, sol: &ConstrainedSolution) -> (PolicyTable, usize) {
     let mut t = PolicyTable::default();
+    let mut ambiguous = 0;
     for (s, p) in sol.policy.iter().enumerate() {
         let Some(dist) = p else { continue };
         let mut by_action: Vec<(String, f64)> = Vec::new();
@@ -168,49 +177,102 @@ fn table(spec: &Spec, m: &Mdp, sol: &ConstrainedSolution) -> Result<PolicyTable>
                 None => by_action.push((a, w)),
             }
         }
+        if by_action.iter().any(|(a, _)| m.choices(s).filter(|&c| m.action_name(c) == a).count() > 1) {
+            ambiguous += 1;
+        }
         let choice = match by_action.as_slice() {
             [(a, _)] => Choice::Action(a.clone()),
-            _ => {
-                if let Some((a, _)) = by_action.iter().find(|(a, _)| m.choices(s).filter(|&c| m.action_name(c) == a).count() > 1) {
-                    return Err(Error::ConstrainedPolicy {
-                        file: spec.file.clone(),
-                        message: format!(
-                            "the optimal policy randomises in state {} between actions, and action `{a}` names several commands there; a randomised policy needs one command per action",
-                            m.show_state(s)
-                        ),
-                    });
-                }
-                Choice::Dist(by_action)
-            }
+            _ => Choice::Dist(by_action),
         };
         t.entries.insert(s, choice);
     }
-    Ok(t)
+    (t, ambiguous)
 }
 
-/// Re-check a policy table on the chain it induces: sound float bounds, and where they
-/// straddle the bound, the exact answer ([`exact_recheck`]).
-fn recheck(m: &Mdp, t: &PolicyTable, goal: &[bool], unsafe_set: &[bool], bound: f64, opts: &SolveOptions) -> Result<Recheck> {
-    let (induced, open) = policy::induce(m, t).map_err(|e| Error::input(format!("internal error: the LP's policy does not apply: {e}")))?;
-    let report = policy::check_induced(&induced, open, unsafe_set, bound, opts);
-    let preds = Preds::new(&induced);
-    let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
-    let reach =
-        solve::reach(&induced, &preds, &Reach { stay: Some(&safe), target: goal, opt: OptDir::Min }, opts).over_initial(&induced, false);
-    let float = Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open, exact: false };
-    if float.holds.is_none() && deterministic(t) {
-        if let Some(exact) = exact_recheck(&induced, &preds, goal, unsafe_set, &safe, bound, open) {
-            return Ok(exact);
+/// The chain the LP's policy induces on `m`, built from its choice numbers (not its action
+/// names, which several commands of a state may share): a state the policy decides keeps one
+/// choice, its chosen one or the mix of its chosen ones; goal and unsafe states keep all of
+/// theirs. Returns the chain, the number of states left open, and whether the policy is
+/// deterministic (then the chain has the model's own probabilities, which the exact mode
+/// reads as the fractions they were written as; a mix's probabilities are float products).
+fn induce_choices(m: &Mdp, sol: &ConstrainedSolution) -> Result<(Mdp, usize, bool)> {
+    let mut out = m.clone();
+    out.choice_start.clear();
+    out.trans_start = vec![0];
+    out.succ.clear();
+    out.prob.clear();
+    out.choice_action.clear();
+    out.choice_command.clear();
+    out.rewards.clear();
+    let (mut open, mut deterministic) = (0, true);
+    let too_big = || Error::input("internal error: the induced chain's offsets do not fit u32".to_string());
+    for s in 0..m.num_states() {
+        out.choice_start.push(u32::try_from(out.choice_action.len()).map_err(|_| too_big())?);
+        let push = |out: &mut Mdp, dist: Vec<(usize, f64)>, c: usize| -> Result<()> {
+            for (t, p) in dist {
+                out.succ.push(u32::try_from(t).map_err(|_| too_big())?);
+                out.prob.push(p);
+            }
+            out.trans_start.push(u32::try_from(out.succ.len()).map_err(|_| too_big())?);
+            out.choice_action.push(m.choice_action.get(c).copied().unwrap_or_default());
+            out.choice_command.push(m.choice_command.get(c).copied().unwrap_or_default());
+            Ok(())
+        };
+        match sol.policy.get(s).and_then(Option::as_ref).filter(|d| !d.is_empty()) {
+            None => {
+                open += 1;
+                for c in m.choices(s) {
+                    push(&mut out, m.dist(c).collect(), c)?;
+                }
+            }
+            Some(dist) => {
+                if let [(c, _)] = dist.as_slice() {
+                    push(&mut out, m.dist(*c).collect(), *c)?;
+                } else {
+                    deterministic = false;
+                    let mut mixed: BTreeMap<usize, f64> = BTreeMap::new();
+                    for &(c, w) in dist {
+                        for (t, p) in m.dist(c) {
+                            *mixed.entry(t).or_insert(0.0) += w * p;
+                        }
+                    }
+                    let first = dist.first().map_or(m.choices(s).start, |d| d.0);
+                    push(&mut out, mixed.into_iter().filter(|(_, p)| *p > 0.0).collect(), first)?;
+                }
+            }
         }
     }
-    Ok(float)
+    out.choice_start.push(u32::try_from(out.choice_action.len()).map_err(|_| too_big())?);
+    out.validate().map_err(|e| Error::input(format!("internal error: the LP's policy does not induce a chain: {e}")))?;
+    Ok((out, open, deterministic))
 }
 
-/// Whether a policy table picks one action in every state it decides. Its induced chain then
-/// has the model's own probabilities (no products of weights), which the exact mode reads as
-/// the fractions they were written as; a randomised policy's mixed probabilities are floats.
-fn deterministic(t: &PolicyTable) -> bool {
-    t.entries.values().all(|c| matches!(c, Choice::Action(_)))
+/// Re-check the chain a policy induces (see [`induce_choices`]): sound float bounds, and
+/// where they straddle the bound and the policy is deterministic, the exact answer
+/// ([`exact_recheck`]). Reach is `P(¬unsafe U (goal ∧ ¬unsafe))`: as in the LP, a state that
+/// is both goal and unsafe counts as unsafe.
+fn recheck(
+    induced: &Mdp,
+    open: usize,
+    deterministic: bool,
+    goal: &[bool],
+    unsafe_set: &[bool],
+    bound: f64,
+    opts: &SolveOptions,
+) -> Recheck {
+    let report = policy::check_induced(induced, open, unsafe_set, bound, opts);
+    let preds = Preds::new(induced);
+    let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+    let target: Vec<bool> = goal.iter().zip(&safe).map(|(g, s)| *g && *s).collect();
+    let reach =
+        solve::reach(induced, &preds, &Reach { stay: Some(&safe), target: &target, opt: OptDir::Min }, opts).over_initial(induced, false);
+    let float = Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open, exact: false };
+    if float.holds.is_none() && deterministic {
+        if let Some(exact) = exact_recheck(induced, &preds, &target, unsafe_set, &safe, bound, open) {
+            return exact;
+        }
+    }
+    float
 }
 
 /// The re-check in rational arithmetic, for a policy whose `Pmax(F unsafe)` the float bounds
@@ -298,23 +360,22 @@ fn solve_on(spec: &Spec, m: &Mdp, objectives: &Objectives, bound: f64, bound_sou
 /// open), with its report; `None` when no re-checked policy meets `bound`. This is the shield
 /// of kind `best`.
 pub fn best_allowed(spec: &Spec, m: &Mdp, bound: f64, bound_source: &str) -> Result<(ConstrainedReport, Option<Vec<bool>>)> {
-    let (report, table) = solve_table(spec, m, &Objectives::default(), bound, bound_source)?;
-    let Some(t) = table else { return Ok((report, None)) };
+    let (report, chosen) = solve_table(spec, m, &Objectives::default(), bound, bound_source)?;
+    let Some((_, policy)) = chosen else { return Ok((report, None)) };
     let mut allowed = vec![true; m.num_choices()];
-    for (s, choice) in &t.entries {
-        for c in m.choices(*s) {
-            let a = m.action_name(c);
-            let used = match choice {
-                Choice::Action(x) => x == a,
-                Choice::Dist(d) => d.iter().any(|(x, w)| x == a && *w > 0.0),
-            };
+    for (s, dist) in policy.iter().enumerate() {
+        let Some(dist) = dist.as_ref().filter(|d| !d.is_empty()) else { continue };
+        for c in m.choices(s) {
             if let Some(flag) = allowed.get_mut(c) {
-                *flag = used;
+                *flag = dist.iter().any(|&(x, w)| x == c && w > 0.0);
             }
         }
     }
     Ok((report, Some(allowed)))
 }
+
+/// The chosen policy: its table (by action name) and the LP's choices per state.
+type Chosen = (PolicyTable, Vec<Option<StatePolicy>>);
 
 fn solve_table(
     spec: &Spec,
@@ -322,7 +383,7 @@ fn solve_table(
     objectives: &Objectives,
     bound: f64,
     bound_source: &str,
-) -> Result<(ConstrainedReport, Option<PolicyTable>)> {
+) -> Result<(ConstrainedReport, Option<Chosen>)> {
     if !(bound.is_finite() && (0.0..=1.0).contains(&bound)) {
         return Err(Error::ConstrainedInput {
             file: spec.file.clone(),
@@ -344,11 +405,12 @@ fn solve_table(
         chosen: None,
         attempts: Vec::new(),
         policy: Vec::new(),
+        ambiguous_states: 0,
     };
     let base = objectives.settings;
     let plan =
         [(true, base.margin), (true, (base.margin * 100.0).max(1e-4)), (false, base.margin), (false, (base.margin * 100.0).max(1e-4))];
-    let mut best: Option<(usize, PolicyTable)> = None;
+    let mut best: Option<(usize, Chosen, usize)> = None;
     for (stay, margin) in plan {
         if !stay && report.attempts.iter().any(|a| !a.lp.stay_allowed && a.lp.attains && a.recheck.holds == Some(true)) {
             break;
@@ -366,8 +428,9 @@ fn solve_table(
             }
             Err(e) => return Err(lp_error(spec, &e)),
         };
-        let t = table(spec, m, &sol)?;
-        let check = recheck(m, &t, &goal, &unsafe_set, bound, &objectives.solve)?;
+        let (t, ambiguous) = table(m, &sol);
+        let (induced, open, deterministic) = induce_choices(m, &sol)?;
+        let check = recheck(&induced, open, deterministic, &goal, &unsafe_set, bound, &objectives.solve);
         let attempt = Attempt { margin, lp: figures(&sol, stay), recheck: check };
         let passes = attempt.recheck.holds == Some(true);
         let exact = attempt.lp.attains;
@@ -376,13 +439,13 @@ fn solve_table(
         if passes {
             let better = match &best {
                 None => true,
-                Some((j, _)) => report
+                Some((j, _, _)) => report
                     .attempts
                     .get(*j)
                     .is_none_or(|b| report.attempts.get(k).is_some_and(|a| a.recheck.reach.lower > b.recheck.reach.lower)),
             };
             if better {
-                best = Some((k, t));
+                best = Some((k, (t, sol.policy.clone()), ambiguous));
             }
             // A policy that attains the (exact) LP optimum cannot be beaten by later attempts.
             if exact && stay {
@@ -390,11 +453,12 @@ fn solve_table(
             }
         }
     }
-    if let Some((k, t)) = best {
+    if let Some((k, chosen, ambiguous)) = best {
         report.feasible = true;
         report.chosen = report.attempts.get(k).cloned();
-        report.policy = rows(m, &t);
-        Ok((report, Some(t)))
+        report.policy = rows(m, &chosen.0);
+        report.ambiguous_states = ambiguous;
+        Ok((report, Some(chosen)))
     } else {
         report.chosen = report.attempts.last().cloned();
         Ok((report, None))
@@ -595,6 +659,25 @@ mod tests {
             assert!(!a.recheck.exact, "bound {b}: {a:?}");
             assert!(a.recheck.reach.lower <= 0.5 + 4.0 * b + 1e-9, "bound {b}: {a:?}");
             assert!(a.recheck.reach.lower >= 0.5 + 4.0 * b - 1e-5, "bound {b}: {a:?}");
+        }
+    }
+
+    #[test]
+    fn the_recheck_follows_the_lps_commands_when_actions_share_a_name() {
+        // The shortcut's two routes as two commands of one action `go` (an imported PRISM
+        // model's unlabelled commands look like this): by name a policy cannot tell them apart,
+        // so the re-check is built from the LP's choices.
+        let src = "spec shared\ndelta 0.01\nstate s: int in [0, 3] init 0\naction go\ntransitions {\n  \
+            [go] s == 0 -> 0.9: (s' = 1) + 0.1: (s' = 2)\n  [go] s == 0 -> 0.5: (s' = 1) + 0.5: (s' = 3)\n  [] s > 0 -> true\n}\n\
+            unsafe crash: s == 2\ngoal home: s == 1\n";
+        let s = Spec::from_source("shared.safe", src.to_string()).unwrap();
+        for (b, reach) in [(0.05, 0.7), (0.1, 0.9)] {
+            let r = constrained(&s, &Objectives::default(), b, "--bound").unwrap();
+            assert!(r.feasible, "bound {b}: {r:?}");
+            assert_eq!(r.ambiguous_states, 1, "bound {b}");
+            let a = r.chosen.as_ref().unwrap();
+            assert!((a.recheck.reach.lower - reach).abs() < 1e-5, "bound {b}: {a:?}");
+            assert!(a.recheck.unsafe_probability.upper <= b, "bound {b}: {a:?}");
         }
     }
 

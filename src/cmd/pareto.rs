@@ -168,6 +168,13 @@ fn text_point(r: &ConstrainedReport, min_reach: Option<f64>, yes: bool) -> Strin
         let _ = writeln!(s, "re-checked on the induced chain ({how}):");
         let _ = writeln!(s, "  P(!{} U {}) = {}", r.unsafe_label, r.goal, interval(&a.recheck.reach));
         let _ = writeln!(s, "  Pmax(F {}) = {}", r.unsafe_label, interval(&a.recheck.unsafe_probability));
+        if r.ambiguous_states > 0 {
+            let _ = writeln!(
+                s,
+                "note: in {} states an action the policy takes names several commands; the re-check follows the LP's commands, the written policy names actions only (`verify --policy` takes the worst case over them)",
+                r.ambiguous_states
+            );
+        }
     }
     let verdict = if yes {
         "yes"
