@@ -1,13 +1,17 @@
 //! Constrained-optimal policies of discrete specs and their Pareto front: "maximise
 //! `P(¬unsafe U goal)` subject to `P(F unsafe) ≤ b`", solved exactly by the occupancy LP of
 //! [`safespec_search::constrained`], then **re-verified**: the extracted (possibly randomised)
-//! policy becomes a policy table, the verifier induces the chain it gives and checks
-//! `Pmax(F unsafe) ≤ b` and `P(¬unsafe U goal)` there with sound bounds. A point is feasible
-//! only if that sound check proves the bound; the LP's own figures are reported beside it.
+//! policy induces a chain (built from the LP's choices, so commands sharing an action name stay
+//! apart), and the verifier checks `Pmax(F unsafe) ≤ b` and `P(¬unsafe U goal)` there with
+//! sound bounds. Where those bounds straddle `b` (a deterministic policy that *attains* the
+//! bound, up to rounding) both are solved again in rational arithmetic and `≤ b` is decided
+//! exactly. A point is feasible only if the re-check proves the bound; the LP's own figures
+//! are reported beside it. The policy is also written as a table by action name, the format
+//! `verify --policy` reads.
 //!
-//! Goal and unsafe states are left to the model in the policy table (the LP stops the run
-//! there); for specs whose goal states are not absorbing the re-check takes the worst case
-//! over their choices, so it can only be more pessimistic than the LP, never less.
+//! Goal and unsafe states are left to the model (the LP stops the run there; a state that is
+//! both counts as unsafe); for specs whose goal states are not absorbing the re-check takes the
+//! worst case over their choices, so it can only be more pessimistic than the LP, never less.
 //!
 //! When the first extraction does not pass the re-check (the LP needed a "stay" share that a
 //! stationary policy only approximates, or the solver's tolerance ate the margin), further
