@@ -506,8 +506,8 @@ pub struct ParetoReport {
 }
 
 /// Sweep the bound over `points` values from the smallest achievable `P(F unsafe)` to that of
-/// the unconstrained optimum (both from the LP, the first nudged up by the margin so it is
-/// feasible), solving and re-checking each.
+/// the unconstrained optimum (each the proven upper bound of the LP's extreme policy, so both
+/// ends are feasible), solving and re-checking each.
 pub fn pareto(spec: &Spec, objectives: &Objectives, points: usize) -> Result<ParetoReport> {
     if points < 2 {
         return Err(Error::ConstrainedInput { file: spec.file.clone(), message: format!("a front needs at least 2 points, got {points}") });
@@ -518,8 +518,23 @@ pub fn pareto(spec: &Spec, objectives: &Objectives, points: usize) -> Result<Par
     let s = objectives.settings;
     let lo = lp::solve(&m, &goal, &unsafe_set, Goal::MinUnsafe, &s).map_err(|e| lp_error(spec, &e))?;
     let hi = lp::solve(&m, &goal, &unsafe_set, Goal::MaxReach { bound: 1.0 }, &s).map_err(|e| lp_error(spec, &e))?;
-    let start = (lo.unsafe_prob + 2.0 * s.margin).min(1.0);
-    let end = hi.unsafe_prob.max(start);
+    // The ends are the proven unsafe probabilities of the two extreme policies (exact for a
+    // deterministic one), so each end's own policy meets its bound:
+    // the LP's float figure can sit a rounding error below the true value (0.0999… for 0.1).
+    let proven = |sol: &ConstrainedSolution| -> Result<Option<f64>> {
+        let (induced, open, deterministic) = induce_choices(&m, sol)?;
+        let preds = Preds::new(&induced);
+        let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+        let target: Vec<bool> = goal.iter().zip(&safe).map(|(g, s)| *g && *s).collect();
+        let exact = if deterministic { exact_recheck(&induced, &preds, &target, &unsafe_set, &safe, 1.0, open) } else { None };
+        let r = match exact {
+            Some(r) => r,
+            None => recheck(&induced, open, deterministic, &goal, &unsafe_set, 1.0, &objectives.solve),
+        };
+        Ok(r.unsafe_probability.upper.is_finite().then_some(r.unsafe_probability.upper.clamp(0.0, 1.0)))
+    };
+    let start = proven(&lo)?.unwrap_or((lo.unsafe_prob + 2.0 * s.margin).min(1.0));
+    let end = proven(&hi)?.unwrap_or(hi.unsafe_prob).max(start);
     let mut out = Vec::with_capacity(points);
     for i in 0..points {
         #[expect(clippy::cast_precision_loss, reason = "a small count of points")]
@@ -656,6 +671,14 @@ mod tests {
         assert!(r.feasible);
         let a = r.chosen.as_ref().unwrap();
         assert!(a.recheck.unsafe_probability.upper <= 0.099_999_9, "{a:?}");
+        // The front's ends are the extreme policies' proven figures: 0 and exactly 0.1, with
+        // reach 0.5 and 0.9 (not the LP's 0.0999… and a retry's 0.8996).
+        let front = pareto(&s, &Objectives::default(), 3).unwrap();
+        let ends = [front.points.first().unwrap(), front.points.last().unwrap()];
+        assert_eq!(ends.map(|p| p.bound), [0.0, 0.1], "{front:?}");
+        let reach = ends.map(|p| p.reach.unwrap());
+        assert!((reach[0].lower - 0.5).abs() < 1e-9, "{front:?}");
+        assert_eq!((reach[1].status, reach[1].value), (safespec_verifier::solve::Status::Exact, Some(0.9)), "{front:?}");
         // Against the exact front 0.5 + 4b elsewhere; the float re-check decides those.
         for b in [0.0, 0.01, 0.05] {
             let r = constrained(&s, &Objectives::default(), b, "--bound").unwrap();

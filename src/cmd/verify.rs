@@ -118,8 +118,10 @@ pub struct Args {
     pub stats: bool,
     /// Compute reachability exactly with rational arithmetic (probabilities read as the
     /// fractions they were written as) and print fractions: `"exact": "7/10"` next to the
-    /// nearest double, with the neighbouring doubles as bounds. Refused with safespec::E0550
-    /// (exit 2) beyond 100 000 undecided states or when the fractions grow too long.
+    /// nearest double, with the neighbouring doubles as bounds. `verify under shield`
+    /// properties are exact too, on the model restricted to the shield (the shield's choices
+    /// come from the float analysis). Refused with safespec::E0550 (exit 2) beyond 100 000
+    /// undecided states or when the fractions grow too long.
     #[arg(long, conflicts_with_all = ["artifact", "policy"])]
     pub exact: bool,
     /// Check a policy against the spec's `Pmax(F unsafe) <= b` (else δ) and its `policy safe`
