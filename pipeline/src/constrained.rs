@@ -1,13 +1,17 @@
 //! Constrained-optimal policies of discrete specs and their Pareto front: "maximise
 //! `P(¬unsafe U goal)` subject to `P(F unsafe) ≤ b`", solved exactly by the occupancy LP of
 //! [`safespec_search::constrained`], then **re-verified**: the extracted (possibly randomised)
-//! policy becomes a policy table, the verifier induces the chain it gives and checks
-//! `Pmax(F unsafe) ≤ b` and `P(¬unsafe U goal)` there with sound bounds. A point is feasible
-//! only if that sound check proves the bound; the LP's own figures are reported beside it.
+//! policy induces a chain (built from the LP's choices, so commands sharing an action name stay
+//! apart), and the verifier checks `Pmax(F unsafe) ≤ b` and `P(¬unsafe U goal)` there with
+//! sound bounds. Where those bounds straddle `b` (a deterministic policy that *attains* the
+//! bound, up to rounding) both are solved again in rational arithmetic and `≤ b` is decided
+//! exactly. A point is feasible only if the re-check proves the bound; the LP's own figures
+//! are reported beside it. The policy is also written as a table by action name, the format
+//! `verify --policy` reads.
 //!
-//! Goal and unsafe states are left to the model in the policy table (the LP stops the run
-//! there); for specs whose goal states are not absorbing the re-check takes the worst case
-//! over their choices, so it can only be more pessimistic than the LP, never less.
+//! Goal and unsafe states are left to the model (the LP stops the run there; a state that is
+//! both counts as unsafe); for specs whose goal states are not absorbing the re-check takes the
+//! worst case over their choices, so it can only be more pessimistic than the LP, never less.
 //!
 //! When the first extraction does not pass the re-check (the LP needed a "stay" share that a
 //! stationary policy only approximates, or the solver's tolerance ate the margin), further
@@ -17,8 +21,9 @@
 use crate::discrete::{build_mdp, state_map};
 use crate::error::{Error, Result};
 use crate::spec::Spec;
-use safespec_compiler::mdp::{Mdp, OptDir};
-use safespec_search::constrained::{self as lp, ConstrainedError, ConstrainedSettings, ConstrainedSolution, Goal};
+use safespec_compiler::mdp::{Mdp, OptDir, Relation};
+use safespec_search::constrained::{self as lp, ConstrainedError, ConstrainedSettings, ConstrainedSolution, Goal, StatePolicy};
+use safespec_verifier::exact::{self, ExactOptions};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::policy::{self, Choice, PolicyTable};
 use safespec_verifier::solve::{self, Quantity, Reach, SolveOptions};
@@ -88,6 +93,10 @@ pub struct Recheck {
     pub holds: Option<bool>,
     /// States the policy leaves to the model (goal and unsafe states).
     pub open_states: usize,
+    /// `true` when the float bounds of `unsafe_probability` straddled the bound (the policy
+    /// attains it, up to rounding) and both figures were then solved in rational arithmetic
+    /// on the induced chain ([`exact_recheck`]); the figures above are then exact.
+    pub exact: bool,
 }
 
 /// One solve-and-recheck attempt.
@@ -137,6 +146,11 @@ pub struct ConstrainedReport {
     pub attempts: Vec<Attempt>,
     /// The chosen policy (states that are neither goal nor unsafe), for `verify --policy`.
     pub policy: Vec<PolicyRow>,
+    /// States where an action the policy takes names several commands (an imported PRISM
+    /// model's unlabelled commands, say). The re-check follows the LP's choices themselves;
+    /// `policy` names actions only, so `verify --policy` on it takes the worst case over such
+    /// commands and may prove less. 0 when every chosen action is one command.
+    pub ambiguous_states: usize,
 }
 
 /// A label's state set, or a located input error naming the labels there are.
@@ -150,9 +164,13 @@ fn label(spec: &Spec, m: &Mdp, name: &str) -> Result<Vec<bool>> {
     }
 }
 
-/// The policy table of an LP solution (goal and unsafe states left open).
-fn table(spec: &Spec, m: &Mdp, sol: &ConstrainedSolution) -> Result<PolicyTable> {
+/// The policy table of an LP solution (goal and unsafe states left open), by action name
+/// (the format `verify --policy` reads), and the number of states where a chosen action names
+/// several commands (an imported PRISM model's unlabelled commands): there the table cannot
+/// say which command the policy takes, and a table reader takes the worst case over them.
+fn table(m: &Mdp, sol: &ConstrainedSolution) -> (PolicyTable, usize) {
     let mut t = PolicyTable::default();
+    let mut ambiguous = 0;
     for (s, p) in sol.policy.iter().enumerate() {
         let Some(dist) = p else { continue };
         let mut by_action: Vec<(String, f64)> = Vec::new();
@@ -163,35 +181,130 @@ fn table(spec: &Spec, m: &Mdp, sol: &ConstrainedSolution) -> Result<PolicyTable>
                 None => by_action.push((a, w)),
             }
         }
+        if by_action.iter().any(|(a, _)| m.choices(s).filter(|&c| m.action_name(c) == a).count() > 1) {
+            ambiguous += 1;
+        }
         let choice = match by_action.as_slice() {
             [(a, _)] => Choice::Action(a.clone()),
-            _ => {
-                if let Some((a, _)) = by_action.iter().find(|(a, _)| m.choices(s).filter(|&c| m.action_name(c) == a).count() > 1) {
-                    return Err(Error::ConstrainedPolicy {
-                        file: spec.file.clone(),
-                        message: format!(
-                            "the optimal policy randomises in state {} between actions, and action `{a}` names several commands there; a randomised policy needs one command per action",
-                            m.show_state(s)
-                        ),
-                    });
-                }
-                Choice::Dist(by_action)
-            }
+            _ => Choice::Dist(by_action),
         };
         t.entries.insert(s, choice);
     }
-    Ok(t)
+    (t, ambiguous)
 }
 
-/// Re-check a policy table on the chain it induces.
-fn recheck(m: &Mdp, t: &PolicyTable, goal: &[bool], unsafe_set: &[bool], bound: f64, opts: &SolveOptions) -> Result<Recheck> {
-    let (induced, open) = policy::induce(m, t).map_err(|e| Error::input(format!("internal error: the LP's policy does not apply: {e}")))?;
-    let report = policy::check_induced(&induced, open, unsafe_set, bound, opts);
-    let preds = Preds::new(&induced);
+/// The chain the LP's policy induces on `m`, built from its choice numbers (not its action
+/// names, which several commands of a state may share): a state the policy decides keeps one
+/// choice, its chosen one or the mix of its chosen ones; goal and unsafe states keep all of
+/// theirs. Returns the chain, the number of states left open, and whether the policy is
+/// deterministic (then the chain has the model's own probabilities, which the exact mode
+/// reads as the fractions they were written as; a mix's probabilities are float products).
+fn induce_choices(m: &Mdp, sol: &ConstrainedSolution) -> Result<(Mdp, usize, bool)> {
+    let mut out = m.clone();
+    out.choice_start.clear();
+    out.trans_start = vec![0];
+    out.succ.clear();
+    out.prob.clear();
+    out.choice_action.clear();
+    out.choice_command.clear();
+    out.rewards.clear();
+    let (mut open, mut deterministic) = (0, true);
+    let too_big = || Error::input("internal error: the induced chain's offsets do not fit u32".to_string());
+    for s in 0..m.num_states() {
+        out.choice_start.push(u32::try_from(out.choice_action.len()).map_err(|_| too_big())?);
+        let push = |out: &mut Mdp, dist: Vec<(usize, f64)>, c: usize| -> Result<()> {
+            for (t, p) in dist {
+                out.succ.push(u32::try_from(t).map_err(|_| too_big())?);
+                out.prob.push(p);
+            }
+            out.trans_start.push(u32::try_from(out.succ.len()).map_err(|_| too_big())?);
+            out.choice_action.push(m.choice_action.get(c).copied().unwrap_or_default());
+            out.choice_command.push(m.choice_command.get(c).copied().unwrap_or_default());
+            Ok(())
+        };
+        match sol.policy.get(s).and_then(Option::as_ref).filter(|d| !d.is_empty()) {
+            None => {
+                open += 1;
+                for c in m.choices(s) {
+                    push(&mut out, m.dist(c).collect(), c)?;
+                }
+            }
+            Some(dist) => {
+                if let [(c, _)] = dist.as_slice() {
+                    push(&mut out, m.dist(*c).collect(), *c)?;
+                } else {
+                    deterministic = false;
+                    let mut mixed: BTreeMap<usize, f64> = BTreeMap::new();
+                    for &(c, w) in dist {
+                        for (t, p) in m.dist(c) {
+                            *mixed.entry(t).or_insert(0.0) += w * p;
+                        }
+                    }
+                    let first = dist.first().map_or(m.choices(s).start, |d| d.0);
+                    push(&mut out, mixed.into_iter().filter(|(_, p)| *p > 0.0).collect(), first)?;
+                }
+            }
+        }
+    }
+    out.choice_start.push(u32::try_from(out.choice_action.len()).map_err(|_| too_big())?);
+    out.validate().map_err(|e| Error::input(format!("internal error: the LP's policy does not induce a chain: {e}")))?;
+    Ok((out, open, deterministic))
+}
+
+/// Re-check the chain a policy induces (see [`induce_choices`]): sound float bounds, and
+/// where they straddle the bound and the policy is deterministic, the exact answer
+/// ([`exact_recheck`]). Reach is `P(¬unsafe U (goal ∧ ¬unsafe))`: as in the LP, a state that
+/// is both goal and unsafe counts as unsafe.
+fn recheck(
+    induced: &Mdp,
+    open: usize,
+    deterministic: bool,
+    goal: &[bool],
+    unsafe_set: &[bool],
+    bound: f64,
+    opts: &SolveOptions,
+) -> Recheck {
+    let report = policy::check_induced(induced, open, unsafe_set, bound, opts);
+    let preds = Preds::new(induced);
     let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+    let target: Vec<bool> = goal.iter().zip(&safe).map(|(g, s)| *g && *s).collect();
     let reach =
-        solve::reach(&induced, &preds, &Reach { stay: Some(&safe), target: goal, opt: OptDir::Min }, opts).over_initial(&induced, false);
-    Ok(Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open })
+        solve::reach(induced, &preds, &Reach { stay: Some(&safe), target: &target, opt: OptDir::Min }, opts).over_initial(induced, false);
+    let float = Recheck { reach, unsafe_probability: report.pmax_unsafe, holds: report.holds, open_states: open, exact: false };
+    if float.holds.is_none() && deterministic {
+        if let Some(exact) = exact_recheck(induced, &preds, &target, unsafe_set, &safe, bound, open) {
+            return exact;
+        }
+    }
+    float
+}
+
+/// The re-check in rational arithmetic, for a policy whose `Pmax(F unsafe)` the float bounds
+/// place on both sides of `bound`: the optimum often *attains* the bound (a deterministic
+/// policy with unsafe probability exactly `b`), and an outward-rounded upper bound then
+/// exceeds `b` by rounding alone. The exact value decides `≤ b` without rounding; `None` when
+/// the exact mode refuses (too large, budget), so the float answer (undecided) stands.
+fn exact_recheck(
+    induced: &Mdp,
+    preds: &Preds,
+    goal: &[bool],
+    unsafe_set: &[bool],
+    safe: &[bool],
+    bound: f64,
+    open: usize,
+) -> Option<Recheck> {
+    let opts = ExactOptions::default();
+    let worst = exact::reach(induced, preds, &Reach { stay: None, target: unsafe_set, opt: OptDir::Max }, &opts).ok()?;
+    let unsafe_value = worst.over_initial(induced, true);
+    let reach = exact::reach(induced, preds, &Reach { stay: Some(safe), target: goal, opt: OptDir::Min }, &opts).ok()?;
+    let reach_value = reach.over_initial(induced, false);
+    Some(Recheck {
+        reach: exact::quantity(&reach_value),
+        unsafe_probability: exact::quantity(&unsafe_value),
+        holds: Some(exact::decide(&unsafe_value, Relation::Le, bound)),
+        open_states: open,
+        exact: true,
+    })
 }
 
 fn figures(sol: &ConstrainedSolution, stay: bool) -> LpFigures {
@@ -251,23 +364,22 @@ fn solve_on(spec: &Spec, m: &Mdp, objectives: &Objectives, bound: f64, bound_sou
 /// open), with its report; `None` when no re-checked policy meets `bound`. This is the shield
 /// of kind `best`.
 pub fn best_allowed(spec: &Spec, m: &Mdp, bound: f64, bound_source: &str) -> Result<(ConstrainedReport, Option<Vec<bool>>)> {
-    let (report, table) = solve_table(spec, m, &Objectives::default(), bound, bound_source)?;
-    let Some(t) = table else { return Ok((report, None)) };
+    let (report, chosen) = solve_table(spec, m, &Objectives::default(), bound, bound_source)?;
+    let Some((_, policy)) = chosen else { return Ok((report, None)) };
     let mut allowed = vec![true; m.num_choices()];
-    for (s, choice) in &t.entries {
-        for c in m.choices(*s) {
-            let a = m.action_name(c);
-            let used = match choice {
-                Choice::Action(x) => x == a,
-                Choice::Dist(d) => d.iter().any(|(x, w)| x == a && *w > 0.0),
-            };
+    for (s, dist) in policy.iter().enumerate() {
+        let Some(dist) = dist.as_ref().filter(|d| !d.is_empty()) else { continue };
+        for c in m.choices(s) {
             if let Some(flag) = allowed.get_mut(c) {
-                *flag = used;
+                *flag = dist.iter().any(|&(x, w)| x == c && w > 0.0);
             }
         }
     }
     Ok((report, Some(allowed)))
 }
+
+/// The chosen policy: its table (by action name) and the LP's choices per state.
+type Chosen = (PolicyTable, Vec<Option<StatePolicy>>);
 
 fn solve_table(
     spec: &Spec,
@@ -275,7 +387,7 @@ fn solve_table(
     objectives: &Objectives,
     bound: f64,
     bound_source: &str,
-) -> Result<(ConstrainedReport, Option<PolicyTable>)> {
+) -> Result<(ConstrainedReport, Option<Chosen>)> {
     if !(bound.is_finite() && (0.0..=1.0).contains(&bound)) {
         return Err(Error::ConstrainedInput {
             file: spec.file.clone(),
@@ -297,11 +409,12 @@ fn solve_table(
         chosen: None,
         attempts: Vec::new(),
         policy: Vec::new(),
+        ambiguous_states: 0,
     };
     let base = objectives.settings;
     let plan =
         [(true, base.margin), (true, (base.margin * 100.0).max(1e-4)), (false, base.margin), (false, (base.margin * 100.0).max(1e-4))];
-    let mut best: Option<(usize, PolicyTable)> = None;
+    let mut best: Option<(usize, Chosen, usize)> = None;
     for (stay, margin) in plan {
         if !stay && report.attempts.iter().any(|a| !a.lp.stay_allowed && a.lp.attains && a.recheck.holds == Some(true)) {
             break;
@@ -319,8 +432,9 @@ fn solve_table(
             }
             Err(e) => return Err(lp_error(spec, &e)),
         };
-        let t = table(spec, m, &sol)?;
-        let check = recheck(m, &t, &goal, &unsafe_set, bound, &objectives.solve)?;
+        let (t, ambiguous) = table(m, &sol);
+        let (induced, open, deterministic) = induce_choices(m, &sol)?;
+        let check = recheck(&induced, open, deterministic, &goal, &unsafe_set, bound, &objectives.solve);
         let attempt = Attempt { margin, lp: figures(&sol, stay), recheck: check };
         let passes = attempt.recheck.holds == Some(true);
         let exact = attempt.lp.attains;
@@ -329,13 +443,13 @@ fn solve_table(
         if passes {
             let better = match &best {
                 None => true,
-                Some((j, _)) => report
+                Some((j, _, _)) => report
                     .attempts
                     .get(*j)
                     .is_none_or(|b| report.attempts.get(k).is_some_and(|a| a.recheck.reach.lower > b.recheck.reach.lower)),
             };
             if better {
-                best = Some((k, t));
+                best = Some((k, (t, sol.policy.clone()), ambiguous));
             }
             // A policy that attains the (exact) LP optimum cannot be beaten by later attempts.
             if exact && stay {
@@ -343,11 +457,12 @@ fn solve_table(
             }
         }
     }
-    if let Some((k, t)) = best {
+    if let Some((k, chosen, ambiguous)) = best {
         report.feasible = true;
         report.chosen = report.attempts.get(k).cloned();
-        report.policy = rows(m, &t);
-        Ok((report, Some(t)))
+        report.policy = rows(m, &chosen.0);
+        report.ambiguous_states = ambiguous;
+        Ok((report, Some(chosen)))
     } else {
         report.chosen = report.attempts.last().cloned();
         Ok((report, None))
@@ -391,8 +506,8 @@ pub struct ParetoReport {
 }
 
 /// Sweep the bound over `points` values from the smallest achievable `P(F unsafe)` to that of
-/// the unconstrained optimum (both from the LP, the first nudged up by the margin so it is
-/// feasible), solving and re-checking each.
+/// the unconstrained optimum (each the proven upper bound of the LP's extreme policy, so both
+/// ends are feasible), solving and re-checking each.
 pub fn pareto(spec: &Spec, objectives: &Objectives, points: usize) -> Result<ParetoReport> {
     if points < 2 {
         return Err(Error::ConstrainedInput { file: spec.file.clone(), message: format!("a front needs at least 2 points, got {points}") });
@@ -403,8 +518,23 @@ pub fn pareto(spec: &Spec, objectives: &Objectives, points: usize) -> Result<Par
     let s = objectives.settings;
     let lo = lp::solve(&m, &goal, &unsafe_set, Goal::MinUnsafe, &s).map_err(|e| lp_error(spec, &e))?;
     let hi = lp::solve(&m, &goal, &unsafe_set, Goal::MaxReach { bound: 1.0 }, &s).map_err(|e| lp_error(spec, &e))?;
-    let start = (lo.unsafe_prob + 2.0 * s.margin).min(1.0);
-    let end = hi.unsafe_prob.max(start);
+    // The ends are the proven unsafe probabilities of the two extreme policies (exact for a
+    // deterministic one), so each end's own policy meets its bound:
+    // the LP's float figure can sit a rounding error below the true value (0.0999… for 0.1).
+    let proven = |sol: &ConstrainedSolution| -> Result<Option<f64>> {
+        let (induced, open, deterministic) = induce_choices(&m, sol)?;
+        let preds = Preds::new(&induced);
+        let safe: Vec<bool> = unsafe_set.iter().map(|u| !u).collect();
+        let target: Vec<bool> = goal.iter().zip(&safe).map(|(g, s)| *g && *s).collect();
+        let exact = if deterministic { exact_recheck(&induced, &preds, &target, &unsafe_set, &safe, 1.0, open) } else { None };
+        let r = match exact {
+            Some(r) => r,
+            None => recheck(&induced, open, deterministic, &goal, &unsafe_set, 1.0, &objectives.solve),
+        };
+        Ok(r.unsafe_probability.upper.is_finite().then_some(r.unsafe_probability.upper.clamp(0.0, 1.0)))
+    };
+    let start = proven(&lo)?.unwrap_or((lo.unsafe_prob + 2.0 * s.margin).min(1.0));
+    let end = proven(&hi)?.unwrap_or(hi.unsafe_prob).max(start);
     let mut out = Vec::with_capacity(points);
     for i in 0..points {
         #[expect(clippy::cast_precision_loss, reason = "a small count of points")]
@@ -504,6 +634,78 @@ mod tests {
         let r = constrained(&s, &Objectives::default(), 1.0, "--bound").unwrap();
         let reach = r.chosen.unwrap().recheck.reach.estimate();
         assert!((reach - (0.9f64 / 0.95).powi(3)).abs() < 1e-6, "{reach}");
+    }
+
+    /// A shortcut that crashes with probability 0.1, a slow route that gets stuck half the
+    /// time, and waiting: the front is exactly `0.5 + 4b` for `b ≤ 0.1`, and at `b = 0.1` the
+    /// optimum is the deterministic shortcut, whose unsafe probability is exactly the bound.
+    const SHORTCUT: &str = "spec shortcut\ndelta 0.01\nstate s: int in [0, 3] init 0\naction risky, slow, wait\n\
+        transitions {\n  [risky] s == 0 -> 0.9: (s' = 1) + 0.1: (s' = 2)\n  [slow] s == 0 -> 0.5: (s' = 1) + 0.5: (s' = 3)\n  \
+        [wait] s == 0 -> true\n  [] s > 0 -> true\n}\nunsafe crash: s == 2\ngoal home: s == 1\n";
+
+    #[test]
+    fn an_attained_bound_is_proven_exactly() {
+        let s = Spec::from_source("shortcut.safe", SHORTCUT.to_string()).unwrap();
+        let r = constrained(&s, &Objectives::default(), 0.1, "--bound").unwrap();
+        assert!(r.feasible, "{r:?}");
+        let a = r.chosen.as_ref().unwrap();
+        // The optimum itself, not the retry with a larger margin (0.8996).
+        assert!(a.recheck.exact, "{a:?}");
+        assert_eq!(a.margin, ConstrainedSettings::default().margin, "{r:?}");
+        assert_eq!(a.recheck.reach.status, safespec_verifier::solve::Status::Exact);
+        assert_eq!(a.recheck.reach.value, Some(0.9));
+        assert!(a.recheck.reach.lower <= 0.9 && 0.9 <= a.recheck.reach.upper);
+        assert_eq!(a.recheck.unsafe_probability.value, Some(0.1));
+        assert_eq!(a.recheck.holds, Some(true));
+        let start = r.policy.iter().find(|row| row.state.get("s") == Some(&serde_json::Value::from(0))).unwrap();
+        assert_eq!(start.action, serde_json::Value::String("risky".into()));
+        // The float re-check alone cannot prove it: its outward-rounded bound is above 0.1.
+        let m = build_mdp(&s).unwrap();
+        let unsafe_set = m.label("unsafe").unwrap().to_vec();
+        let (t, _) = policy::parse_json(&serde_json::to_string(&r.policy).unwrap(), &m).unwrap();
+        let float = policy::check(&m, &t, &unsafe_set, 0.1, &Objectives::default().solve).unwrap();
+        assert_ne!(float.holds, Some(true), "{float:?}");
+        // A bound just below the attained one is not proven by the exact check (it is exact,
+        // not lenient): the LP's randomised policy below it is taken instead.
+        let r = constrained(&s, &Objectives::default(), 0.099_999_9, "--bound").unwrap();
+        assert!(r.feasible);
+        let a = r.chosen.as_ref().unwrap();
+        assert!(a.recheck.unsafe_probability.upper <= 0.099_999_9, "{a:?}");
+        // The front's ends are the extreme policies' proven figures: 0 and exactly 0.1, with
+        // reach 0.5 and 0.9 (not the LP's 0.0999… and a retry's 0.8996).
+        let front = pareto(&s, &Objectives::default(), 3).unwrap();
+        let ends = [front.points.first().unwrap(), front.points.last().unwrap()];
+        assert_eq!(ends.map(|p| p.bound), [0.0, 0.1], "{front:?}");
+        let reach = ends.map(|p| p.reach.unwrap());
+        assert!((reach[0].lower - 0.5).abs() < 1e-9, "{front:?}");
+        assert_eq!((reach[1].status, reach[1].value), (safespec_verifier::solve::Status::Exact, Some(0.9)), "{front:?}");
+        // Against the exact front 0.5 + 4b elsewhere; the float re-check decides those.
+        for b in [0.0, 0.01, 0.05] {
+            let r = constrained(&s, &Objectives::default(), b, "--bound").unwrap();
+            let a = r.chosen.as_ref().unwrap();
+            assert!(!a.recheck.exact, "bound {b}: {a:?}");
+            assert!(a.recheck.reach.lower <= 0.5 + 4.0 * b + 1e-9, "bound {b}: {a:?}");
+            assert!(a.recheck.reach.lower >= 0.5 + 4.0 * b - 1e-5, "bound {b}: {a:?}");
+        }
+    }
+
+    #[test]
+    fn the_recheck_follows_the_lps_commands_when_actions_share_a_name() {
+        // The shortcut's two routes as two commands of one action `go` (an imported PRISM
+        // model's unlabelled commands look like this): by name a policy cannot tell them apart,
+        // so the re-check is built from the LP's choices.
+        let src = "spec shared\ndelta 0.01\nstate s: int in [0, 3] init 0\naction go\ntransitions {\n  \
+            [go] s == 0 -> 0.9: (s' = 1) + 0.1: (s' = 2)\n  [go] s == 0 -> 0.5: (s' = 1) + 0.5: (s' = 3)\n  [] s > 0 -> true\n}\n\
+            unsafe crash: s == 2\ngoal home: s == 1\n";
+        let s = Spec::from_source("shared.safe", src.to_string()).unwrap();
+        for (b, reach) in [(0.05, 0.7), (0.1, 0.9)] {
+            let r = constrained(&s, &Objectives::default(), b, "--bound").unwrap();
+            assert!(r.feasible, "bound {b}: {r:?}");
+            assert_eq!(r.ambiguous_states, 1, "bound {b}");
+            let a = r.chosen.as_ref().unwrap();
+            assert!((a.recheck.reach.lower - reach).abs() < 1e-5, "bound {b}: {a:?}");
+            assert!(a.recheck.unsafe_probability.upper <= b, "bound {b}: {a:?}");
+        }
     }
 
     #[test]
