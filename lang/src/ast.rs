@@ -114,6 +114,9 @@ pub enum ItemKind {
     Goal { name: Option<Ident>, pred: Expr },
     /// `label NAME = expr`
     Label { name: Ident, pred: Expr },
+    /// `safe NAME: expr` or `critical NAME: expr`: a declared class region, a claim the
+    /// verifier checks against the derived classes.
+    Region { class: RegionClass, name: Ident, pred: Expr },
     /// `ensemble { … }`
     Ensemble { items: Vec<EnsembleItem> },
     /// `classifier { key = value, … }`
@@ -297,6 +300,26 @@ pub enum PolicyItem {
     Action(Setting),
     /// `noise u = σ` — Gaussian exploration noise.
     Noise(Setting),
+}
+
+/// The class a declared region claims for its states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegionClass {
+    /// `safe NAME: pred`: every state of the region is derived safe.
+    Safe,
+    /// `critical NAME: pred`: every state of the region is derived critical or unsafe.
+    Critical,
+}
+
+impl RegionClass {
+    /// The keyword as written in a spec.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            RegionClass::Safe => "safe",
+            RegionClass::Critical => "critical",
+        }
+    }
 }
 
 /// Minimise or maximise.

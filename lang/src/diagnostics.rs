@@ -94,6 +94,16 @@ pub enum Code {
     /// E0417: a property that cannot be judged under a shield (`heldout`, `policy safe`) in
     /// `verify under shield` or a shield's `require`.
     NotDeployedProperty,
+    /// E0418: a declared `safe` region shares a state with an `unsafe` predicate (an unsafe
+    /// state is never safe), found by enumerating a discrete domain or, for real state
+    /// variables, by interval arithmetic with a concrete state confirming it.
+    SafeOverlapsUnsafe,
+    /// E0419: a state lies in a declared `safe` region and in a declared `critical` one (a
+    /// state is never both).
+    SafeOverlapsCritical,
+    /// E0420: a declared `safe` or `critical` region holds no state of the domain (proven by
+    /// enumeration or interval arithmetic): the claim says nothing.
+    EmptyRegion,
     /// W0001: a declared name is never used.
     Unused,
     /// W0002: a `policy safe` property in a discrete spec, which carries no policy: only
@@ -103,7 +113,7 @@ pub enum Code {
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 43] = [
+    pub const ALL: [Code; 46] = [
         Code::Syntax,
         Code::Unreadable,
         Code::TooDeep,
@@ -145,6 +155,9 @@ impl Code {
         Code::NoActions,
         Code::UnknownShieldKind,
         Code::NotDeployedProperty,
+        Code::SafeOverlapsUnsafe,
+        Code::SafeOverlapsCritical,
+        Code::EmptyRegion,
         Code::Unused,
         Code::PolicyNotGiven,
     ];
@@ -193,6 +206,9 @@ impl Code {
             Code::NoActions => "safespec::E0415",
             Code::UnknownShieldKind => "safespec::E0416",
             Code::NotDeployedProperty => "safespec::E0417",
+            Code::SafeOverlapsUnsafe => "safespec::E0418",
+            Code::SafeOverlapsCritical => "safespec::E0419",
+            Code::EmptyRegion => "safespec::E0420",
             Code::Unused => "safespec::W0001",
             Code::PolicyNotGiven => "safespec::W0002",
         }

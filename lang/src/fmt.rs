@@ -250,6 +250,7 @@ impl Printer<'_> {
                 self.line(0, &format!("{kw} {n}{}", expr(pred)));
             }
             ItemKind::Label { name, pred } => self.line(0, &format!("label {} = {}", name.name, expr(pred))),
+            ItemKind::Region { class, name, pred } => self.line(0, &format!("{} {}: {}", class.keyword(), name.name, expr(pred))),
             ItemKind::Init { pred } => self.line(0, &format!("init {{ {} }}", expr(pred))),
             ItemKind::Ensemble { items } => {
                 self.line(0, "ensemble {");

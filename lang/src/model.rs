@@ -4,7 +4,7 @@
 //! Every expression carries its [`Type`] and the [`Span`] it came from, so later stages can
 //! still point at the source when something goes wrong at run time.
 
-use crate::ast::{BinOp, Cmp, Opt, Sense, Span, UnOp};
+use crate::ast::{BinOp, Cmp, Opt, RegionClass, Sense, Span, UnOp};
 use serde::Serialize;
 
 /// The type of an expression or variable.
@@ -362,6 +362,21 @@ pub struct Predicate {
     pub span: Span,
 }
 
+/// A declared class region: `safe NAME: pred` or `critical NAME: pred`. A claim about the
+/// derived classes, which the verifier checks: every state of a `safe` region is derived safe,
+/// every state of a `critical` region derived critical or unsafe.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Region {
+    /// The class claimed.
+    pub class: RegionClass,
+    /// The region's name.
+    pub name: String,
+    /// The predicate (bool, over state variables and constants).
+    pub expr: Expr,
+    /// Where it was written.
+    pub span: Span,
+}
+
 /// Per-parameter sampling of the ensemble.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Sampling {
@@ -658,6 +673,8 @@ pub struct Model {
     pub goals: Vec<Predicate>,
     /// Other labels.
     pub labels: Vec<Predicate>,
+    /// Declared class regions (`safe NAME: …`, `critical NAME: …`) in declaration order.
+    pub regions: Vec<Region>,
     /// Ensemble settings.
     pub ensemble: Ensemble,
     /// Classifier settings.

@@ -318,6 +318,10 @@ fn build_item(p: Pair<'_, Rule>) -> R<Item> {
                 ItemKind::Goal { name, pred }
             }
         }
+        Rule::region_decl => {
+            let class = if next(&mut it)?.as_rule() == Rule::region_safe { RegionClass::Safe } else { RegionClass::Critical };
+            ItemKind::Region { class, name: ident(next(&mut it)?), pred: build_expr(next(&mut it)?)? }
+        }
         Rule::label_decl => ItemKind::Label { name: ident(next(&mut it)?), pred: build_expr(next(&mut it)?)? },
         Rule::init_decl => ItemKind::Init { pred: build_expr(next(&mut it)?)? },
         Rule::ensemble => ItemKind::Ensemble { items: it.map(build_ensemble_item).collect::<R<_>>()? },

@@ -232,6 +232,8 @@ fn item_kind() -> impl Strategy<Value = ItemKind> {
         (prop::option::of(ident()), expr()).prop_map(|(name, pred)| ItemKind::Unsafe { name, pred }),
         (prop::option::of(ident()), expr()).prop_map(|(name, pred)| ItemKind::Goal { name, pred }),
         (ident(), expr()).prop_map(|(name, pred)| ItemKind::Label { name, pred }),
+        (prop::sample::select(vec![RegionClass::Safe, RegionClass::Critical]), ident(), expr())
+            .prop_map(|(class, name, pred)| ItemKind::Region { class, name, pred }),
         prop::collection::vec(ensemble_item(), 0..4).prop_map(|items| ItemKind::Ensemble { items }),
         prop::collection::vec(setting(), 0..3).prop_map(|settings| ItemKind::Classifier { settings }),
         prop::collection::vec(setting(), 0..3).prop_map(|settings| ItemKind::Search { settings }),

@@ -5,7 +5,7 @@
 //! policy and objective, properties), and the whole-model rules (a state, an `unsafe`
 //! predicate, actions, variable kinds matching the model kind) are checked at the end.
 
-use super::{Checker, Ctx, Lazy, PredKind, DEFAULT_DELTA, DEFAULT_GRID};
+use super::{regions, Checker, Ctx, Lazy, PredKind, DEFAULT_DELTA, DEFAULT_GRID};
 use crate::ast::{self, ItemKind, Span};
 use crate::diagnostics::{Code, Diagnostic};
 use crate::model::*;
@@ -215,6 +215,8 @@ impl<'a> Checker<'a> {
         let mut unsafe_preds = Vec::new();
         let mut goals = Vec::new();
         let mut labels = Vec::new();
+        let mut regions = Vec::new();
+        let region_ctx = Ctx::new("a declared region").state();
         let (mut unsafe_number, mut goal_number) = (0, 0);
         for i in 0..self.preds.len() {
             let Some((pred_kind, name, _, span)) = self.preds.get(i).copied() else { continue };
@@ -227,14 +229,16 @@ impl<'a> Checker<'a> {
                     goal_number += 1;
                     format!("goal_{goal_number}")
                 }
-                PredKind::Label => String::new(),
+                PredKind::Label | PredKind::Region(_) => String::new(),
             };
-            let Some(expr) = self.pred(i, pred_ctx) else { continue };
+            let ctx = if matches!(pred_kind, PredKind::Region(_)) { region_ctx } else { pred_ctx };
+            let Some(expr) = self.pred(i, ctx) else { continue };
             let predicate = Predicate { name: name.map(|n| n.name.clone()).unwrap_or(generated), expr, span };
             match pred_kind {
                 PredKind::Unsafe => unsafe_preds.push(predicate),
                 PredKind::Goal => goals.push(predicate),
                 PredKind::Label => labels.push(predicate),
+                PredKind::Region(class) => regions.push(Region { class, name: predicate.name, expr: predicate.expr, span: predicate.span }),
             }
         }
 
@@ -254,7 +258,7 @@ impl<'a> Checker<'a> {
             self.expect_ty(&checked, Type::Bool, "an initial-state predicate").then_some(checked)
         });
 
-        Some(Model {
+        let model = Model {
             name: spec.name.name.clone(),
             kind,
             delta: delta.map(|d| d.0).unwrap_or(DEFAULT_DELTA),
@@ -277,6 +281,7 @@ impl<'a> Checker<'a> {
             unsafe_preds,
             goals,
             labels,
+            regions,
             ensemble,
             classifier,
             search,
@@ -287,6 +292,10 @@ impl<'a> Checker<'a> {
             properties,
             shield,
             deployed_properties,
-        })
+        };
+        if !self.diags.iter().any(Diagnostic::is_error) {
+            self.diags.extend(regions::check(&model));
+        }
+        Some(model)
     }
 }

@@ -15,9 +15,11 @@ mod constants;
 mod continuous;
 mod discrete;
 mod expressions;
+mod interval;
 mod names;
 mod policy;
 mod properties;
+mod regions;
 mod rewards;
 mod settings;
 mod shield;
@@ -59,12 +61,13 @@ enum Sym {
     Theta(usize),
 }
 
-/// The three kinds of state predicate.
+/// The kinds of state predicate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum PredKind {
     Unsafe,
     Goal,
     Label,
+    Region(ast::RegionClass),
 }
 
 impl Sym {
@@ -81,6 +84,8 @@ impl Sym {
             Sym::Pred(PredKind::Unsafe, _) => "an unsafe predicate",
             Sym::Pred(PredKind::Goal, _) => "a goal predicate",
             Sym::Pred(PredKind::Label, _) => "a label",
+            Sym::Pred(PredKind::Region(ast::RegionClass::Safe), _) => "a declared safe region",
+            Sym::Pred(PredKind::Region(ast::RegionClass::Critical), _) => "a declared critical region",
             Sym::Theta(_) => "a policy parameter",
         }
     }

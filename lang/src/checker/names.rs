@@ -139,6 +139,13 @@ impl<'a> Checker<'a> {
                         self.pred_busy.push(false);
                     }
                 }
+                ItemKind::Region { class, name, pred } => {
+                    let idx = self.preds.len();
+                    if self.declare(name, Sym::Pred(PredKind::Region(*class), idx)) {
+                        self.preds.push((PredKind::Region(*class), Some(name), pred, item.span));
+                        self.pred_busy.push(false);
+                    }
+                }
                 ItemKind::Policy { body: ast::PolicyBody::Params(items) } => {
                     for pi in items {
                         if let ast::PolicyItem::Theta(settings) = pi {

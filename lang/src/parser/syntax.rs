@@ -14,8 +14,9 @@ const EXPR_START: [&str; 8] = ["-", "!", "(", "if", "true", "false", "unsafe", "
 /// Binary operators; collapsed into "an operator" when several are expected.
 const OPERATORS: [&str; 14] = ["=>", "|", "&", "==", "!=", "<=", ">=", "<", ">", "+", "-", "*", "/", "^"];
 
-/// Declaration keywords that start a top-level item.
-const DECLS: [&str; 22] = [
+/// Declaration keywords that start a top-level item (the contextual `safe` and `critical`
+/// last, so that a misspelt word equally close to an older keyword suggests that one).
+const DECLS: [&str; 24] = [
     "const",
     "formula",
     "state",
@@ -38,6 +39,8 @@ const DECLS: [&str; 22] = [
     "init",
     "verify",
     "shield",
+    "safe",
+    "critical",
 ];
 
 /// Reserved words (the grammar's `keyword` rule): never names.
@@ -374,7 +377,8 @@ pub(super) fn syntax_error(src: &str, e: &Error<Rule>) -> Diagnostic {
     if found.chars().next().is_some_and(char::is_alphabetic) {
         let mut candidates: Vec<&str> = expected.words().collect();
         if candidates.iter().any(|c| DECLS.contains(c)) {
-            candidates.extend(DECLS);
+            // Declarations first, in their order: ties go to the earlier one.
+            candidates = DECLS.iter().copied().chain(candidates).collect();
         }
         if let Some(s) = did_you_mean(found, candidates.iter().copied()) {
             return Diagnostic::new(
