@@ -3,6 +3,7 @@
 //! `verify`, `classes`, `compile`, `run` and the gate all call [`Analysis::new`].
 
 use crate::error::{Error, Result};
+use crate::regions::{self, RegionCheck};
 use crate::shield::{self, BoundSource, DeployedReport, ShieldBound, System};
 use crate::spec::Spec;
 use safespec_compiler::mdp::{self, BuildOptions, Mdp, Objective, OptDir, PropertyIr, VarKind};
@@ -212,6 +213,9 @@ pub struct VerifyReport {
     /// With `--policy`: the bound the policy was held to, and where it came from.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub policy_bound: Option<ShieldBound>,
+    /// The spec's declared regions checked against the derived classes.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub regions: Vec<RegionCheck>,
 }
 
 /// A policy to check against a discrete spec.
@@ -235,9 +239,13 @@ fn verify_report(
     results: Vec<PropertyResult>,
     deployed: Option<DeployedReport>,
     policy: Option<(PolicyReport, ShieldBound)>,
+    regions: Vec<RegionCheck>,
 ) -> VerifyReport {
     let deployed_verdicts = deployed.iter().flat_map(|d| d.properties.iter().map(|r| r.holds));
-    let holds = overall(results.iter().map(|r| r.holds).chain(deployed_verdicts).chain(policy.as_ref().map(|(r, _)| r.holds)));
+    let region_verdicts = regions.iter().map(|r| r.holds);
+    let holds = overall(
+        results.iter().map(|r| r.holds).chain(deployed_verdicts).chain(policy.as_ref().map(|(r, _)| r.holds)).chain(region_verdicts),
+    );
     let (policy, policy_bound) = policy.map_or((None, None), |(r, b)| (Some(r), Some(b)));
     VerifyReport {
         spec: spec.model.name.clone(),
@@ -251,6 +259,7 @@ fn verify_report(
         holds,
         policy,
         policy_bound,
+        regions,
     }
 }
 
@@ -262,7 +271,7 @@ pub fn verify(spec: &Spec, policy: Option<PolicyInput<'_>>, opts: &SolveOptions)
     let props = properties(spec, &m)?;
     let mut results = check_properties(spec, &m, &props, opts);
     let deployed_props = shield::deployed_properties(spec, &m)?;
-    let needs_shield = !deployed_props.is_empty() || matches!(policy, Some(PolicyInput::Shield));
+    let needs_shield = !deployed_props.is_empty() || matches!(policy, Some(PolicyInput::Shield)) || !spec.model.regions.is_empty();
     let analysis = if needs_shield { Some(Analysis::on(spec, m.clone(), props.clone(), None, opts)?) } else { None };
     let (unsafe_set, _) = classes::unsafe_and_goal(&m);
     let bound = analysis.as_ref().map_or_else(|| shield::bound_of(spec, &props, &unsafe_set, None), Analysis::shield_bound);
@@ -283,7 +292,11 @@ pub fn verify(spec: &Spec, policy: Option<PolicyInput<'_>>, opts: &SolveOptions)
         _ => None,
     };
     let policy = policy.map(|r| (r, bound));
-    Ok(verify_report(spec, &m, results, deployed, policy))
+    let regions = match &analysis {
+        Some(a) => regions::check_discrete(spec, &m, &a.classification)?,
+        None => Vec::new(),
+    };
+    Ok(verify_report(spec, &m, results, deployed, policy, regions))
 }
 
 /// The deployed properties `props` judged under the shield `a` chooses (and `table`'s policy).
@@ -386,6 +399,8 @@ pub struct ClassesReport {
     /// The chosen shield's name (the spec's `kind`, else the recommended one), if it meets the
     /// bound.
     pub recommended_shield: Option<String>,
+    /// The spec's declared regions checked against the derived classes.
+    pub regions: Vec<RegionCheck>,
     /// Per state.
     pub per_state: Vec<StateRow>,
 }
@@ -449,6 +464,7 @@ pub fn classes(spec: &Spec, bound: Option<f64>) -> Result<ClassesReport> {
         unshielded: c.unshielded.clone(),
         shields: c.shields.clone(),
         recommended_shield: recommended.map(|r| r.name.clone()),
+        regions: regions::check_discrete(spec, m, c)?,
         per_state,
     })
 }
@@ -687,17 +703,27 @@ pub fn verify_exact(spec: &Spec, opts: &SolveOptions, exact_opts: &ExactOptions)
     }
     // Deployed properties: the float solver's sound bounds on the shielded model.
     let deployed_props = shield::deployed_properties(spec, &m)?;
-    let deployed = if deployed_props.is_empty() {
+    let analysis = if deployed_props.is_empty() && spec.model.regions.is_empty() {
         None
     } else {
-        let a = Analysis::on(spec, m.clone(), props.clone(), None, opts)?;
-        let mut d = deployed_report(spec, &m, &a, &deployed_props, None, opts)?;
-        for r in &mut d.properties {
-            r.note.get_or_insert_with(|| "exact mode covers the open model: sound float bounds under the shield".into());
-        }
-        Some(d)
+        Some(Analysis::on(spec, m.clone(), props.clone(), None, opts)?)
     };
-    Ok(verify_report(spec, &m, results, deployed, None))
+    let deployed = match &analysis {
+        Some(a) if !deployed_props.is_empty() => {
+            let mut d = deployed_report(spec, &m, a, &deployed_props, None, opts)?;
+            for r in &mut d.properties {
+                r.note.get_or_insert_with(|| "exact mode covers the open model: sound float bounds under the shield".into());
+            }
+            Some(d)
+        }
+        _ => None,
+    };
+    // Declared regions: against the classes of the float solver's sound bounds.
+    let regions = match &analysis {
+        Some(a) => regions::check_discrete(spec, &m, &a.classification)?,
+        None => Vec::new(),
+    };
+    Ok(verify_report(spec, &m, results, deployed, None, regions))
 }
 
 /// The verdict over several: violated (`false`) if one is, else undecided (`None`) if one

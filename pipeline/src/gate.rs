@@ -30,6 +30,7 @@ use crate::simulator::simulator_for;
 use crate::spec::Spec;
 use safespec_compiler::artifact as build;
 use safespec_compiler::ensemble::Ensemble;
+use safespec_compiler::mdp::{Mdp, PropertyIr};
 use safespec_lang::ast::Cmp;
 use safespec_lang::model::{ModelKind, Policy as PolicyDecl, PropertyKind};
 use safespec_learn::data::Labelled;
@@ -100,6 +101,8 @@ pub enum OutcomeKind {
     Table,
     /// The closure of an invariant action table, re-proved.
     Invariant,
+    /// A declared `safe` / `critical` region against the classes re-derived from the spec.
+    Region,
 }
 
 impl OutcomeKind {
@@ -113,6 +116,7 @@ impl OutcomeKind {
             OutcomeKind::Falsify => "falsify",
             OutcomeKind::Table => "table",
             OutcomeKind::Invariant => "invariant",
+            OutcomeKind::Region => "region",
         }
     }
 }
@@ -203,6 +207,9 @@ pub struct RolloutStep {
 #[derive(Debug, Clone, Serialize)]
 #[serde(untagged)]
 pub enum Counterexample {
+    /// A state of a declared region whose re-derived class contradicts the claim, with the
+    /// action and successor that make it so, replayed by the reference evaluator.
+    Region(crate::regions::RegionWitness),
     /// A held-out point the artifact calls safe that is unsafe for some plausible parameter.
     Heldout {
         /// The state.
@@ -518,7 +525,29 @@ fn discrete(settings: &Settings, spec: &Spec, path: &str, art: &Artifact) -> Res
         o.system = Some(System::UnderShieldPolicy);
         out.push(o);
     }
+    out.extend(region_outcomes(spec, &m, &props, settings.bound, &opts)?);
     Ok(out)
+}
+
+/// The spec's declared regions against the classes the gate re-derives from the spec (never
+/// from the artifact).
+fn region_outcomes(spec: &Spec, m: &Mdp, props: &[PropertyIr], bound: Option<f64>, opts: &SolveOptions) -> Result<Vec<Outcome>> {
+    if spec.model.regions.is_empty() {
+        return Ok(Vec::new());
+    }
+    let a = crate::discrete::Analysis::on(spec, m.clone(), props.to_vec(), bound, opts)?;
+    let checks = crate::regions::check_discrete(spec, m, &a.classification)?;
+    Ok(checks
+        .into_iter()
+        .map(|c| {
+            let mut o = Outcome::new(&c.name, OutcomeKind::Region);
+            o.holds = c.holds;
+            o.note = format!("declared {}: {} (classes re-derived from the spec)", c.declared.keyword(), c.note);
+            o.counterexample = c.witness.map(Counterexample::Region);
+            o.system = Some(System::Open);
+            o
+        })
+        .collect())
 }
 
 fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Result<Vec<Outcome>> {

@@ -50,6 +50,7 @@ pub mod limits;
 pub mod map;
 pub mod names;
 pub mod props;
+pub mod regions;
 pub mod run;
 pub mod search;
 pub mod shield;

@@ -183,6 +183,9 @@ pub enum KindReport {
         shield: Option<String>,
         /// The shield bound and where it came from.
         bound: ShieldBound,
+        /// The declared regions checked against the derived classes.
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        regions: Vec<crate::regions::RegionCheck>,
     },
     /// Expression dynamics.
     Expressions {
@@ -410,6 +413,11 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             ))
         ),
     );
+    let regions = crate::regions::check_discrete(spec, m, &a.classification)?;
+    for c in &regions {
+        let witness = c.witness.as_ref().map_or(String::new(), |w| format!("; witness: {}", crate::regions::witness_text(w)));
+        r.row("regions", c.holds == Some(true), format!("{} {}: {}{witness}", c.declared.keyword(), c.name, c.note));
+    }
     let deployed_props = crate::shield::deployed_properties(spec, m)?;
     let deployed = if deployed_props.is_empty() {
         None
@@ -441,7 +449,7 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let shield = best.map(|s| s.name.clone());
     let (states, choices, transitions) = (m.num_states(), m.num_choices(), m.num_transitions());
     let (gate, _) = gate_stage(r, &Options { cells: 256, bound: r.opts.bound, ..Options::default() }, None)?;
-    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound })
+    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound, regions })
 }
 
 fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {

@@ -98,6 +98,7 @@ pub fn verify(r: &VerifyReport) -> String {
             }
         }
     }
+    out.push_str(&crate::regions::text(&r.regions));
     out
 }
 
@@ -162,6 +163,7 @@ pub fn classes(r: &ClassesReport) -> String {
         (None, "recommended") => {}
         (None, kind) => out.push_str(&format!("chosen: none (no shield of kind {kind} meets the bound)\n")),
     }
+    out.push_str(&crate::regions::text(&r.regions));
     out
 }
 

@@ -61,7 +61,8 @@ fn go(args: &Args) -> Result<u8, Failure> {
         Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
         Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::classes(&report)),
     }
-    Ok(exit::OK)
+    // A declared region the derived classes contradict is a violated property.
+    Ok(if safespec_pipeline::regions::overall(&report.regions) == Some(true) { exit::OK } else { exit::VIOLATED })
 }
 
 fn continuous(args: &Args, spec: &safespec_pipeline::Spec) -> Result<u8, Failure> {

@@ -1,0 +1,351 @@
+//! Declared class regions (`safe NAME: pred`, `critical NAME: pred`) checked against the
+//! derived classes: every state of a `safe` region must be derived safe (so no derived-unsafe
+//! state lies in it), every state of a `critical` region derived critical or unsafe.
+//!
+//! A violated region is a property violation with a witness: the first violating state (in
+//! state order), its derived class, and the action and successor that make it so. Membership
+//! and the witness step are replayed by the reference evaluator ([`safespec_lang::eval`]) on
+//! the spec's own guarded commands, independently of the compiled MDP.
+//!
+//! Discrete specs are judged on the reachable states (the states the model has); a region's
+//! states that are not reachable from the initial states are not in the model and are not
+//! counted.
+
+use crate::error::{Error, Result};
+use crate::spec::Spec;
+use safespec_compiler::mdp::{Mdp, VarKind, NO_COMMAND};
+use safespec_lang::ast::RegionClass;
+use safespec_lang::eval::{eval, Env};
+use safespec_lang::model::{Domain, Expr, Model, Region, Value};
+use safespec_verifier::classes::{Class, Classification};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Tolerance when a replayed probability is compared with the MDP's.
+const REPLAY_TOLERANCE: f64 = 1e-9;
+
+/// One declared region, judged.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegionCheck {
+    /// The region's name.
+    pub name: String,
+    /// The class it claims (`safe` or `critical`).
+    pub declared: RegionClass,
+    /// Holds (`true`), violated (`false`) or undecided (`null`, never "holds").
+    pub holds: Option<bool>,
+    /// States (discrete) or grid cells (continuous) of the model in the region.
+    pub states: usize,
+    /// Of them, those whose derived class agrees with the claim.
+    pub agreeing: usize,
+    /// The first state that disagrees, when the claim is violated (or undecided).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub witness: Option<RegionWitness>,
+    /// How it was decided.
+    pub note: String,
+}
+
+/// A state of a region whose derived class contradicts the claim.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegionWitness {
+    /// The state.
+    pub state: BTreeMap<String, serde_json::Value>,
+    /// Its derived class.
+    pub derived: Class,
+    /// Why it has that class, in words.
+    pub reason: String,
+    /// The action that makes it so, if one does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action: Option<String>,
+    /// The successor that makes it so, if one does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub successor: Option<BTreeMap<String, serde_json::Value>>,
+    /// The successor's derived class.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub successor_class: Option<Class>,
+    /// The probability that matters: of entering unsafe-class states by the action (critical,
+    /// safe), or of reaching the successor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probability: Option<f64>,
+    /// Whether the reference evaluator reproduced the witness on the spec (region membership,
+    /// the action's guard and the successor's probability; or the unsafe predicate).
+    pub replayed: bool,
+}
+
+/// Whether a derived class satisfies a claim.
+pub fn agrees(declared: RegionClass, derived: Class) -> bool {
+    match declared {
+        RegionClass::Safe => derived == Class::Safe,
+        RegionClass::Critical => derived != Class::Safe,
+    }
+}
+
+/// All hold (`Some(true)`), one is violated (`Some(false)`), else undecided; `Some(true)` for
+/// no regions.
+pub fn overall(checks: &[RegionCheck]) -> Option<bool> {
+    if checks.iter().any(|c| c.holds == Some(false)) {
+        Some(false)
+    } else if checks.iter().all(|c| c.holds == Some(true)) {
+        Some(true)
+    } else {
+        None
+    }
+}
+
+/// The model's stored values of MDP state `s` as checked-model values (by variable name).
+fn state_values(model: &Model, m: &Mdp, s: usize) -> Vec<Value> {
+    let raw = m.values(s);
+    model
+        .states
+        .iter()
+        .map(|var| {
+            let i = m.layout.vars.iter().position(|v| v.name == var.name);
+            let v = i.and_then(|i| raw.get(i)).copied().unwrap_or(0);
+            match (&var.domain, i.and_then(|i| m.layout.vars.get(i)).map(|v| &v.kind)) {
+                (Domain::Bool, _) | (_, Some(VarKind::Bool)) => Value::Bool(v != 0),
+                (Domain::Enum(e), _) => Value::Enum(*e, usize::try_from(v).unwrap_or(usize::MAX)),
+                _ => Value::Int(v),
+            }
+        })
+        .collect()
+}
+
+/// Whether `e` holds in `state`; an evaluation error is located in the spec.
+fn holds_at(spec: &Spec, what: &str, e: &Expr, state: &[Value]) -> Result<bool> {
+    match eval(e, &Env { state, ..Env::default() }) {
+        Ok(Value::Bool(b)) => Ok(b),
+        Ok(_) => Err(Error::input(format!("{}: {what} is not a predicate", spec.file))),
+        Err(err) => {
+            let (line, col) = spec.line_col(err.span.start);
+            Err(Error::input(format!("{}:{line}:{col}: evaluating {what}: {err}", spec.file)))
+        }
+    }
+}
+
+/// Check every declared region of a discrete spec against the classification `c` of its MDP
+/// `m`.
+pub fn check_discrete(spec: &Spec, m: &Mdp, c: &Classification) -> Result<Vec<RegionCheck>> {
+    let model = &spec.model;
+    if model.regions.is_empty() {
+        return Ok(Vec::new());
+    }
+    let values: Vec<Vec<Value>> = (0..m.num_states()).map(|s| state_values(model, m, s)).collect();
+    let mut out = Vec::new();
+    for r in &model.regions {
+        let what = format!("the declared {} region `{}`", r.class.keyword(), r.name);
+        let (mut states, mut agreeing, mut first_bad) = (0usize, 0usize, None);
+        for (s, vals) in values.iter().enumerate() {
+            if !holds_at(spec, &what, &r.expr, vals)? {
+                continue;
+            }
+            states += 1;
+            let k = c.classes.get(s).copied().unwrap_or(Class::Unsafe);
+            if agrees(r.class, k) {
+                agreeing += 1;
+            } else if first_bad.is_none() {
+                first_bad = Some(s);
+            }
+        }
+        let witness = match first_bad {
+            Some(s) => Some(witness(spec, m, c, &values, r, s)?),
+            None => None,
+        };
+        let claim = match r.class {
+            RegionClass::Safe => "derived safe",
+            RegionClass::Critical => "derived critical or unsafe",
+        };
+        let note = if states == 0 {
+            "no reachable state is in the region (holds vacuously)".to_string()
+        } else if witness.is_none() {
+            format!("all {states} reachable state(s) of the region are {claim}")
+        } else {
+            format!("{agreeing} of {states} reachable state(s) of the region are {claim}")
+        };
+        out.push(RegionCheck { name: r.name.clone(), declared: r.class, holds: Some(witness.is_none()), states, agreeing, witness, note });
+    }
+    Ok(out)
+}
+
+/// The state of MDP state `s` as JSON.
+fn shown(m: &Mdp, s: usize) -> BTreeMap<String, serde_json::Value> {
+    crate::discrete::state_map(m, s)
+}
+
+/// Why `s` has its class, with the action and successor that make it so, replayed.
+fn witness(spec: &Spec, m: &Mdp, c: &Classification, values: &[Vec<Value>], r: &Region, s: usize) -> Result<RegionWitness> {
+    let model = &spec.model;
+    let delta = model.delta;
+    let class_of = |t: usize| c.classes.get(t).copied().unwrap_or(Class::Unsafe);
+    let vals = values.get(s).cloned().unwrap_or_default();
+    let in_region = holds_at(spec, "the region", &r.expr, &vals)?;
+    let derived = class_of(s);
+    // `+ 0.0` turns the empty sum's `-0` into `0`.
+    let risk = |ch: usize| c.one_step_risk.get(ch).copied().unwrap_or(1.0) + 0.0;
+    // The choice with the largest one-step risk (first on ties).
+    let riskiest = m.choices(s).fold(None, |best: Option<usize>, ch| match best {
+        Some(b) if risk(b) >= risk(ch) => Some(b),
+        _ => Some(ch),
+    });
+    let mut w = RegionWitness {
+        state: shown(m, s),
+        derived,
+        reason: String::new(),
+        action: None,
+        successor: None,
+        successor_class: None,
+        probability: None,
+        replayed: false,
+    };
+    match derived {
+        Class::Unsafe => {
+            let mut labelled = None;
+            for u in &model.unsafe_preds {
+                if holds_at(spec, "an unsafe predicate", &u.expr, &vals)? {
+                    labelled = Some(u.name.clone());
+                    break;
+                }
+            }
+            if let Some(name) = labelled {
+                w.reason = format!("it satisfies the unsafe predicate `{name}`");
+                w.replayed = in_region;
+            } else {
+                let pmin = c.pmin.upper.get(s).copied().unwrap_or(1.0);
+                // Whatever the agent does, unsafe is near-certain: show the first action and
+                // its successor most likely to end unsafe.
+                let step = m.choices(s).next().and_then(|ch| {
+                    let t = m.dist(ch).fold(None, |best: Option<(usize, f64)>, (t, p)| match best {
+                        Some((b, _)) if c.pmin.upper.get(b) >= c.pmin.upper.get(t) => best,
+                        _ => Some((t, p)),
+                    })?;
+                    Some((ch, t))
+                });
+                w.reason = format!("Pmin(F unsafe) = {pmin} >= 1 - delta whatever the agent does");
+                w.replayed = in_region;
+                if let Some((ch, (t, p))) = step {
+                    w.action = Some(m.action_name(ch).to_string());
+                    w.successor = Some(shown(m, t));
+                    w.successor_class = Some(class_of(t));
+                    w.probability = Some(p);
+                    w.replayed = in_region && replay(spec, m, values, s, ch, t, p)?;
+                }
+            }
+        }
+        Class::Critical => {
+            let Some(ch) = riskiest else { return Ok(w) };
+            let p = risk(ch);
+            let t = m.dist(ch).filter(|(t, _)| class_of(*t) == Class::Unsafe).fold(None, |best: Option<(usize, f64)>, (t, q)| match best {
+                Some((_, bq)) if bq >= q => best,
+                _ => Some((t, q)),
+            });
+            w.reason = format!("action `{}` enters unsafe-class states with probability {p} > delta = {delta}", m.action_name(ch));
+            w.action = Some(m.action_name(ch).to_string());
+            w.probability = Some(p);
+            w.replayed = in_region;
+            if let Some((t, q)) = t {
+                w.successor = Some(shown(m, t));
+                w.successor_class = Some(class_of(t));
+                w.replayed = in_region && replay(spec, m, values, s, ch, t, q)?;
+            }
+        }
+        Class::Safe => {
+            w.replayed = in_region;
+            match riskiest {
+                Some(ch) => {
+                    let p = risk(ch);
+                    w.reason = format!(
+                        "every action enters unsafe-class states with probability <= delta = {delta} (the largest: `{}`, {p})",
+                        m.action_name(ch)
+                    );
+                    w.action = Some(m.action_name(ch).to_string());
+                    w.probability = Some(p);
+                }
+                None => w.reason = "the state has no action".into(),
+            }
+        }
+    }
+    Ok(w)
+}
+
+/// Replay choice `ch` of state `s` on the spec's guarded command with the reference evaluator:
+/// its guard holds in `s`, its action is the MDP's, and its branches reach `t` with total
+/// probability `p` (within [`REPLAY_TOLERANCE`]).
+fn replay(spec: &Spec, m: &Mdp, values: &[Vec<Value>], s: usize, ch: usize, t: usize, p: f64) -> Result<bool> {
+    let model = &spec.model;
+    let (Some(cur), Some(target)) = (values.get(s), values.get(t)) else { return Ok(false) };
+    let cmd_index = m.choice_command.get(ch).copied().unwrap_or(NO_COMMAND);
+    if cmd_index == NO_COMMAND {
+        // A deadlock's self-loop.
+        return Ok(s == t && (p - 1.0).abs() <= REPLAY_TOLERANCE);
+    }
+    let Some(cmd) = model.commands.get(cmd_index as usize) else { return Ok(false) };
+    let action = cmd.action.and_then(|a| model.actions.get(a)).map_or("", |a| a.name());
+    if action != m.action_name(ch) || !holds_at(spec, "a guard", &cmd.guard, cur)? {
+        return Ok(false);
+    }
+    let env = Env { state: cur, ..Env::default() };
+    let located = |e: safespec_lang::eval::EvalError| {
+        let (line, col) = spec.line_col(e.span.start);
+        Error::input(format!("{}:{line}:{col}: replaying a witness: {e}", spec.file))
+    };
+    let mut total = 0.0;
+    for b in &cmd.branches {
+        let q = eval(&b.prob, &env).map_err(located)?.as_f64().unwrap_or(f64::NAN);
+        let mut next = cur.clone();
+        for (var, e) in &b.updates {
+            let v = eval(e, &env).map_err(located)?;
+            if let Some(slot) = next.get_mut(*var) {
+                *slot = v;
+            }
+        }
+        if next == *target {
+            total += q;
+        }
+    }
+    Ok((total - p).abs() <= REPLAY_TOLERANCE)
+}
+
+/// A class's name as reported.
+fn class_word(k: Class) -> &'static str {
+    crate::discrete::class_name(k)
+}
+
+/// A state as `x=1, y=true`.
+fn state_text(s: &BTreeMap<String, serde_json::Value>) -> String {
+    s.iter()
+        .map(|(k, v)| match v {
+            serde_json::Value::String(t) => format!("{k}={t}"),
+            other => format!("{k}={other}"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The witness in one line: `state x=5 is derived critical: action … (replayed)`.
+pub fn witness_text(w: &RegionWitness) -> String {
+    let mut s = format!("state {} is derived {}: {}", state_text(&w.state), class_word(w.derived), w.reason);
+    if let (Some(a), Some(t)) = (&w.action, &w.successor) {
+        let k = w.successor_class.map_or("", class_word);
+        s.push_str(&format!("; `{a}` leads to {} ({k})", state_text(t)));
+    }
+    s.push_str(if w.replayed { " [replayed by the reference evaluator]" } else { " [NOT reproduced by the reference evaluator]" });
+    s
+}
+
+/// The regions' section of a text report (empty without regions).
+pub fn text(checks: &[RegionCheck]) -> String {
+    if checks.is_empty() {
+        return String::new();
+    }
+    let mut out = String::from("declared regions:\n");
+    for c in checks {
+        let status = match c.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        };
+        out.push_str(&format!("  {:<8} {:<16} {:<8}  {}\n", c.declared.keyword(), c.name, status, c.note));
+        if let Some(w) = &c.witness {
+            out.push_str(&format!("    witness: {}\n", witness_text(w)));
+        }
+    }
+    out
+}
