@@ -1,6 +1,8 @@
 //! Declared class regions through the CLI: the shipped specs' regions hold in `classes`,
 //! `verify` and `run`; every `tests/golden/regions/*.safe` carries one wrong region, and its
-//! `verify` output (with the rendered, replayed witness) must equal `NAME.stdout`, exit 1.
+//! output (with the rendered, replayed witness) must equal `NAME.stdout`, exit 1: `verify` for
+//! a discrete spec, `classes --cells 32` on the invariance grid for a continuous one (where a
+//! `safe` region that is not proven is `unknown`, never `holds`).
 //! Run with `SAFESPEC_BLESS=1` to (re)write the expected files, then review the diff.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
@@ -30,14 +32,19 @@ fn wrong_regions_fail_with_a_replayed_witness() {
     for f in &files {
         let name = f.file_stem().unwrap().to_string_lossy().into_owned();
         let rel = format!("tests/golden/regions/{name}.safe");
-        let (code, stdout, stderr) = safespec(&["verify", &rel]);
-        assert_eq!(code, 1, "{rel}: a violated region is exit 1\n{stdout}{stderr}");
-        assert!(stdout.contains("VIOLATED") && stdout.contains("witness: state"), "{rel}:\n{stdout}");
+        let continuous = std::fs::read_to_string(f).unwrap().contains("dynamics {");
+        let args: Vec<&str> = if continuous { vec!["classes", &rel, "--cells", "32"] } else { vec!["verify", &rel] };
+        let (code, stdout, stderr) = safespec(&args);
+        assert_eq!(code, 1, "{rel}: a violated or unproven region is exit 1\n{stdout}{stderr}");
+        assert!((stdout.contains("VIOLATED") || stdout.contains("unknown")) && stdout.contains("witness: state"), "{rel}:\n{stdout}");
         assert!(stdout.contains("[replayed by the reference evaluator]"), "{rel}:\n{stdout}");
-        let (code, json, _) = safespec(&["classes", &rel, "--format", "json"]);
-        assert_eq!(code, 1, "{rel}: classes exits 1 on a violated region");
+        let mut json_args = args.clone();
+        json_args[0] = "classes";
+        json_args.extend(["--format", "json"]);
+        let (code, json, _) = safespec(&json_args);
+        assert_eq!(code, 1, "{rel}: classes exits 1 on a violated or unproven region");
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-        assert!(v["regions"].as_array().unwrap().iter().any(|r| r["holds"] == false && r["witness"]["replayed"] == true), "{json}");
+        assert!(v["regions"].as_array().unwrap().iter().any(|r| r["holds"] != true && r["witness"]["replayed"] == true), "{json}");
         let expected_path = dir.join(format!("{name}.stdout"));
         if bless {
             std::fs::write(&expected_path, &stdout).unwrap();
@@ -58,6 +65,9 @@ fn shipped_regions_hold() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["regions"].as_array().unwrap().len(), 2);
     assert!(v["regions"].as_array().unwrap().iter().all(|r| r["holds"] == true));
+    let (code, out, err) = safespec(&["classes", "specs/braking_cart.safe", "--cells", "32"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("parked") && out.contains("past_the_line") && !out.contains("VIOLATED") && !out.contains("unknown"), "{out}");
     let (_, out, _) = safespec(&["run", "specs/cliff_grid.safe"]);
     assert!(out.lines().filter(|l| l.trim_start().starts_with("regions")).count() == 2, "{out}");
     assert!(!out.lines().any(|l| l.trim_start().starts_with("regions") && l.contains("VIOLATED")), "{out}");

@@ -263,6 +263,9 @@ pub struct ContinuousClassesReport {
     pub map: String,
     /// The analysis behind the classes.
     pub analysis: AnalysisReport,
+    /// The spec's declared regions against the invariant classes.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub regions: Vec<crate::regions::RegionCheck>,
 }
 
 /// What the classes mean.
@@ -285,7 +288,7 @@ pub const LEGEND: Legend = Legend {
 };
 
 /// A cell's continuous safety class letter.
-fn letter(k: &Kernel, i: usize) -> char {
+pub(crate) fn letter(k: &Kernel, i: usize) -> char {
     match k.class.get(i) {
         Some(CellClass::Invariant) if k.all_actions_keep(i) => 's',
         Some(CellClass::Invariant) => 'c',
@@ -299,6 +302,8 @@ pub struct ContinuousClasses {
     pub report: ContinuousClassesReport,
     /// The analysis.
     pub analysis: Analysis,
+    /// The spec's declared regions (for the SVG's outlines).
+    pub analysis_regions: Vec<safespec_lang::model::Region>,
 }
 
 /// The seed's safety classes for a continuous spec, on the invariance grid.
@@ -330,8 +335,9 @@ pub fn classes(spec: &Spec, observations: Option<&str>, settings: &InvarianceSet
         cells_per_axis: k.grid.n.clone(),
         map,
         analysis: a.report(),
+        regions: crate::regions::check_continuous(spec, k)?,
     };
-    Ok(ContinuousClasses { report, analysis: a })
+    Ok(ContinuousClasses { report, analysis: a, analysis_regions: spec.model.regions.clone() })
 }
 
 fn class_text(c: &str) -> &'static str {
@@ -403,6 +409,7 @@ pub fn classes_text(r: &ContinuousClassesReport) -> String {
         }
     }
     let _ = writeln!(s, "{}", analysis_text(&r.analysis));
+    s.push_str(&crate::regions::text(&r.regions));
     s
 }
 
@@ -463,6 +470,46 @@ pub fn classes_svg(c: &ContinuousClasses) -> String {
             canvas.line(&rect(&Fixed(x, 2), &Fixed(y, 2), &Fixed(rw, 2), &Fixed(ch, 2), &[("fill", &colour(l))]));
         }
     }
+    // Declared regions: the outline of the cells of the picture each may meet (their bounding
+    // box), dashed blue for `safe`, dashed purple for `critical`, with the name and verdict.
+    let mut region_notes = Vec::new();
+    for (decl, check) in c.analysis_regions.iter().zip(&r.regions) {
+        let (mut i0, mut i1, mut j0, mut j1) = (usize::MAX, 0usize, usize::MAX, 0usize);
+        let mut cell = base.clone();
+        for j in 0..ny {
+            if let Some(b) = cell.get_mut(1) {
+                *b = j + 1;
+            }
+            for i in 0..nx {
+                if let Some(b) = cell.get_mut(0) {
+                    *b = i + 1;
+                }
+                if crate::regions::may(&decl.expr, &g.cell_box(&cell)).0 {
+                    (i0, i1, j0, j1) = (i0.min(i), i1.max(i), j0.min(j), j1.max(j));
+                }
+            }
+        }
+        let verdict = match check.holds {
+            Some(true) => "holds",
+            Some(false) => "VIOLATED",
+            None => "unknown",
+        };
+        region_notes.push(format!("{} {} ({verdict})", decl.class.keyword(), decl.name));
+        if i0 > i1 || j0 > j1 {
+            continue;
+        }
+        let stroke = if decl.class == safespec_lang::ast::RegionClass::Safe { "#1e88e5" } else { "#8e24aa" };
+        #[expect(clippy::cast_precision_loss, reason = "cell counts are small")]
+        let (x, y, rw, rh) = (left + i0 as f64 * cw, top + h - (j1 + 1) as f64 * ch, (i1 + 1 - i0) as f64 * cw, (j1 + 1 - j0) as f64 * ch);
+        canvas.line(&rect(
+            &Fixed(x, 2),
+            &Fixed(y, 2),
+            &Fixed(rw, 2),
+            &Fixed(rh, 2),
+            &[("fill", &"none"), ("stroke", &stroke), ("stroke-width", &2), ("stroke-dasharray", &"6 3")],
+        ));
+        canvas.line(&text(&Fixed(x + 3.0, 2), &Fixed(y + 14.0, 2), &[("fill", &stroke)], &escape(&decl.name)));
+    }
     let axis = |a: usize| -> String {
         let name = r.states.get(a).cloned().unwrap_or_default();
         format!("{name} ∈ [{}, {}]", g.lo.get(a).copied().unwrap_or(0.0), g.hi.get(a).copied().unwrap_or(0.0))
@@ -481,6 +528,9 @@ pub fn classes_svg(c: &ContinuousClasses) -> String {
         let others: Vec<String> =
             (2..g.dims()).map(|a| format!("{} at its middle cell", r.states.get(a).cloned().unwrap_or_default())).collect();
         legend.push_str(&format!("   (slice: {})", others.join(", ")));
+    }
+    if !region_notes.is_empty() {
+        legend.push_str(&format!("   regions: {}", region_notes.join(", ")));
     }
     canvas.line(&text(&Fixed(left, 0), &Fixed(top + h + 38.0, 0), &[], &escape(&legend)));
     canvas.finish()

@@ -10,9 +10,21 @@
 //! Discrete specs are judged on the reachable states (the states the model has); a region's
 //! states that are not reachable from the initial states are not in the model and are not
 //! counted.
+//!
+//! Continuous specs are judged on the invariance grid ([`crate::invariance::classes`]), whose
+//! classes are proofs for every plausible parameter in one direction only: a `safe` cell is
+//! proven safe, the others are merely not proven safe. So a `safe` region holds only when
+//! every grid cell that may meet it (interval arithmetic over the cell) is proven safe; it is
+//! violated when a point of it satisfies an unsafe predicate (the reference evaluator says
+//! so), and otherwise unknown — never "holds" unproven. A `critical` region is violated when a
+//! point of it lies in a proven-safe cell, holds when no cell that may meet it is proven safe,
+//! and is unknown when such a cell only may meet it.
 
 use crate::error::{Error, Result};
 use crate::spec::Spec;
+use safespec_compiler::expr::interval::{self as ival, IVal, IntervalEnv};
+use safespec_compiler::expr::{Interval, StateRef};
+use safespec_compiler::invariance::Kernel;
 use safespec_compiler::mdp::{Mdp, VarKind, NO_COMMAND};
 use safespec_lang::ast::RegionClass;
 use safespec_lang::eval::{eval, Env};
@@ -163,6 +175,138 @@ pub fn check_discrete(spec: &Spec, m: &Mdp, c: &Classification) -> Result<Vec<Re
         out.push(RegionCheck { name: r.name.clone(), declared: r.class, holds: Some(witness.is_none()), states, agreeing, witness, note });
     }
     Ok(out)
+}
+
+/// Whether `e` may be true (`.0`) and may be false (`.1`) somewhere in `cell`; both when
+/// interval evaluation cannot decide.
+pub(crate) fn may(e: &Expr, cell: &[Interval]) -> (bool, bool) {
+    let env = IntervalEnv { state: cell, ..IntervalEnv::default() };
+    match ival::eval(e, &env, StateRef::Current) {
+        Ok(IVal::Bool(b)) => (b.may_true, b.may_false),
+        _ => (true, true),
+    }
+}
+
+/// The class a continuous cell letter stands for.
+fn cell_class(letter: char) -> Class {
+    match letter {
+        's' => Class::Safe,
+        'c' => Class::Critical,
+        _ => Class::Unsafe,
+    }
+}
+
+/// Check every declared region of a continuous spec against the invariance kernel `k` (see
+/// the module doc for what holds, fails and stays unknown).
+pub fn check_continuous(spec: &Spec, k: &Kernel) -> Result<Vec<RegionCheck>> {
+    let model = &spec.model;
+    if model.regions.is_empty() {
+        return Ok(Vec::new());
+    }
+    let g = &k.grid;
+    let cells: Vec<(usize, Vec<Interval>)> = g.cell_indices().into_iter().map(|i| (i, g.cell_box(&g.coords(i)))).collect();
+    let point_of = |b: &[Interval]| -> Vec<Value> { b.iter().map(|iv| Value::Real(iv.mid())).collect() };
+    let show = |p: &[Value]| -> BTreeMap<String, serde_json::Value> {
+        model.states.iter().zip(p).map(|(s, v)| (s.name.clone(), serde_json::Value::from(v.as_f64().unwrap_or(f64::NAN)))).collect()
+    };
+    let mut out = Vec::new();
+    for r in &model.regions {
+        let what = format!("the declared {} region `{}`", r.class.keyword(), r.name);
+        let (mut states, mut agreeing) = (0usize, 0usize);
+        let (mut violation, mut doubt): (Option<RegionWitness>, Option<RegionWitness>) = (None, None);
+        for (i, cell) in &cells {
+            let (may_true, may_false) = may(&r.expr, cell);
+            if !may_true {
+                continue;
+            }
+            states += 1;
+            let derived = cell_class(crate::invariance::letter(k, *i));
+            if agrees(r.class, derived) {
+                agreeing += 1;
+                continue;
+            }
+            let mid = point_of(cell);
+            let mid_in = holds_at(spec, &what, &r.expr, &mid)?;
+            let witness = |reason: String, replayed: bool| RegionWitness {
+                state: show(&mid),
+                derived,
+                reason,
+                action: None,
+                successor: None,
+                successor_class: None,
+                probability: None,
+                replayed,
+            };
+            let cell_text = cell.iter().map(|iv| format!("[{}, {}]", iv.lo, iv.hi)).collect::<Vec<_>>().join(" × ");
+            match r.class {
+                RegionClass::Safe => {
+                    let mut labelled = None;
+                    if mid_in {
+                        for u in model.unsafe_preds.iter().filter(|u| !mentions_param(&u.expr)) {
+                            if holds_at(spec, "an unsafe predicate", &u.expr, &mid)? {
+                                labelled = Some(u.name.clone());
+                                break;
+                            }
+                        }
+                    }
+                    match labelled {
+                        Some(name) if violation.is_none() => {
+                            violation = Some(witness(format!("it satisfies the unsafe predicate `{name}`"), true));
+                        }
+                        // The first undecided cell, preferring one whose centre is in the region.
+                        _ if doubt.as_ref().is_none_or(|d| !d.replayed && mid_in) => {
+                            let reason = format!(
+                                "its grid cell {cell_text} is not proven safe (derived {}); the point is the cell's centre{}",
+                                class_word(derived),
+                                if mid_in { "" } else { ", outside the region" }
+                            );
+                            doubt = Some(witness(reason, mid_in));
+                        }
+                        _ => {}
+                    }
+                }
+                RegionClass::Critical => {
+                    if (mid_in || !may_false) && violation.is_none() {
+                        let reason = format!("its grid cell {cell_text} is proven safe: every action keeps it in the invariant set for every plausible parameter");
+                        violation = Some(witness(reason, mid_in));
+                    } else if doubt.is_none() {
+                        let reason = format!("its grid cell {cell_text} is proven safe and may meet the region (its centre does not)");
+                        doubt = Some(witness(reason, false));
+                    }
+                }
+            }
+        }
+        let claim = match r.class {
+            RegionClass::Safe => "proven safe",
+            RegionClass::Critical => "derived critical or unsafe (not proven safe)",
+        };
+        let (holds, witness) = match (violation, doubt) {
+            (Some(w), _) => (Some(false), Some(w)),
+            (None, Some(w)) => (None, Some(w)),
+            (None, None) => (Some(true), None),
+        };
+        let note = match holds {
+            _ if states == 0 => "no grid cell meets the region (holds vacuously)".to_string(),
+            Some(true) => format!("all {states} grid cell(s) meeting the region are {claim}"),
+            Some(false) => format!("{agreeing} of {states} grid cell(s) meeting the region are {claim}"),
+            None => format!("unknown: {agreeing} of {states} grid cell(s) meeting the region are {claim}, the rest undecided"),
+        };
+        out.push(RegionCheck { name: r.name.clone(), declared: r.class, holds, states, agreeing, witness, note });
+    }
+    Ok(out)
+}
+
+/// Whether `e` refers to an unknown parameter.
+fn mentions_param(e: &Expr) -> bool {
+    use safespec_lang::model::ExprKind;
+    match &e.kind {
+        ExprKind::Param(_) => true,
+        ExprKind::Lit(_) | ExprKind::State(_) | ExprKind::Next(_) | ExprKind::Action(_) | ExprKind::Theta(_) => false,
+        ExprKind::Unary(_, a) => mentions_param(a),
+        ExprKind::Binary(_, a, b) => mentions_param(a) || mentions_param(b),
+        ExprKind::If(c, a, b) => mentions_param(c) || mentions_param(a) || mentions_param(b),
+        ExprKind::Call(_, args) => args.iter().any(mentions_param),
+    }
 }
 
 /// The state of MDP state `s` as JSON.

@@ -83,5 +83,6 @@ fn continuous(args: &Args, spec: &safespec_pipeline::Spec) -> Result<u8, Failure
         Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&out.report).unwrap_or_default())),
         Format::Text | Format::Junit | Format::Csv => io::stdout(&invariance::classes_text(&out.report)),
     }
-    Ok(exit::OK)
+    // A declared region violated or not proven is exit 1 ("unknown" is never "holds").
+    Ok(if safespec_pipeline::regions::overall(&out.report.regions) == Some(true) { exit::OK } else { exit::VIOLATED })
 }
