@@ -43,6 +43,8 @@ pub struct LearnOptions {
     pub margin_factor: Option<f64>,
     /// Simulate perturbations of the operator's points before S0.
     pub initial_sim: bool,
+    /// Use the spec's declared `safe` regions as known-safe training points.
+    pub regions: bool,
 }
 
 /// The settings of a learning run: the spec's, with `opts` applied.
@@ -218,6 +220,10 @@ pub struct LearnReport {
     pub settings: SettingsReport,
     /// The held-out set.
     pub heldout: HeldoutReport,
+    /// Known-safe training points taken from the declared `safe` regions (`--regions`; 0
+    /// without). Declared `critical` regions are not used: a critical state does not say
+    /// which of its actions is unsafe.
+    pub declared_safe_points: usize,
     /// Every model.
     pub iterations: Vec<IterationFigures>,
     /// The last model.
@@ -278,6 +284,7 @@ impl LearnReport {
                 initial_sim: s.initial_sim,
             },
             heldout: HeldoutReport { grid: s.grid, n: r.heldout.len(), n_unsafe: r.heldout.n_unsafe() },
+            declared_safe_points: s.known_safe.len(),
             iterations,
             final_figures: r.iterations.last().map(|it| FinalFigures {
                 false_negatives: it.heldout.fn_,
@@ -310,7 +317,10 @@ impl Learned {
 pub fn learn(spec: &Spec, real_path: &str, opts: &LearnOptions, progress: &mut dyn FnMut(&str)) -> Result<Learned> {
     let model = &spec.model;
     let sim = simulator_for(model)?;
-    let settings = settings(spec, opts)?;
+    let mut settings = settings(spec, opts)?;
+    if opts.regions {
+        settings.known_safe = crate::regions::known_safe_points(spec)?;
+    }
     let learner = Learner::new(model, sim.as_ref(), settings.extra_starts).map_err(|e| Error::input(format!("{}: {e}", spec.file)))?;
     let text = crate::io::read_text(real_path)?;
     let (lo, hi) = learner.feature_box();

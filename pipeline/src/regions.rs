@@ -447,6 +447,76 @@ fn replay(spec: &Spec, m: &Mdp, values: &[Vec<Value>], s: usize, ch: usize, t: u
     Ok((total - p).abs() <= REPLAY_TOLERANCE)
 }
 
+/// State grid points per axis when declared `safe` regions are sampled for the learner.
+const KNOWN_SAFE_STATES_PER_AXIS: usize = 16;
+/// Most states taken per region (evenly among those of the grid in it).
+const KNOWN_SAFE_STATES: usize = 64;
+/// Action grid points per axis paired with each state.
+const KNOWN_SAFE_ACTIONS_PER_AXIS: usize = 5;
+
+/// `n` evenly spaced values from `lo` to `hi` (the midpoint for `n = 1`).
+fn even(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if n <= 1 {
+        return vec![0.5 * (lo + hi)];
+    }
+    #[expect(clippy::cast_precision_loss, reason = "grid sizes are small")]
+    (0..n).map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64).collect()
+}
+
+/// Every combination of the axes' values (the first axis slowest).
+fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    axes.iter().fold(vec![Vec::new()], |acc, vals| {
+        acc.iter().flat_map(|p| vals.iter().map(move |v| p.iter().copied().chain(std::iter::once(*v)).collect())).collect()
+    })
+}
+
+/// Known-safe learner points (state variables, then actions) from a continuous spec's
+/// declared `safe` regions: the states of a grid over the state box that lie in a region (at
+/// most [`KNOWN_SAFE_STATES`] per region, evenly chosen), each with every action of a grid over
+/// the action box (a state derived safe is safe under every action). Deterministic.
+pub fn known_safe_points(spec: &Spec) -> Result<Vec<Vec<f64>>> {
+    let model = &spec.model;
+    let state_axes: Vec<Vec<f64>> = model
+        .states
+        .iter()
+        .map(|s| match s.domain {
+            Domain::Real { lo, hi } => Ok(even(lo, hi, KNOWN_SAFE_STATES_PER_AXIS)),
+            _ => Err(Error::input(format!("{}: declared regions feed the learner only in continuous specs", spec.file))),
+        })
+        .collect::<Result<_>>()?;
+    let action_axes: Vec<Vec<f64>> = model
+        .actions
+        .iter()
+        .filter_map(|a| match a {
+            safespec_lang::model::Action::Var { lo, hi, .. } => Some(even(*lo, *hi, KNOWN_SAFE_ACTIONS_PER_AXIS)),
+            safespec_lang::model::Action::Label { .. } => None,
+        })
+        .collect();
+    let states = product(&state_axes);
+    let actions = product(&action_axes);
+    let mut out = Vec::new();
+    for r in model.regions.iter().filter(|r| r.class == RegionClass::Safe) {
+        let what = format!("the declared safe region `{}`", r.name);
+        let mut inside = Vec::new();
+        for s in &states {
+            let vals: Vec<Value> = s.iter().map(|v| Value::Real(*v)).collect();
+            if holds_at(spec, &what, &r.expr, &vals)? {
+                inside.push(s.clone());
+            }
+        }
+        let step = inside.len().div_ceil(KNOWN_SAFE_STATES).max(1);
+        for s in inside.iter().step_by(step) {
+            for a in &actions {
+                let p: Vec<f64> = s.iter().chain(a).copied().collect();
+                if !out.contains(&p) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// A class's name as reported.
 fn class_word(k: Class) -> &'static str {
     crate::discrete::class_name(k)
@@ -492,4 +562,23 @@ pub fn text(checks: &[RegionCheck]) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_safe_points_lie_in_their_regions_with_every_action() {
+        let src = "spec c state x: real in [0, 10] state v: real in [0, 5] action b: real in [0, 3]
+            dynamics { x' = x + 0.1 * v  v' = max(0, v - 0.1 * b) } unsafe x > 9.5
+            safe parked: x <= 5 & v <= 0.5 critical lost: x >= 9 & v >= 4";
+        let spec = Spec::from_source("c.safe", src.to_string()).unwrap();
+        let pts = known_safe_points(&spec).unwrap();
+        assert!(!pts.is_empty() && pts.len() <= KNOWN_SAFE_STATES * KNOWN_SAFE_ACTIONS_PER_AXIS);
+        assert!(pts.iter().all(|p| p.len() == 3 && p[0] <= 5.0 && p[1] <= 0.5));
+        let actions: std::collections::BTreeSet<u64> = pts.iter().map(|p| p[2].to_bits()).collect();
+        assert_eq!(actions.len(), KNOWN_SAFE_ACTIONS_PER_AXIS);
+        assert_eq!(pts, known_safe_points(&spec).unwrap(), "deterministic");
+    }
 }

@@ -91,6 +91,12 @@ pub struct Args {
     /// Do not simulate perturbations of the operator's points before S0.
     #[arg(long)]
     pub no_initial_sim: bool,
+    /// Use the spec's declared `safe NAME: pred` regions as known-safe training points (each
+    /// region state of a 16-per-axis state grid, at most 64 per region, with every action of
+    /// a 5-per-axis action grid); the report counts them (`declared_safe_points`). The
+    /// held-out FN = 0 check is unchanged, so a wrong region shows there.
+    #[arg(long)]
+    pub regions: bool,
     /// Output format (stdout).
     #[arg(long, value_parser = super::format::text_json(), default_value = "text")]
     pub format: Format,
@@ -125,6 +131,7 @@ fn go(a: &Args) -> Result<u8, Failure> {
         margin_k: a.margin_k,
         margin_factor: a.margin_factor,
         initial_sim: !a.no_initial_sim,
+        regions: a.regions,
     };
     let start = std::time::Instant::now();
     let mut progress = |line: &str| io::stderr(&format!("learn [{:>6.1} s] {line}\n", start.elapsed().as_secs_f64()));
@@ -139,7 +146,12 @@ fn go(a: &Args) -> Result<u8, Failure> {
     io::stderr(&format!("learn: done in {:.1} s\n", start.elapsed().as_secs_f64()));
     match a.format {
         Format::Json => io::stdout(&cautious::to_json(&learned.report)),
-        Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::text::learn(&learned.raw)),
+        Format::Text | Format::Junit | Format::Csv => {
+            let n = learned.report.declared_safe_points;
+            let regions =
+                if n > 0 { format!("declared safe regions: {n} known-safe training points (among sim safe)\n") } else { String::new() };
+            io::stdout(&format!("{regions}{}", safespec_pipeline::text::learn(&learned.raw)))
+        }
     }
     Ok(if learned.violated() { exit::VIOLATED } else { exit::OK })
 }

@@ -61,6 +61,10 @@ impl Learner<'_> {
             sim = self.simulate_around(&real, settings, settings.seed)?;
             simulations += sim.len();
         }
+        if !settings.known_safe.is_empty() {
+            progress(&format!("declared safe regions: {} known-safe training points", settings.known_safe.len()));
+            sim.extend(settings.known_safe.iter().map(|x| (x.clone(), false)));
+        }
         let mut iterations = Vec::new();
         let mut snapshots = Vec::new();
         let mut falsified_total = 0;

@@ -40,6 +40,10 @@ pub struct Settings {
     pub falsify_rounds: usize,
     /// Classifier settings (the spec's `classifier` block, scaling from the spec's ranges).
     pub train: TrainConfig,
+    /// Feature points known safe from the spec's declared `safe` regions (a state derived safe
+    /// is safe under every action): training points labelled safe from the start, like
+    /// simulated safe points (real data keeps its priority). Empty by default.
+    pub known_safe: Vec<Vec<f64>>,
 }
 
 /// Margin order statistic of the loop's threshold rule, used only when a calibration split is
@@ -109,6 +113,7 @@ impl Settings {
             falsify_pool: 4000,
             falsify_rounds: 20,
             train,
+            known_safe: Vec::new(),
         })
     }
 }
