@@ -320,6 +320,9 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &mut dyn FnMut(&str)) -> Re
         (ModelKind::Continuous, Dynamics::Scene(_)) => scene(&mut r)?,
         (ModelKind::Continuous, _) => expressions(&mut r)?,
     };
+    if model.kind == ModelKind::Continuous && !matches!(model.dynamics, Dynamics::Scene(_)) && !model.regions.is_empty() {
+        continuous_regions(&mut r)?;
+    }
     let verdict = if r.rows.iter().all(|x| x.ok) { RunVerdict::Ok } else { RunVerdict::Violated };
     Ok(RunOutput {
         report: RunReport { spec: spec.file.clone(), verdict, stages: r.rows, report },
@@ -450,6 +453,20 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let (states, choices, transitions) = (m.num_states(), m.num_choices(), m.num_transitions());
     let (gate, _) = gate_stage(r, &Options { cells: 256, bound: r.opts.bound, ..Options::default() }, None)?;
     Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound, regions })
+}
+
+/// The declared regions of a continuous spec with expression dynamics, on the invariance grid
+/// of `classes` (default settings, the run's observations pruning the plausible box first).
+fn continuous_regions(r: &mut Run<'_>) -> Result<()> {
+    r.progress("checking the declared regions on the invariance grid");
+    let settings = safespec_compiler::invariance::InvarianceSettings::default();
+    let c = crate::invariance::classes(r.spec, r.opts.observations.as_deref(), &settings)?;
+    for check in &c.report.regions {
+        let witness = check.witness.as_ref().map_or(String::new(), |w| format!("; witness: {}", crate::regions::witness_text(w)));
+        let ok = check.holds == Some(true);
+        r.row("regions", ok, format!("{} {}: {}{witness}", check.declared.keyword(), check.name, check.note));
+    }
+    Ok(())
 }
 
 fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
