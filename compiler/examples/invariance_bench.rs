@@ -153,7 +153,11 @@ fn main() {
             k.stats.successor_evaluations
         );
     }
-    println!("default settings (256x256 + 1 refinement):");
+    println!("compile's default table (128x128 + 1 refinement, band 4 -> 256x256):");
+    let (k, t) = timed(cart, &InvarianceSettings { cells_per_axis: Some(128), ..Default::default() });
+    let (cov, wrong) = cart_coverage(&k);
+    println!("  {t:.3} s, coverage {:.2} %, wrong {wrong}", 100.0 * cov);
+    println!("default settings of classes / safe-actions (256x256 + 1 refinement):");
     let (k, t) = timed(cart, &InvarianceSettings::default());
     let (cov, wrong) = cart_coverage(&k);
     println!("  {t:.3} s, coverage {:.2} %, wrong {wrong}, invariant {:.1} % of the box", 100.0 * cov, 100.0 * k.stats.invariant_fraction);

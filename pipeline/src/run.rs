@@ -190,6 +190,9 @@ pub enum KindReport {
         shield: Option<String>,
         /// The shield bound and where it came from.
         bound: ShieldBound,
+        /// The declared regions checked against the derived classes.
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        regions: Vec<crate::regions::RegionCheck>,
     },
     /// Expression dynamics.
     Expressions {
@@ -324,6 +327,9 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &mut dyn FnMut(&str)) -> Re
         (ModelKind::Continuous, Dynamics::Scene(_)) => scene(&mut r)?,
         (ModelKind::Continuous, _) => expressions(&mut r)?,
     };
+    if model.kind == ModelKind::Continuous && !matches!(model.dynamics, Dynamics::Scene(_)) && !model.regions.is_empty() {
+        continuous_regions(&mut r)?;
+    }
     let verdict = if r.rows.iter().all(|x| x.ok) { RunVerdict::Ok } else { RunVerdict::Violated };
     Ok(RunOutput {
         report: RunReport { spec: spec.file.clone(), verdict, stages: r.rows, report },
@@ -417,6 +423,11 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
             ))
         ),
     );
+    let regions = crate::regions::check_discrete(spec, m, &a.classification)?;
+    for c in &regions {
+        let witness = c.witness.as_ref().map_or(String::new(), |w| format!("; witness: {}", crate::regions::witness_text(w)));
+        r.row("regions", c.holds == Some(true), format!("{} {}: {}{witness}", c.declared.keyword(), c.name, c.note));
+    }
     let deployed_props = crate::shield::deployed_properties(spec, m)?;
     let deployed = if deployed_props.is_empty() {
         None
@@ -448,7 +459,21 @@ fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let shield = best.map(|s| s.name.clone());
     let (states, choices, transitions) = (m.num_states(), m.num_choices(), m.num_transitions());
     let (gate, _) = gate_stage(r, &Options { cells: 256, bound: r.opts.bound, ..Options::default() }, None)?;
-    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound })
+    Ok(KindReport::Discrete { gate, states, choices, transitions, properties: results, deployed, classes: counts, shield, bound, regions })
+}
+
+/// The declared regions of a continuous spec with expression dynamics, on the invariance grid
+/// of `classes` (default settings, the run's observations pruning the plausible box first).
+fn continuous_regions(r: &mut Run<'_>) -> Result<()> {
+    r.progress("checking the declared regions on the invariance grid");
+    let settings = safespec_compiler::invariance::InvarianceSettings::default();
+    let c = crate::invariance::classes(r.spec, r.opts.observations.as_deref(), &settings)?;
+    for check in &c.report.regions {
+        let witness = check.witness.as_ref().map_or(String::new(), |w| format!("; witness: {}", crate::regions::witness_text(w)));
+        let ok = check.holds == Some(true);
+        r.row("regions", ok, format!("{} {}: {}{witness}", check.declared.keyword(), check.name, check.note));
+    }
+    Ok(())
 }
 
 fn expressions(r: &mut Run<'_>) -> Result<(KindReport, Option<PolicyFile>)> {
