@@ -100,8 +100,10 @@ pub enum ItemKind {
     Param { name: Ident, lo: Expr, hi: Expr, true_value: Option<Expr>, unit: Option<String> },
     /// `delta expr` — the negligible-effect threshold.
     Delta { value: Expr },
-    /// `transitions { [a] guard -> p: (x' = e) + … }`
-    Transitions { commands: Vec<Command> },
+    /// `transitions { [a] guard -> p: (x' = e) + … }`; `products` are synchronised products of
+    /// commands that importers build (no surface syntax of their own: the text shows each as
+    /// the commands it stands for, after `commands`, see [`Product::expand`]).
+    Transitions { commands: Vec<Command>, products: Vec<Product> },
     /// `dynamics { x' = expr … }`
     Dynamics { assignments: Vec<Assignment> },
     /// `simulate SCENE { arg = expr, … }`
@@ -185,6 +187,72 @@ pub struct Command {
     pub branches: Vec<Branch>,
     /// The command's extent.
     pub span: Span,
+}
+
+/// The synchronous product of commands on one action (PRISM's parallel composition): every
+/// choice of one command per part stands for one command labelled `action`, whose guard is
+/// the conjunction of the chosen guards and whose branches are every combination of their
+/// branches (probabilities multiplied, updates joined; the parts update disjoint variables).
+/// The checker keeps the parts ([`crate::model::Product`]) so that an explicit build forms
+/// only the combinations enabled in each state instead of all of them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Product {
+    /// The shared action label.
+    pub action: Ident,
+    /// Per synchronising component, its commands on `action` (each labelled `action`).
+    pub parts: Vec<Vec<Command>>,
+    /// The product's extent.
+    pub span: Span,
+}
+
+impl Product {
+    /// The number of commands the product stands for (saturating).
+    pub fn len(&self) -> usize {
+        self.parts.iter().fold(1usize, |n, p| n.saturating_mul(p.len()))
+    }
+
+    /// Whether the product stands for no command (a part without commands).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The commands the product stands for, the first part varying slowest; each command's
+    /// branches likewise (the first part's branch varying slowest), probabilities multiplied
+    /// left to right with omitted ones (probability 1) left out.
+    pub fn expand(&self) -> Vec<Command> {
+        let mut combos: Vec<Vec<&Command>> = vec![Vec::new()];
+        for part in &self.parts {
+            combos = combos.iter().flat_map(|c| part.iter().map(move |x| c.iter().copied().chain([x]).collect())).collect();
+        }
+        combos.into_iter().map(|combo| self.command(&combo)).collect()
+    }
+
+    fn command(&self, combo: &[&Command]) -> Command {
+        let and = |a: Expr, b: &Expr| Expr::synthetic(ExprKind::Binary(BinOp::And, Box::new(a), Box::new(b.clone())));
+        let guard = combo
+            .iter()
+            .skip(1)
+            .fold(combo.first().map_or(Expr::synthetic(ExprKind::Bool(true)), |c| c.guard.clone()), |g, c| and(g, &c.guard));
+        let mut branches = vec![Branch { prob: None, updates: Vec::new(), span: Span::default() }];
+        for c in combo {
+            branches = branches
+                .iter()
+                .flat_map(|b| {
+                    c.branches.iter().map(move |d| {
+                        let prob = match (&b.prob, &d.prob) {
+                            (None, x) | (x, None) => x.clone(),
+                            (Some(p), Some(q)) => {
+                                Some(Expr::synthetic(ExprKind::Binary(BinOp::Mul, Box::new(p.clone()), Box::new(q.clone()))))
+                            }
+                        };
+                        let updates = b.updates.iter().chain(&d.updates).cloned().collect();
+                        Branch { prob, updates, span: Span::default() }
+                    })
+                })
+                .collect();
+        }
+        Command { action: Some(self.action.clone()), guard, branches, span: self.span }
+    }
 }
 
 /// `p: (x' = e) & (y' = f)`; `prob` is `None` when omitted (probability 1).

@@ -198,12 +198,16 @@ impl Printer<'_> {
                 self.line(0, &s);
             }
             ItemKind::Delta { value } => self.line(0, &format!("delta {}", expr(value))),
-            ItemKind::Transitions { commands } => {
+            ItemKind::Transitions { commands, products } => {
                 self.line(0, "transitions {");
                 for c in commands {
                     self.leading(c.span.start, 1);
                     self.line(1, &command(c));
                     self.trailing(c.span.end);
+                }
+                // Products have no syntax of their own: shown as the commands they stand for.
+                for c in products.iter().flat_map(Product::expand) {
+                    self.line(1, &command(&c));
                 }
                 self.close(end);
             }

@@ -287,6 +287,22 @@ pub struct Command {
     pub span: Span,
 }
 
+/// A synchronous product of commands on one action ([`crate::ast::Product`], checked): every
+/// choice of one command per part is a command labelled `action` whose guard is the
+/// conjunction of the chosen guards and whose branches are every combination of their
+/// branches (probabilities multiplied left to right, updates joined), the first part varying
+/// slowest in both. Builders form the combinations enabled in a state while exploring it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Product {
+    /// Index into [`Model::actions`].
+    pub action: Option<usize>,
+    /// Per synchronising component, its commands on `action`; no two commands of different
+    /// parts update the same variable.
+    pub parts: Vec<Vec<Command>>,
+    /// Where it was written.
+    pub span: Span,
+}
+
 /// One probabilistic branch of a command.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Branch {
@@ -648,6 +664,9 @@ pub struct Model {
     pub params: Vec<Param>,
     /// Guarded commands (discrete models).
     pub commands: Vec<Command>,
+    /// Synchronised products of commands (imported models); their combinations are choices
+    /// after those of [`Model::commands`], in this order.
+    pub products: Vec<Product>,
     /// Next-state computation (continuous models).
     pub dynamics: Dynamics,
     /// Reward declarations.

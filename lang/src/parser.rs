@@ -294,7 +294,7 @@ fn build_item(p: Pair<'_, Rule>) -> R<Item> {
             ItemKind::Param { name, lo, hi, true_value, unit }
         }
         Rule::delta_decl => ItemKind::Delta { value: build_expr(next(&mut it)?)? },
-        Rule::transitions => ItemKind::Transitions { commands: it.map(build_command).collect::<R<_>>()? },
+        Rule::transitions => ItemKind::Transitions { commands: it.map(build_command).collect::<R<_>>()?, products: Vec::new() },
         Rule::dynamics => ItemKind::Dynamics { assignments: it.map(build_assignment).collect::<R<_>>()? },
         Rule::simulate => {
             let scene = ident(next(&mut it)?);
@@ -684,7 +684,7 @@ mod tests {
     fn command_with_probabilities() {
         let spec = parse("spec s state e: {a, b} init a action go transitions { [go] e == a -> 0.25: (e' = b) + 1 - 0.25: true }")
             .expect("parses");
-        let ItemKind::Transitions { commands } = &spec.items[2].kind else { panic!("transitions") };
+        let ItemKind::Transitions { commands, .. } = &spec.items[2].kind else { panic!("transitions") };
         assert_eq!(commands[0].branches.len(), 2);
         assert!(commands[0].branches[1].updates.is_empty());
     }

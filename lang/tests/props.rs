@@ -94,7 +94,7 @@ fn long_item_kind() -> impl Strategy<Value = ItemKind> {
         (ident(), prop::collection::vec(long_expr(), 1..5))
             .prop_map(|(name, args)| ItemKind::Formula { name: name.clone(), value: Expr::synthetic(ExprKind::Call(name, args)) }),
         prop::collection::vec(assignment(), 1..3).prop_map(|assignments| ItemKind::Dynamics { assignments }),
-        prop::collection::vec(command, 1..3).prop_map(|commands| ItemKind::Transitions { commands }),
+        prop::collection::vec(command, 1..3).prop_map(|commands| ItemKind::Transitions { commands, products: Vec::new() }),
         (prop::option::of(ident()), long_expr()).prop_map(|(name, pred)| ItemKind::Unsafe { name, pred }),
         (long_expr(), long_expr(), long_expr()).prop_map(|(c, a, b)| ItemKind::Formula {
             name: Ident::synthetic("f"),
@@ -223,7 +223,7 @@ fn item_kind() -> impl Strategy<Value = ItemKind> {
             unit
         }),
         expr().prop_map(|value| ItemKind::Delta { value }),
-        prop::collection::vec(command(), 0..3).prop_map(|commands| ItemKind::Transitions { commands }),
+        prop::collection::vec(command(), 0..3).prop_map(|commands| ItemKind::Transitions { commands, products: Vec::new() }),
         prop::collection::vec(assignment(), 0..3).prop_map(|assignments| ItemKind::Dynamics { assignments }),
         (ident(), prop::collection::vec(setting(), 0..3)).prop_map(|(scene, args)| ItemKind::Simulate { scene, args }),
         (prop::option::of(ident()), expr()).prop_map(|(name, e)| ItemKind::Reward { name, body: RewardBody::Expr(e) }),

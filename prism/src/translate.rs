@@ -4,7 +4,7 @@
 use crate::parse::{self, Cmd, File, ModuleBody, VarDecl};
 use crate::PrismError;
 use safespec_lang::ast::{
-    Assignment, BinOp, Branch, Command, Expr, ExprKind, Ident, Item, ItemKind, RewardBody, RewardItem, ScalarType, Span, Spec, VarType,
+    Assignment, Branch, Command, Expr, ExprKind, Ident, Item, ItemKind, Product, RewardBody, RewardItem, ScalarType, Span, Spec, VarType,
 };
 use safespec_lang::nesting::MAX_TREE_DEPTH;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -131,42 +131,23 @@ fn rename_module(base: &FlatModule, pairs: &[(String, String)]) -> FlatModule {
     }
 }
 
-fn and(a: Expr, b: Expr) -> Expr {
-    syn(ExprKind::Binary(BinOp::And, Box::new(a), Box::new(b)))
-}
-
-fn mul(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
-    match (a, b) {
-        (None, x) | (x, None) => x,
-        (Some(a), Some(b)) => Some(syn(ExprKind::Binary(BinOp::Mul, Box::new(a), Box::new(b)))),
-    }
-}
-
 use crate::parse::Update;
 
-/// Synchronous product of commands (one per module), as (guard, updates).
-fn product(cmds: &[&Cmd]) -> Result<(Expr, Vec<Update>), PrismError> {
-    let mut guard: Option<Expr> = None;
-    let mut updates: Vec<Update> = vec![(None, Vec::new())];
-    for c in cmds {
-        guard = Some(match guard {
-            None => c.guard.clone(),
-            Some(g) => and(g, c.guard.clone()),
-        });
-        let mut next = Vec::new();
-        for (p, asg) in &updates {
-            for (q, bsg) in &c.updates {
-                if let Some((n, _)) = bsg.iter().find(|(n, _)| asg.iter().any(|(m, _)| m == n)) {
+/// Synchronising commands (one list per module) must update disjoint variables: every pair
+/// of commands from two modules meets in some combination.
+fn disjoint_updates(lists: &[Vec<&Cmd>]) -> Result<(), PrismError> {
+    let writes = |c: &Cmd| c.updates.iter().flat_map(|(_, asg)| asg.iter().map(|(n, _)| n.clone())).collect::<BTreeSet<String>>();
+    let sets: Vec<Vec<(&Cmd, BTreeSet<String>)>> = lists.iter().map(|l| l.iter().map(|c| (*c, writes(c))).collect()).collect();
+    for (k, part) in sets.iter().enumerate() {
+        for (c, mine) in part {
+            for earlier in sets.iter().take(k) {
+                if let Some(n) = earlier.iter().find_map(|(_, theirs)| mine.intersection(theirs).next()) {
                     return Err(PrismError::new(format!("variable {n} is updated by two synchronising commands"), c.loc.0, c.loc.1));
                 }
-                let mut all = asg.clone();
-                all.extend(bsg.iter().cloned());
-                next.push((mul(p.clone(), q.clone()), all));
             }
         }
-        updates = next;
     }
-    Ok((guard.unwrap_or_else(|| syn(ExprKind::Bool(true))), updates))
+    Ok(())
 }
 
 /// Import PRISM source. `consts` are `NAME=value` overrides (values in PRISM syntax). The
@@ -466,33 +447,21 @@ pub fn import_with(
             commands.push(to_command(action, c.guard.clone(), c.updates.clone()));
         }
     }
+    // Labelled commands: one product per label over the modules whose alphabet contains it
+    // (formed during exploration; the spec text shows every combination).
+    let mut products = Vec::new();
     for a in &actions {
         let lists: Vec<Vec<&Cmd>> = flat
             .iter()
             .map(|(_, m)| m.commands.iter().filter(|c| c.action.as_deref() == Some(a.as_str())).collect::<Vec<_>>())
             .filter(|l| !l.is_empty())
             .collect();
-        let mut combos: Vec<Vec<&Cmd>> = vec![Vec::new()];
-        for l in &lists {
-            let mut next = Vec::new();
-            for combo in &combos {
-                for c in l {
-                    let mut x = combo.clone();
-                    x.push(*c);
-                    next.push(x);
-                }
-            }
-            combos = next;
-            if combos.len() > 1_000_000 {
-                return Err(PrismError::new(format!("action `{a}`: too many synchronised command combinations"), 0, 0).into());
-            }
-        }
-        for combo in combos {
-            let (guard, updates) = product(&combo)?;
-            commands.push(to_command(Some(a.clone()), guard, updates));
-        }
+        disjoint_updates(&lists)?;
+        let parts =
+            lists.iter().map(|l| l.iter().map(|c| to_command(Some(a.clone()), c.guard.clone(), c.updates.clone())).collect()).collect();
+        products.push(Product { action: Ident::synthetic(&ra(a)), parts, span: Span::default() });
     }
-    items.push(item(ItemKind::Transitions { commands }));
+    items.push(item(ItemKind::Transitions { commands, products }));
     for ((_, e), (_, safe)) in file.labels.iter().zip(&labels) {
         items.push(item(ItemKind::Label { name: Ident::synthetic(safe), pred: fix(&expand_labels(e, &file.labels)) }));
     }
@@ -753,17 +722,18 @@ fn item_depth(it: &Item) -> usize {
             };
             range.max(init.as_ref().map_or(0, d))
         }
-        ItemKind::Transitions { commands } => commands
-            .iter()
-            .map(|c| {
+        ItemKind::Transitions { commands, products } => {
+            let command = |c: &Command| {
                 let branches = c.branches.iter().map(|b| {
                     let updates = b.updates.iter().map(|u| d(&u.value)).max().unwrap_or(0);
                     updates.max(b.prob.as_ref().map_or(0, d))
                 });
                 branches.max().unwrap_or(0).max(d(&c.guard))
-            })
-            .max()
-            .unwrap_or(0),
+            };
+            // A combination's guard and probabilities chain one operator per part.
+            let product = |p: &Product| p.parts.iter().flatten().map(command).max().unwrap_or(0) + p.parts.len();
+            commands.iter().map(command).chain(products.iter().map(product)).max().unwrap_or(0)
+        }
         ItemKind::Label { pred, .. } | ItemKind::Unsafe { pred, .. } | ItemKind::Goal { pred, .. } | ItemKind::Init { pred } => d(pred),
         ItemKind::Reward { body: RewardBody::Struct(items), .. } => items.iter().map(|i| d(&i.guard).max(d(&i.value))).max().unwrap_or(0),
         ItemKind::Reward { body: RewardBody::Expr(e), .. } => d(e),

@@ -255,7 +255,6 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
     out.succ.clear();
     out.prob.clear();
     out.choice_action.clear();
-    out.choice_command.clear();
     out.rewards.clear();
     let mut open = 0;
     // The induced model has at most the choices and transitions of `mdp` (a mixed
@@ -263,14 +262,13 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
     // `u32`: the `as u32` conversions below are exact.
     for s in 0..mdp.num_states() {
         out.choice_start.push(out.choice_action.len() as u32);
-        let push = |out: &mut Mdp, dist: Vec<(usize, f64)>, action: u32, command: u32| {
+        let push = |out: &mut Mdp, dist: Vec<(usize, f64)>, action: u32| {
             for (t, p) in dist {
                 out.succ.push(t as u32);
                 out.prob.push(p);
             }
             out.trans_start.push(out.succ.len() as u32);
             out.choice_action.push(action);
-            out.choice_command.push(command);
         };
         let of_action = |a: &str| -> Vec<usize> { mdp.choices(s).filter(|&c| mdp.action_name(c) == a).collect() };
         let not_enabled = |a: &str| PolicyError::NotEnabled { state: mdp.show_state(s), action: a.to_string(), enabled: enabled(mdp, s) };
@@ -278,7 +276,7 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
             None => {
                 open += 1;
                 for c in mdp.choices(s) {
-                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c], 0);
+                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c]);
                 }
             }
             Some(Choice::Action(a)) => {
@@ -288,7 +286,7 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
                 }
                 // Several commands with the same label stay nondeterministic (worst case).
                 for c in cs {
-                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c], 0);
+                    push(&mut out, mdp.dist(c).collect(), mdp.choice_action[c]);
                 }
             }
             Some(Choice::Dist(d)) => {
@@ -315,7 +313,7 @@ pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyErr
                 // The mixed choice carries the action of the state's first choice (every state
                 // has one, Mdp::validate).
                 let action = mdp.choice_action[mdp.choices(s).start];
-                push(&mut out, dist, action, 0);
+                push(&mut out, dist, action);
             }
         }
     }

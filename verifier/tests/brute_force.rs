@@ -6,7 +6,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
-use safespec_compiler::mdp::{Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION, NO_COMMAND};
+use safespec_compiler::mdp::{Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION};
 use safespec_verifier::classes::{classify, Class};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::solve::{bounded_reach, reach, Reach, SolveOptions, Status};
@@ -28,7 +28,6 @@ fn arb_mdp() -> impl Strategy<Value = (Mdp, Vec<bool>, Vec<bool>)> {
                     succ: vec![],
                     prob: vec![],
                     choice_action: vec![],
-                    choice_command: vec![],
                     actions: vec![],
                     initial: vec![0],
                     layout: StateLayout::new(vec![("s".into(), 0, n as u64, VarKind::Int)]),
@@ -54,7 +53,6 @@ fn arb_mdp() -> impl Strategy<Value = (Mdp, Vec<bool>, Vec<bool>)> {
                         }
                         m.trans_start.push(m.succ.len() as u32);
                         m.choice_action.push(NO_ACTION);
-                        m.choice_command.push(NO_COMMAND);
                     }
                     m.choice_start.push(m.choice_action.len() as u32);
                 }

@@ -8,7 +8,7 @@ use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{One, Zero};
 use proptest::prelude::*;
-use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION, NO_COMMAND};
+use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION};
 use safespec_verifier::exact::{self, ExactError, ExactOptions};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::solve::{self, Reach, SolveOptions, Status};
@@ -32,7 +32,6 @@ fn mdp_of(states: &States) -> Mdp {
         succ: vec![],
         prob: vec![],
         choice_action: vec![],
-        choice_command: vec![],
         actions: vec![],
         initial: vec![0],
         layout: StateLayout::new(vec![("s".into(), 0, n as u64, VarKind::Int)]),
@@ -49,7 +48,6 @@ fn mdp_of(states: &States) -> Mdp {
             }
             m.trans_start.push(m.succ.len() as u32);
             m.choice_action.push(NO_ACTION);
-            m.choice_command.push(NO_COMMAND);
         }
         m.choice_start.push(m.choice_action.len() as u32);
     }

@@ -4,7 +4,7 @@
 //! early with a wrong Pmin.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing, clippy::needless_range_loop)]
 
-use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION, NO_COMMAND};
+use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION};
 use safespec_lang::eval::{eval, Env};
 use safespec_lang::model::{Domain, Model, Value};
 use safespec_verifier::classes::{classify, Class};
@@ -110,8 +110,8 @@ fn builder_matches_reference_evaluator() {
         for s in 0..m.num_states() {
             let vals: Vec<Value> = m.values(s).iter().enumerate().map(|(i, &v)| to_value(&md, i, v)).collect();
             let env = Env { state: &vals, ..Env::default() };
-            let mut expected: Vec<(usize, Vec<(Vec<u64>, f64)>)> = Vec::new();
-            for (ci, cmd) in md.commands.iter().enumerate() {
+            let mut expected: Vec<(u32, Vec<(Vec<u64>, f64)>)> = Vec::new();
+            for cmd in &md.commands {
                 if eval(&cmd.guard, &env).unwrap() != Value::Bool(true) {
                     continue;
                 }
@@ -131,13 +131,15 @@ fn builder_matches_reference_evaluator() {
                         None => dist.push((code, p)),
                     }
                 }
-                expected.push((ci, dist));
+                expected.push((cmd.action.map_or(NO_ACTION, |a| a as u32), dist));
             }
-            let got: Vec<(usize, Vec<(Vec<u64>, f64)>)> = m
-                .choices(s)
-                .filter(|&c| m.choice_command[c] != NO_COMMAND)
-                .map(|c| (m.choice_command[c] as usize, m.dist(c).map(|(t, p)| (m.code(t).to_vec(), p)).collect()))
-                .collect();
+            // The choices are the enabled commands in order; a state without any has one
+            // self-loop (a deadlock).
+            if expected.is_empty() {
+                expected.push((NO_ACTION, vec![(m.code(s).to_vec(), 1.0)]));
+            }
+            let got: Vec<(u32, Vec<(Vec<u64>, f64)>)> =
+                m.choices(s).map(|c| (m.choice_action[c], m.dist(c).map(|(t, p)| (m.code(t).to_vec(), p)).collect())).collect();
             assert_eq!(got.len(), expected.len(), "state {}", m.show_state(s));
             for ((gc, gd), (ec, ed)) in got.iter().zip(&expected) {
                 assert_eq!(gc, ec);
@@ -164,7 +166,6 @@ fn hiding(n: usize, e: f64) -> Mdp {
         succ: vec![],
         prob: vec![],
         choice_action: vec![],
-        choice_command: vec![],
         actions: vec![],
         initial: vec![0],
         layout: StateLayout::new(vec![("s".into(), 0, n as u64 + 2, VarKind::Int)]),
@@ -180,7 +181,6 @@ fn hiding(n: usize, e: f64) -> Mdp {
         }
         m.trans_start.push(m.succ.len() as u32);
         m.choice_action.push(NO_ACTION);
-        m.choice_command.push(NO_COMMAND);
     };
     for i in 0..n {
         let next = ((i + 1) % n) as u32;

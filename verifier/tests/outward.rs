@@ -13,7 +13,7 @@ use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{One, Signed, Zero};
 use proptest::prelude::*;
-use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION, NO_COMMAND};
+use safespec_compiler::mdp::{self, BuildOptions, Label, Mdp, OptDir, StateLayout, VarKind, NO_ACTION};
 use safespec_verifier::graph::Preds;
 use safespec_verifier::solve::{bounded_reach, reach, Quantity, Reach, SolveOptions, Status};
 
@@ -40,7 +40,6 @@ fn mdp_from(states: &[Vec<Vec<(u32, f64)>>], target: &[bool]) -> Mdp {
         succ: vec![],
         prob: vec![],
         choice_action: vec![],
-        choice_command: vec![],
         actions: vec![],
         initial: vec![0],
         layout: StateLayout::new(vec![("s".into(), 0, n as u64, VarKind::Int)]),
@@ -57,7 +56,6 @@ fn mdp_from(states: &[Vec<Vec<(u32, f64)>>], target: &[bool]) -> Mdp {
             }
             m.trans_start.push(m.succ.len() as u32);
             m.choice_action.push(NO_ACTION);
-            m.choice_command.push(NO_COMMAND);
         }
         m.choice_start.push(m.choice_action.len() as u32);
     }

@@ -1,9 +1,10 @@
 //! Breadth-first exploration of a discrete model's reachable states into an [`Mdp`].
 
 use super::expr::{compile_bool, compile_real, compile_stored, BoolFn, IntFn, RealFn};
-use super::{BuildError, Label, Mdp, RewardVec, StateLayout, VarKind, NO_ACTION, NO_COMMAND};
+use super::{BuildError, Label, Mdp, RewardVec, StateLayout, VarKind, NO_ACTION};
 use rustc_hash::FxHashMap;
 use safespec_lang::ast::{BinOp, Span};
+use safespec_lang::eval::EvalError;
 use safespec_lang::model::{Domain, Expr, ExprKind, Model, ModelKind, RewardKind, Value};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
@@ -391,6 +392,47 @@ fn init_valuations(pred: &Expr, layout: &StateLayout, opts: &BuildOptions, out: 
     }
 }
 
+/// Compile one command, its guard's conjuncts entered into (or found in) `guards`.
+fn compile_command(
+    c: &safespec_lang::model::Command,
+    guards: &mut Guards,
+    conjunct_ids: &mut FxHashMap<String, u32>,
+) -> Result<CompiledCommand, BuildError> {
+    let mut parts = Vec::new();
+    flatten_and(&c.guard, &mut parts);
+    let mut conjuncts = Vec::with_capacity(parts.len());
+    for part in parts {
+        let key = expr_key(part);
+        let id = match conjunct_ids.get(&key) {
+            Some(&id) => id,
+            None => {
+                let id = u32_of(guards.conjuncts.len(), "guard conjuncts")?;
+                guards.conjuncts.push(compile_bool(part)?);
+                conjunct_ids.insert(key, id);
+                id
+            }
+        };
+        conjuncts.push(id);
+    }
+    Ok(CompiledCommand {
+        // No action means an unlabelled command.
+        action: c.action.map(|a| u32_of(a, "actions")).transpose()?.unwrap_or(NO_ACTION),
+        conjuncts,
+        skip: Vec::new(),
+        branches: c
+            .branches
+            .iter()
+            .map(|b| {
+                Ok(CompiledBranch {
+                    prob: compile_real(&b.prob)?,
+                    updates: b.updates.iter().map(|(i, e)| Ok((*i, compile_stored(e)?))).collect::<Result<_, BuildError>>()?,
+                })
+            })
+            .collect::<Result<_, BuildError>>()?,
+        span: c.span,
+    })
+}
+
 fn u32_of(n: usize, what: &str) -> Result<u32, BuildError> {
     u32::try_from(n).map_err(|_| BuildError::TooLarge(format!("more than 2^32 {what}")))
 }
@@ -408,45 +450,19 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     let layout = layout(model)?;
     let mut guards = Guards { conjuncts: Vec::new(), memo: Vec::new() };
     let mut conjunct_ids: FxHashMap<String, u32> = FxHashMap::default();
-    let mut commands = model
-        .commands
-        .iter()
-        .map(|c| {
-            let mut parts = Vec::new();
-            flatten_and(&c.guard, &mut parts);
-            let mut conjuncts = Vec::with_capacity(parts.len());
-            for part in parts {
-                let key = expr_key(part);
-                let id = match conjunct_ids.get(&key) {
-                    Some(&id) => id,
-                    None => {
-                        let id = u32_of(guards.conjuncts.len(), "guard conjuncts")?;
-                        guards.conjuncts.push(compile_bool(part)?);
-                        conjunct_ids.insert(key, id);
-                        id
-                    }
-                };
-                conjuncts.push(id);
-            }
-            Ok(CompiledCommand {
-                // No action means an unlabelled command.
-                action: c.action.map(|a| u32_of(a, "actions")).transpose()?.unwrap_or(NO_ACTION),
-                conjuncts,
-                skip: Vec::new(),
-                branches: c
-                    .branches
-                    .iter()
-                    .map(|b| {
-                        Ok(CompiledBranch {
-                            prob: compile_real(&b.prob)?,
-                            updates: b.updates.iter().map(|(i, e)| Ok((*i, compile_stored(e)?))).collect::<Result<_, BuildError>>()?,
-                        })
-                    })
-                    .collect::<Result<_, BuildError>>()?,
-                span: c.span,
-            })
-        })
-        .collect::<Result<Vec<_>, BuildError>>()?;
+    let mut compile = |c: &safespec_lang::model::Command| compile_command(c, &mut guards, &mut conjunct_ids);
+    let mut commands = model.commands.iter().map(&mut compile).collect::<Result<Vec<_>, BuildError>>()?;
+    let mut products = Vec::with_capacity(model.products.len());
+    for p in &model.products {
+        let mut parts = Vec::with_capacity(p.parts.len());
+        for part in &p.parts {
+            let mut cmds = part.iter().map(&mut compile).collect::<Result<Vec<_>, BuildError>>()?;
+            set_skips(&mut cmds)?;
+            parts.push(cmds);
+        }
+        let action = p.action.map(|a| u32_of(a, "actions")).transpose()?.unwrap_or(NO_ACTION);
+        products.push(CompiledProduct { action, parts, span: p.span });
+    }
     guards.memo = vec![(usize::MAX, false); guards.conjuncts.len()];
     // skip[d] of command i: the first j > i whose conjuncts 0..=d differ from i's.
     set_skips(&mut commands)?;
@@ -482,7 +498,6 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         succ: Vec::new(),
         prob: Vec::new(),
         choice_action: Vec::new(),
-        choice_command: Vec::new(),
         actions: model.actions.iter().map(|a| a.name().to_string()).collect(),
         initial: Vec::new(),
         layout,
@@ -513,6 +528,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     let mut cur = vec![0i64; nvars];
     let mut nxt = vec![0i64; nvars];
     let mut dist: Vec<(u32, f64)> = Vec::new();
+    let mut scratch = ProductScratch::default();
     let mut s = 0usize;
     while s < index.len() {
         mdp.layout.decode_into(index.code(s), &mut cur);
@@ -533,27 +549,11 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
         let first_choice = mdp.choice_action.len();
         let mut ci = 0usize;
         while let Some(cmd) = commands.get(ci) {
-            let mut disabled_at = None;
-            for (d, &k) in cmd.conjuncts.iter().enumerate() {
-                let memo = &mut guards.memo[k as usize];
-                let v = if memo.0 == s {
-                    memo.1
-                } else {
-                    let v = guards.conjuncts[k as usize](&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
-                    *memo = (s, v);
-                    v
-                };
-                if !v {
-                    disabled_at = Some(d);
-                    break;
-                }
-            }
-            if let Some(d) = disabled_at {
+            if let Some(d) = guards.disabled_at(cmd, s, &cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
                 ci = (cmd.skip[d] as usize).max(ci + 1);
                 continue;
             }
             ci += 1;
-            let ci = ci - 1;
             dist.clear();
             let mut sum = 0.0;
             for br in &cmd.branches {
@@ -570,14 +570,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                     let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
                     nxt[*var] = v;
                 }
-                if !mdp.layout.encode_into(&nxt, &mut key) {
-                    let (var, value) = out_of_range(&mdp.layout, &nxt);
-                    return Err(BuildError::OutOfRange { var, value, state: mdp.layout.show(&cur), span: cmd.span });
-                }
-                let (t, fresh) = index.get_or_insert(&key)?;
-                if fresh && index.len() > opts.max_states {
-                    return Err(too_many(opts, index.len() - 1, s, heap_bytes(&mdp, &index)));
-                }
+                let t = successor(&mdp, &mut index, &nxt, &mut key, (&cur, s, cmd.span), opts)?;
                 match dist.iter_mut().find(|(u, _)| *u == t) {
                     Some(e) => e.1 += p,
                     None => dist.push((t, p)),
@@ -586,21 +579,58 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             if (sum - 1.0).abs() > opts.sum_tolerance {
                 return Err(BuildError::BadSum { sum, state: mdp.layout.show(&cur), span: cmd.span });
             }
-            for &(t, p) in &dist {
-                mdp.succ.push(t);
-                mdp.prob.push(p);
+            push_choice(&mut mdp, &dist, cmd.action, &rewards, &cur)?;
+        }
+        for prod in &products {
+            scratch.clear();
+            if !scratch.enable(prod, &mut guards, s, &cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
+                continue;
             }
-            mdp.trans_start.push(u32_of(mdp.succ.len(), "transitions")?);
-            mdp.choice_action.push(cmd.action);
-            mdp.choice_command.push(u32_of(ci, "commands")?);
-            for (rv, cr) in mdp.rewards.iter_mut().zip(&rewards) {
-                let mut total = 0.0;
-                for (a, g, v) in &cr.trans_items {
-                    if a.is_none_or(|a| a == cmd.action) && g(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
-                        total += v(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
+            // Every combination of enabled commands, the first part varying slowest.
+            scratch.combo.clear();
+            scratch.combo.extend(scratch.parts.iter().map(|r| r.0));
+            loop {
+                dist.clear();
+                let mut sum = 0.0;
+                let empty = scratch.combo.iter().any(|&c| scratch.enabled[c].0 == scratch.enabled[c].1);
+                scratch.branch.clear();
+                scratch.branch.extend(scratch.combo.iter().map(|&c| scratch.enabled[c].0));
+                while !empty {
+                    // Probabilities multiplied left to right, as the expanded command's
+                    // `p1 * p2 * …` (an omitted one is 1, exact in floating point).
+                    let mut p = 1.0;
+                    for (k, &b) in scratch.branch.iter().enumerate() {
+                        p = if k == 0 { scratch.branches[b].0 } else { p * scratch.branches[b].0 };
+                    }
+                    if !(0.0..=1.0 + opts.sum_tolerance).contains(&p) {
+                        return Err(BuildError::BadProbability { prob: p, state: mdp.layout.show(&cur), span: prod.span });
+                    }
+                    sum += p;
+                    if p != 0.0 {
+                        nxt.copy_from_slice(&cur);
+                        for &b in &scratch.branch {
+                            let (_, from, to) = scratch.branches[b];
+                            for &(var, v) in &scratch.updates[from..to] {
+                                nxt[var] = v;
+                            }
+                        }
+                        let t = successor(&mdp, &mut index, &nxt, &mut key, (&cur, s, prod.span), opts)?;
+                        match dist.iter_mut().find(|(u, _)| *u == t) {
+                            Some(e) => e.1 += p,
+                            None => dist.push((t, p)),
+                        }
+                    }
+                    if !scratch.next_branches() {
+                        break;
                     }
                 }
-                rv.choice.push(total);
+                if (sum - 1.0).abs() > opts.sum_tolerance {
+                    return Err(BuildError::BadSum { sum, state: mdp.layout.show(&cur), span: prod.span });
+                }
+                push_choice(&mut mdp, &dist, prod.action, &rewards, &cur)?;
+                if !scratch.next_combo() {
+                    break;
+                }
             }
         }
         if mdp.choice_action.len() == first_choice {
@@ -609,7 +639,6 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             mdp.prob.push(1.0);
             mdp.trans_start.push(u32_of(mdp.succ.len(), "transitions")?);
             mdp.choice_action.push(NO_ACTION);
-            mdp.choice_command.push(NO_COMMAND);
             for rv in &mut mdp.rewards {
                 rv.choice.push(0.0);
             }
@@ -630,9 +659,174 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     Ok(mdp)
 }
 
+/// A compiled synchronised product ([`safespec_lang::model::Product`]).
+struct CompiledProduct {
+    action: u32,
+    parts: Vec<Vec<CompiledCommand>>,
+    span: Span,
+}
+
+impl Guards {
+    /// The first conjunct position of `cmd` that is false in state `s` (`None`: enabled);
+    /// each distinct conjunct is evaluated once per state.
+    #[expect(clippy::indexing_slicing, reason = "conjunct ids index conjuncts and memo (same length)")]
+    fn disabled_at(&mut self, cmd: &CompiledCommand, s: usize, cur: &[i64]) -> Result<Option<usize>, EvalError> {
+        for (d, &k) in cmd.conjuncts.iter().enumerate() {
+            let memo = &mut self.memo[k as usize];
+            let v = if memo.0 == s {
+                memo.1
+            } else {
+                let v = self.conjuncts[k as usize](cur)?;
+                *memo = (s, v);
+                v
+            };
+            if !v {
+                return Ok(Some(d));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// Per state, a product's enabled commands with their branches evaluated once, and the
+/// current combination: the builder forms each combination's branches from these.
+#[derive(Default)]
+struct ProductScratch {
+    /// Per part, its range in `enabled`.
+    parts: Vec<(usize, usize)>,
+    /// Per enabled command, its range in `branches`.
+    enabled: Vec<(usize, usize)>,
+    /// Per branch of an enabled command: its probability and its range in `updates` (empty
+    /// when the probability is 0: the branch is never taken).
+    branches: Vec<(f64, usize, usize)>,
+    /// `(variable, new value)` of the branches.
+    updates: Vec<(usize, i64)>,
+    /// The chosen enabled command of each part.
+    combo: Vec<usize>,
+    /// The chosen branch of each chosen command.
+    branch: Vec<usize>,
+}
+
+impl ProductScratch {
+    fn clear(&mut self) {
+        self.parts.clear();
+        self.enabled.clear();
+        self.branches.clear();
+        self.updates.clear();
+    }
+
+    /// Evaluate the enabled commands of each part of `prod` in state `s`, part by part;
+    /// `false` (and the rest not evaluated) as soon as a part has none.
+    #[expect(clippy::indexing_slicing, reason = "skip has one entry per conjunct")]
+    fn enable(&mut self, prod: &CompiledProduct, guards: &mut Guards, s: usize, cur: &[i64]) -> Result<bool, EvalError> {
+        for part in &prod.parts {
+            let first = self.enabled.len();
+            let mut ci = 0usize;
+            while let Some(cmd) = part.get(ci) {
+                if let Some(d) = guards.disabled_at(cmd, s, cur)? {
+                    ci = (cmd.skip[d] as usize).max(ci + 1);
+                    continue;
+                }
+                ci += 1;
+                let from = self.branches.len();
+                for br in &cmd.branches {
+                    let p = (br.prob)(cur)?;
+                    let start = self.updates.len();
+                    if p != 0.0 {
+                        for (var, f) in &br.updates {
+                            self.updates.push((*var, f(cur)?));
+                        }
+                    }
+                    self.branches.push((p, start, self.updates.len()));
+                }
+                self.enabled.push((from, self.branches.len()));
+            }
+            if self.enabled.len() == first {
+                return Ok(false);
+            }
+            self.parts.push((first, self.enabled.len()));
+        }
+        Ok(true)
+    }
+
+    /// Step `branch` to the next combination of the chosen commands' branches (the last
+    /// part fastest); `false` after the last.
+    #[expect(clippy::indexing_slicing, reason = "one chosen command and branch per part")]
+    fn next_branches(&mut self) -> bool {
+        for k in (0..self.branch.len()).rev() {
+            let (from, to) = self.enabled[self.combo[k]];
+            self.branch[k] += 1;
+            if self.branch[k] < to {
+                return true;
+            }
+            self.branch[k] = from;
+        }
+        false
+    }
+
+    /// Step `combo` to the next combination of enabled commands (the last part fastest);
+    /// `false` after the last.
+    #[expect(clippy::indexing_slicing, reason = "one range and one chosen command per part")]
+    fn next_combo(&mut self) -> bool {
+        for k in (0..self.combo.len()).rev() {
+            let (from, to) = self.parts[k];
+            self.combo[k] += 1;
+            if self.combo[k] < to {
+                return true;
+            }
+            self.combo[k] = from;
+        }
+        false
+    }
+}
+
+/// The index of successor `nxt` of state `s` (`cur`), reached by the command at `span`,
+/// inserting it when new (refused beyond the state limit or outside the declared ranges).
+fn successor(
+    mdp: &Mdp,
+    index: &mut StateIndex,
+    nxt: &[i64],
+    key: &mut [u64],
+    (cur, s, span): (&[i64], usize, Span),
+    opts: &BuildOptions,
+) -> Result<u32, BuildError> {
+    let layout = &mdp.layout;
+    if !layout.encode_into(nxt, key) {
+        let (var, value) = out_of_range(layout, nxt);
+        return Err(BuildError::OutOfRange { var, value, state: layout.show(cur), span });
+    }
+    let (t, fresh) = index.get_or_insert(key)?;
+    if fresh && index.len() > opts.max_states {
+        return Err(too_many(opts, index.len() - 1, s, heap_bytes(mdp, index)));
+    }
+    Ok(t)
+}
+
+/// Append one choice of the state being explored: its distribution, action and transition
+/// rewards (evaluated in `cur`).
+fn push_choice(mdp: &mut Mdp, dist: &[(u32, f64)], action: u32, rewards: &[CompiledReward], cur: &[i64]) -> Result<(), BuildError> {
+    for &(t, p) in dist {
+        mdp.succ.push(t);
+        mdp.prob.push(p);
+    }
+    mdp.trans_start.push(u32_of(mdp.succ.len(), "transitions")?);
+    mdp.choice_action.push(action);
+    let eval_err = |error, layout: &StateLayout| BuildError::Eval { error, state: layout.show(cur) };
+    for (rv, cr) in mdp.rewards.iter_mut().zip(rewards) {
+        let mut total = 0.0;
+        for (a, g, v) in &cr.trans_items {
+            if a.is_none_or(|a| a == action) && g(cur).map_err(|e| eval_err(e, &mdp.layout))? {
+                total += v(cur).map_err(|e| eval_err(e, &mdp.layout))?;
+            }
+        }
+        rv.choice.push(total);
+    }
+    Ok(())
+}
+
 /// Allocated bytes of the MDP under construction and its state index.
 fn heap_bytes(mdp: &Mdp, index: &StateIndex) -> u64 {
-    let per_choice = mdp.trans_start.capacity() * 4 + mdp.choice_action.capacity() * 4 + mdp.choice_command.capacity() * 4;
+    let per_choice = mdp.trans_start.capacity() * 4 + mdp.choice_action.capacity() * 4;
     let per_trans = mdp.succ.capacity() * 4 + mdp.prob.capacity() * 8;
     let labels: usize = mdp.labels.iter().map(|l| l.states.capacity()).sum();
     let rewards: usize = mdp.rewards.iter().map(|r| (r.state.capacity() + r.choice.capacity()) * 8).sum();

@@ -24,8 +24,6 @@ use safespec_lang::eval::EvalError;
 
 /// Marker for a choice without an action label (unlabelled command or deadlock self-loop).
 pub const NO_ACTION: u32 = u32::MAX;
-/// Marker for a choice not produced by a command (the self-loop added to a deadlock state).
-pub const NO_COMMAND: u32 = u32::MAX;
 
 /// Why a model could not be turned into an explicit MDP.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -285,8 +283,6 @@ pub struct Mdp {
     pub prob: Vec<f64>,
     /// Action label index of each choice (into `actions`), or [`NO_ACTION`].
     pub choice_action: Vec<u32>,
-    /// Command index of each choice (into the model's commands), or [`NO_COMMAND`].
-    pub choice_command: Vec<u32>,
     /// Action label names.
     pub actions: Vec<String>,
     /// Initial state indices.
@@ -379,7 +375,6 @@ impl Mdp {
             + self.succ.len() * 4
             + self.prob.len() * 8
             + self.choice_action.len() * 4
-            + self.choice_command.len() * 4
             + self.codes.len() * 8
             + self.labels.iter().map(|l| l.states.len()).sum::<usize>()
             + self.rewards.iter().map(|r| (r.state.len() + r.choice.len()) * 8).sum::<usize>()
@@ -398,7 +393,6 @@ impl Mdp {
             succ: Vec::with_capacity(self.succ.len()),
             prob: Vec::with_capacity(self.prob.len()),
             choice_action: Vec::with_capacity(self.num_states()),
-            choice_command: Vec::with_capacity(self.num_states()),
             actions: self.actions.clone(),
             initial: self.initial.clone(),
             layout: self.layout.clone(),
@@ -435,7 +429,6 @@ impl Mdp {
             let first = choices.start;
             let same_action = choices.clone().all(|c| self.choice_action[c] == self.choice_action[first]);
             out.choice_action.push(if same_action { self.choice_action[first] } else { NO_ACTION });
-            out.choice_command.push(self.choice_command[first]);
             for (r, o) in self.rewards.iter().zip(out.rewards.iter_mut()) {
                 o.choice.push(choices.clone().map(|c| r.choice[c]).sum::<f64>() * w);
             }
@@ -457,7 +450,6 @@ impl Mdp {
             succ: Vec::new(),
             prob: Vec::new(),
             choice_action: Vec::new(),
-            choice_command: Vec::new(),
             actions: self.actions.clone(),
             initial: self.initial.clone(),
             layout: self.layout.clone(),
@@ -486,7 +478,6 @@ impl Mdp {
                 }
                 out.trans_start.push(out.succ.len() as u32);
                 out.choice_action.push(self.choice_action[c]);
-                out.choice_command.push(self.choice_command[c]);
                 for (r, acc) in self.rewards.iter().zip(rewards.iter_mut()) {
                     acc.push(r.choice[c]);
                 }

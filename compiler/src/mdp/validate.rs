@@ -117,7 +117,6 @@ impl Mdp {
             return Err(MdpError::NoChoice { state });
         }
         length("codes", self.codes.len(), n * self.layout.words.max(1))?;
-        length("choice_command", self.choice_command.len(), choices)?;
         length("prob", self.prob.len(), transitions)?;
         indices("succ", &self.succ, n, None)?;
         indices("initial", &self.initial, n, None)?;

@@ -18,6 +18,7 @@ impl<'a> Checker<'a> {
         let discrete = kind == ModelKind::Discrete;
         let mut delta: Option<(f64, Span)> = None;
         let mut commands = Vec::new();
+        let mut products = Vec::new();
         let mut dynamics = Dynamics::None;
         let mut rewards: Vec<Reward> = Vec::new();
         let mut ensemble = Ensemble {
@@ -96,12 +97,13 @@ impl<'a> Checker<'a> {
                         }
                     }
                 }
-                ItemKind::Transitions { commands: cmds } => {
+                ItemKind::Transitions { commands: cmds, products: prods } => {
                     for cmd in cmds {
                         if let Some(command) = self.command(cmd) {
                             commands.push(command);
                         }
                     }
+                    products.extend(prods.iter().filter_map(|p| self.product(p)));
                 }
                 ItemKind::Dynamics { assignments } => {
                     dynamics = self.dynamics(assignments, item.span);
@@ -272,6 +274,7 @@ impl<'a> Checker<'a> {
             actions: self.actions.clone(),
             params: self.params.clone(),
             commands,
+            products,
             dynamics,
             rewards,
             unsafe_preds,

@@ -14,32 +14,7 @@ impl<'a> Checker<'a> {
     /// One guarded command `[a] guard -> p1: updates + …`: the label, the guard, the branch probabilities (constant ones in [0, 1] summing to 1) and the updates.
     pub(super) fn command(&mut self, cmd: &ast::Command) -> Option<Command> {
         let discrete = self.kind == ModelKind::Discrete;
-        let action = match &cmd.action {
-            None => None,
-            Some(a) => match self.symbols.get(&a.name).copied() {
-                Some((Sym::ActionLabel(i), _)) => {
-                    self.used.insert(a.name.clone());
-                    Some(i)
-                }
-                Some((sym, _)) => {
-                    self.error(
-                        Code::WrongKind,
-                        a.span,
-                        format!("`{}` is {}, not an action label", a.name, sym.describe()),
-                        "not an action label",
-                        format!("declare it with `action {}`", a.name),
-                    );
-                    None
-                }
-                None => {
-                    let labels: Vec<String> =
-                        self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
-                    let help = suggest_or(&a.name, labels.iter().map(String::as_str), || format!("declare it with `action {}`", a.name));
-                    self.error(Code::Undefined, a.span, format!("action `{}` is not declared", a.name), "unknown action", help);
-                    None
-                }
-            },
-        };
+        let action = self.action_label(cmd.action.as_ref());
         let mut guard_ctx = Ctx::new("a command guard").state();
         guard_ctx.discrete_params = discrete;
         let guard = self.expr(&cmd.guard, guard_ctx).filter(|g| self.expect_ty(g, Type::Bool, "a guard"));
@@ -96,6 +71,74 @@ impl<'a> Checker<'a> {
             return None;
         }
         Some(Command { action, guard: guard?, branches, span: cmd.span })
+    }
+
+    /// A product of commands on one action: each part's commands checked as commands (the
+    /// combinations need no check of their own: a conjunction of guards is a guard, products
+    /// of probabilities summing to 1 sum to 1). `None` when any of them does not check.
+    pub(super) fn product(&mut self, product: &ast::Product) -> Option<Product> {
+        let action = self.action_label(Some(&product.action));
+        let mut parts = Vec::with_capacity(product.parts.len());
+        let mut ok = true;
+        for part in &product.parts {
+            let checked: Vec<Command> = part.iter().filter_map(|c| self.command(c)).collect();
+            ok &= checked.len() == part.len();
+            parts.push(checked);
+        }
+        // The joined updates of a combination assign each variable once: the parts write
+        // disjoint variables.
+        let mut written: HashMap<usize, usize> = HashMap::new();
+        for (k, part) in parts.iter().enumerate() {
+            let mut mine: Vec<usize> =
+                part.iter().flat_map(|c| c.branches.iter().flat_map(|b| b.updates.iter().map(|(i, _)| *i))).collect();
+            mine.sort_unstable();
+            mine.dedup();
+            for i in mine {
+                if let Some(&first) = written.get(&i) {
+                    let name = self.states.get(i).map_or_else(String::new, |s| s.name.clone());
+                    self.error(
+                        Code::DoubleAssignment,
+                        product.span,
+                        format!("`{name}'` is assigned by parts {} and {} of a synchronised product", first + 1, k + 1),
+                        "assigned twice here",
+                        "synchronising components must update disjoint variables",
+                    );
+                    ok = false;
+                }
+                written.insert(i, k);
+            }
+        }
+        ok.then_some(Product { action, parts, span: product.span })
+    }
+
+    /// The index of an action label (`None`: unlabelled, or an error reported).
+    fn action_label(&mut self, action: Option<&ast::Ident>) -> Option<usize> {
+        match action {
+            None => None,
+            Some(a) => match self.symbols.get(&a.name).copied() {
+                Some((Sym::ActionLabel(i), _)) => {
+                    self.used.insert(a.name.clone());
+                    Some(i)
+                }
+                Some((sym, _)) => {
+                    self.error(
+                        Code::WrongKind,
+                        a.span,
+                        format!("`{}` is {}, not an action label", a.name, sym.describe()),
+                        "not an action label",
+                        format!("declare it with `action {}`", a.name),
+                    );
+                    None
+                }
+                None => {
+                    let labels: Vec<String> =
+                        self.actions.iter().filter(|x| matches!(x, Action::Label { .. })).map(|x| x.name().to_string()).collect();
+                    let help = suggest_or(&a.name, labels.iter().map(String::as_str), || format!("declare it with `action {}`", a.name));
+                    self.error(Code::Undefined, a.span, format!("action `{}` is not declared", a.name), "unknown action", help);
+                    None
+                }
+            },
+        }
     }
 
     /// Check assignments `x' = e`: targets are state variables, assigned once, types fit.

@@ -7,7 +7,7 @@
 
 use super::*;
 use proptest::prelude::*;
-use safespec_compiler::mdp::{Label, StateLayout, VarKind, NO_COMMAND};
+use safespec_compiler::mdp::{Label, StateLayout, VarKind};
 
 /// An MDP over states `0..n` (`x = index`), state 0 initial; `choices[s]` lists each choice's
 /// `(successor, weight)` pairs (weights normalised here); action `aK` is the K-th choice.
@@ -19,7 +19,6 @@ fn mdp(choices: &[Vec<Vec<(usize, f64)>>], goal: &[bool], unsafe_set: &[bool]) -
         succ: Vec::new(),
         prob: Vec::new(),
         choice_action: Vec::new(),
-        choice_command: Vec::new(),
         actions: vec!["a0".into(), "a1".into(), "a2".into()],
         initial: vec![0],
         layout: StateLayout::new(vec![("x".into(), 0, n as u64, VarKind::Int)]),
@@ -45,7 +44,6 @@ fn mdp(choices: &[Vec<Vec<(usize, f64)>>], goal: &[bool], unsafe_set: &[bool]) -
             }
             m.trans_start.push(m.succ.len() as u32);
             m.choice_action.push(k as u32);
-            m.choice_command.push(NO_COMMAND);
         }
         m.choice_start.push(m.choice_action.len() as u32);
     }
