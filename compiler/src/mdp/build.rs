@@ -592,10 +592,11 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             loop {
                 dist.clear();
                 let mut sum = 0.0;
-                let empty = scratch.combo.iter().any(|&c| scratch.enabled[c].0 == scratch.enabled[c].1);
+                // A command without branches (none in PRISM) makes the sum 0: refused below.
+                let mut more = scratch.combo.iter().all(|&c| scratch.enabled[c].0 < scratch.enabled[c].1);
                 scratch.branch.clear();
                 scratch.branch.extend(scratch.combo.iter().map(|&c| scratch.enabled[c].0));
-                while !empty {
+                while more {
                     // Probabilities multiplied left to right, as the expanded command's
                     // `p1 * p2 * …` (an omitted one is 1, exact in floating point).
                     let mut p = 1.0;
@@ -620,9 +621,7 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
                             None => dist.push((t, p)),
                         }
                     }
-                    if !scratch.next_branches() {
-                        break;
-                    }
+                    more = scratch.next_branches();
                 }
                 if (sum - 1.0).abs() > opts.sum_tolerance {
                     return Err(BuildError::BadSum { sum, state: mdp.layout.show(&cur), span: prod.span });
