@@ -730,8 +730,9 @@ fn item_depth(it: &Item) -> usize {
                 });
                 branches.max().unwrap_or(0).max(d(&c.guard))
             };
-            // A combination's guard and probabilities chain one operator per part.
-            let product = |p: &Product| p.parts.iter().flatten().map(command).max().unwrap_or(0) + p.parts.len();
+            // A combination's guard and probabilities chain the parts' with one operator
+            // between each two (left-nested: the first part sits deepest).
+            let product = |p: &Product| p.parts.iter().flatten().map(command).max().unwrap_or(0) + p.parts.len().saturating_sub(1);
             commands.iter().map(command).chain(products.iter().map(product)).max().unwrap_or(0)
         }
         ItemKind::Label { pred, .. } | ItemKind::Unsafe { pred, .. } | ItemKind::Goal { pred, .. } | ItemKind::Init { pred } => d(pred),
