@@ -9,12 +9,18 @@ Storm runs twice when its first run fails: first with stormpy's default environm
 stormpy 2.0 a *sound* method, optimistic value iteration), then, if that does not finish, with a
 fresh `stormpy.Environment()`, whose minmax method is plain value iteration: fast, but its
 stopping rule is not sound. That second value is checked against safespec's proven bounds.
+
+With SAFESPEC_BASELINE=PATH, each model is also run with that binary (same arguments) and its
+ratios to the same Storm run are printed on a `baseline` line (before/after in one run).
 """
 import json, os, subprocess, sys, time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
 SAFESPEC = os.environ.get("SAFESPEC_BIN", os.path.join(ROOT, "target", "release", "safespec"))
+# SAFESPEC_BASELINE=PATH: also time that (older) binary on each model, in the same run and
+# against the same Storm measurement, and print its ratios next to the current ones.
+BASELINE = os.environ.get("SAFESPEC_BASELINE", "")
 
 STORM_CHILD = r'''
 import sys, time, json, stormpy
@@ -152,6 +158,16 @@ def main():
         st = storm["build"] + storm["check"]
         print(f"  time: safespec build {tb:.3f}s check {tc:.3f}s (process {wall_o:.3f}s); storm build {storm['build']:.3f}s check {storm['check']:.3f}s (process {wall_s:.3f}s)")
         print(f"  ratio safespec/storm: build+check {(tb + tc) / st:.3f}, process wall {wall_o / wall_s:.3f}, process CPU {cpu_o:.2f} s / {cpu_s:.2f} s = {cpu_o / cpu_s:.3f}, peak RSS {mem_o:.0f} MiB / {mem_s:.0f} MiB = {mem_o / mem_s:.3f}")
+        if BASELINE:
+            bo, be, brc, wall_b, mem_b = run(["timeout", "240", BASELINE] + cmd[1:])
+            cpu_b = run.cpu
+            if brc != 0:
+                print(f"  baseline failed: {be.strip()[-300:]}")
+            else:
+                bstats = dict(l.split() for l in be.strip().splitlines() if len(l.split()) == 2)
+                bb = float(bstats.get("build_seconds", "nan")) + float(bstats.get("check_seconds", "nan"))
+                same = "same values" if json.loads(bo) == ours else "DIFFERENT output"
+                print(f"  baseline/storm:       build+check {bb / st:.3f}, process wall {wall_b / wall_s:.3f}, process CPU {cpu_b:.2f} s / {cpu_s:.2f} s = {cpu_b / cpu_s:.3f}, peak RSS {mem_b:.0f} MiB / {mem_s:.0f} MiB = {mem_b / mem_s:.3f} ({same})")
     print(f"max distance of Storm's values from safespec's proven intervals: {worst:.2e} ({'agree' if worst <= 1e-6 else 'DISAGREE'} within 1e-6; Storm at precision 1e-12 where its default-precision value was unsound)")
 
 
@@ -246,7 +262,7 @@ def main_qvbs(max_states):
     the properties of the instance's file that safespec supports (the same list for both)."""
     import tempfile
     py = os.path.join(ROOT, "bench", ".venv", "bin", "python")
-    rows = []
+    rows, rows_b = [], []
     print("b+c: build+check seconds as each tool reports its phases (wall clock); cpu: safespec's whole-process CPU"
           " seconds vs Storm's build+check CPU seconds (time.process_time, Python startup excluded); RSS: peak resident"
           " memory of each process (Storm's includes the Python interpreter and stormpy)")
@@ -281,11 +297,27 @@ def main_qvbs(max_states):
         r, rc_ = ours / st, cpu_o / max(st_cpu, 1e-3)
         rows.append((tag, r, rc_))
         print(f"{tag:52} {states:>8} {len(props):>5} {ours:>9.3f} {st:>9.3f} {r:>6.2f} {cpu_o:>9.3f} {st_cpu:>9.3f} {rc_:>6.2f} {mem_o / mem_s:>9.2f}", flush=True)
-    if rows:
+        if BASELINE:
+            with tempfile.TemporaryDirectory() as d:
+                f = os.path.join(d, "bench.props")
+                open(f, "w").write("\n".join(props) + "\n")
+                bo, be, brc, _, mem_b = run([BASELINE] + cmd[1:5] + [f] + cmd[6:])
+                cpu_b = run.cpu
+            if brc not in (0, 1):
+                print(f"{'  baseline':52} failed: {be.strip()[-300:]}")
+            else:
+                bstats = dict(l.split() for l in be.strip().splitlines() if len(l.split()) == 2)
+                bb = float(bstats["build_seconds"]) + float(bstats["check_seconds"])
+                same = "" if json.loads(bo) == json.loads(oo) else "  DIFFERENT output"
+                rows_b.append((tag, bb / st, cpu_b / max(st_cpu, 1e-3)))
+                print(f"{'  baseline':52} {'':>8} {'':>5} {bb:>9.3f} {'':>9} {bb / st:>6.2f} {cpu_b:>9.3f} {'':>9} {cpu_b / max(st_cpu, 1e-3):>6.2f} {mem_b / mem_s:>9.2f}{same}", flush=True)
+    for who, rs in (("safespec", rows), ("baseline", rows_b)):
         for k, what in ((1, "build+check wall"), (2, "CPU")):
-            worst = max(rows, key=lambda x: x[k])
-            over = [t for t in rows if t[k] > 1.0]
-            print(f"{what} ratio safespec/storm: worst {worst[k]:.2f} ({worst[0]}); {len(over)} of {len(rows)} instances above 1x")
+            if not rs:
+                continue
+            worst = max(rs, key=lambda x: x[k])
+            over = [t for t in rs if t[k] > 1.0]
+            print(f"{what} ratio {who}/storm: worst {worst[k]:.2f} ({worst[0]}); {len(over)} of {len(rs)} instances above 1x")
 
 
 if __name__ == "__main__":
