@@ -206,7 +206,6 @@ fn induce_choices(m: &Mdp, sol: &ConstrainedSolution) -> Result<(Mdp, usize, boo
     out.succ.clear();
     out.prob.clear();
     out.choice_action.clear();
-    out.choice_command.clear();
     out.rewards.clear();
     let (mut open, mut deterministic) = (0, true);
     let too_big = || Error::input("internal error: the induced chain's offsets do not fit u32".to_string());
@@ -219,7 +218,6 @@ fn induce_choices(m: &Mdp, sol: &ConstrainedSolution) -> Result<(Mdp, usize, boo
             }
             out.trans_start.push(u32::try_from(out.succ.len()).map_err(|_| too_big())?);
             out.choice_action.push(m.choice_action.get(c).copied().unwrap_or_default());
-            out.choice_command.push(m.choice_command.get(c).copied().unwrap_or_default());
             Ok(())
         };
         match sol.policy.get(s).and_then(Option::as_ref).filter(|d| !d.is_empty()) {

@@ -25,7 +25,7 @@ use crate::spec::Spec;
 use safespec_compiler::expr::interval::{self as ival, IVal, IntervalEnv};
 use safespec_compiler::expr::{Interval, StateRef};
 use safespec_compiler::invariance::Kernel;
-use safespec_compiler::mdp::{Mdp, VarKind, NO_COMMAND};
+use safespec_compiler::mdp::{Mdp, VarKind};
 use safespec_lang::ast::RegionClass;
 use safespec_lang::eval::{eval, Env};
 use safespec_lang::model::{Domain, Expr, Model, Region, Value};
@@ -409,42 +409,50 @@ fn witness(spec: &Spec, m: &Mdp, c: &Classification, values: &[Vec<Value>], r: &
     Ok(w)
 }
 
-/// Replay choice `ch` of state `s` on the spec's guarded command with the reference evaluator:
-/// its guard holds in `s`, its action is the MDP's, and its branches reach `t` with total
-/// probability `p` (within [`REPLAY_TOLERANCE`]).
+/// Replay choice `ch` of state `s` with the reference evaluator: some guarded command of the
+/// spec with the choice's action has a guard that holds in `s` and branches that reach `t` with
+/// total probability `p` (within [`REPLAY_TOLERANCE`]); when no command is enabled in `s`, the
+/// choice is the deadlock's self-loop. (The MDP does not record which command a choice came
+/// from, so every command of the action is tried; products of imported models are not
+/// replayed.)
 fn replay(spec: &Spec, m: &Mdp, values: &[Vec<Value>], s: usize, ch: usize, t: usize, p: f64) -> Result<bool> {
     let model = &spec.model;
     let (Some(cur), Some(target)) = (values.get(s), values.get(t)) else { return Ok(false) };
-    let cmd_index = m.choice_command.get(ch).copied().unwrap_or(NO_COMMAND);
-    if cmd_index == NO_COMMAND {
-        // A deadlock's self-loop.
-        return Ok(s == t && (p - 1.0).abs() <= REPLAY_TOLERANCE);
-    }
-    let Some(cmd) = model.commands.get(cmd_index as usize) else { return Ok(false) };
-    let action = cmd.action.and_then(|a| model.actions.get(a)).map_or("", |a| a.name());
-    if action != m.action_name(ch) || !holds_at(spec, "a guard", &cmd.guard, cur)? {
-        return Ok(false);
-    }
     let env = Env { state: cur, ..Env::default() };
     let located = |e: safespec_lang::eval::EvalError| {
         let (line, col) = spec.line_col(e.span.start);
         Error::input(format!("{}:{line}:{col}: replaying a witness: {e}", spec.file))
     };
-    let mut total = 0.0;
-    for b in &cmd.branches {
-        let q = eval(&b.prob, &env).map_err(located)?.as_f64().unwrap_or(f64::NAN);
-        let mut next = cur.clone();
-        for (var, e) in &b.updates {
-            let v = eval(e, &env).map_err(located)?;
-            if let Some(slot) = next.get_mut(*var) {
-                *slot = v;
+    let mut enabled = false;
+    for cmd in &model.commands {
+        if !holds_at(spec, "a guard", &cmd.guard, cur)? {
+            continue;
+        }
+        enabled = true;
+        let action = cmd.action.and_then(|a| model.actions.get(a)).map_or("", |a| a.name());
+        if action != m.action_name(ch) {
+            continue;
+        }
+        let mut total = 0.0;
+        for b in &cmd.branches {
+            let q = eval(&b.prob, &env).map_err(located)?.as_f64().unwrap_or(f64::NAN);
+            let mut next = cur.clone();
+            for (var, e) in &b.updates {
+                let v = eval(e, &env).map_err(located)?;
+                if let Some(slot) = next.get_mut(*var) {
+                    *slot = v;
+                }
+            }
+            if next == *target {
+                total += q;
             }
         }
-        if next == *target {
-            total += q;
+        if (total - p).abs() <= REPLAY_TOLERANCE {
+            return Ok(true);
         }
     }
-    Ok((total - p).abs() <= REPLAY_TOLERANCE)
+    // A deadlock's self-loop (only when no command at all is enabled and no product exists).
+    Ok(!enabled && model.products.is_empty() && s == t && (p - 1.0).abs() <= REPLAY_TOLERANCE)
 }
 
 /// State grid points per axis when declared `safe` regions are sampled for the learner.
