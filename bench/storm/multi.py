@@ -257,7 +257,11 @@ def main():
     good = [r for r in ratios if r == r]
     if good:
         good.sort()
-        print(f"time ratio safespec / Storm (wall, process each): median {good[len(good) // 2]:.2f}, min {good[0]:.2f}, max {good[-1]:.2f}")
+        print(
+            f"time ratio safespec / Storm: median {good[len(good) // 2]:.2f}, min {good[0]:.2f}, max {good[-1]:.2f}"
+            " (safespec: wall time of the `pareto` process; Storm: parse + build + check inside its child,"
+            " Python start-up and the stormpy import not counted)"
+        )
     print(f"{bad} rows disagree or are undecided")
     sys.exit(1 if bad else 0)
 
