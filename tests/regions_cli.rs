@@ -89,3 +89,23 @@ fn the_gate_rederives_regions_from_the_spec() {
     assert_eq!(region["counterexample"]["derived"], "critical");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_gate_judges_continuous_regions_on_the_invariance_grid() {
+    let dir = std::env::temp_dir().join(format!("safespec-regions-cart-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let art = dir.join("cart.json");
+    let art = art.to_str().unwrap();
+    let spec = "tests/golden/regions/braking_cart_wrong_critical.safe";
+    let (code, _, err) = safespec(&["compile", spec, "-o", art]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, _) = safespec(&["verify", spec, "--artifact", art, "--format", "json"]);
+    assert_eq!(code, 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let regions: Vec<&serde_json::Value> = v["properties"].as_array().unwrap().iter().filter(|o| o["kind"] == "region").collect();
+    assert_eq!(regions.len(), 2, "{out}");
+    assert_eq!(regions[0]["holds"], true, "`parked` is proven safe");
+    assert_eq!(regions[1]["holds"], false, "`at_rest` lies in proven-safe cells");
+    assert_eq!(regions[1]["counterexample"]["derived"], "safe");
+    let _ = std::fs::remove_dir_all(&dir);
+}

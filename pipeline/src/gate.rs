@@ -537,17 +537,29 @@ fn region_outcomes(spec: &Spec, m: &Mdp, props: &[PropertyIr], bound: Option<f64
     }
     let a = crate::discrete::Analysis::on(spec, m.clone(), props.to_vec(), bound, opts)?;
     let checks = crate::regions::check_discrete(spec, m, &a.classification)?;
-    Ok(checks
+    let mut out = region_outcomes_of(checks, "classes re-derived from the spec");
+    for o in &mut out {
+        o.system = Some(System::Open);
+    }
+    Ok(out)
+}
+
+/// Cells per state axis of the invariance grid the gate judges a continuous spec's declared
+/// regions on (before refinement).
+const GATE_REGION_CELLS: usize = 64;
+
+/// One outcome per judged region; `how` says where the classes came from.
+fn region_outcomes_of(checks: Vec<crate::regions::RegionCheck>, how: &str) -> Vec<Outcome> {
+    checks
         .into_iter()
         .map(|c| {
             let mut o = Outcome::new(&c.name, OutcomeKind::Region);
             o.holds = c.holds;
-            o.note = format!("declared {}: {} (classes re-derived from the spec)", c.declared.keyword(), c.note);
+            o.note = format!("declared {}: {} ({how})", c.declared.keyword(), c.note);
             o.counterexample = c.witness.map(Counterexample::Region);
-            o.system = Some(System::Open);
             o
         })
-        .collect())
+        .collect()
 }
 
 fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Result<Vec<Outcome>> {
@@ -596,6 +608,19 @@ fn continuous(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Res
     }
     if settings.falsify > 0 {
         out.push(falsify(spec, rt, &ens, settings.falsify)?);
+    }
+    if !model.regions.is_empty() && !matches!(model.dynamics, safespec_lang::model::Dynamics::Scene(_)) {
+        // On the invariance grid over the spec's whole plausible box: a region proven there
+        // stays proven in any pruned box, so ignoring the observations is only conservative.
+        // A coarser grid than `classes`' default (a coarser grid proves less, never more).
+        let grid = safespec_compiler::invariance::InvarianceSettings {
+            cells_per_axis: Some(GATE_REGION_CELLS),
+            ..safespec_compiler::invariance::InvarianceSettings::default()
+        };
+        let c = crate::invariance::classes(spec, None, &grid)?;
+        let how =
+            format!("invariant classes re-derived from the spec over its declared plausible box, as `classes --cells {GATE_REGION_CELLS}`");
+        out.extend(region_outcomes_of(c.report.regions, &how));
     }
     Ok(out)
 }
