@@ -308,7 +308,9 @@ def main_qvbs(max_states):
             else:
                 bstats = dict(l.split() for l in be.strip().splitlines() if len(l.split()) == 2)
                 bb = float(bstats["build_seconds"]) + float(bstats["check_seconds"])
-                same = "" if json.loads(bo) == json.loads(oo) else "  DIFFERENT output"
+                # `at` names the temporary properties file, which differs between the runs.
+                strip = lambda o: {**o, "properties": [{k: v for k, v in p.items() if k != "at"} for p in o.get("properties", [])]}
+                same = "" if strip(json.loads(bo)) == strip(json.loads(oo)) else "  DIFFERENT output"
                 rows_b.append((tag, bb / st, cpu_b / max(st_cpu, 1e-3)))
                 print(f"{'  baseline':52} {'':>8} {'':>5} {bb:>9.3f} {'':>9} {bb / st:>6.2f} {cpu_b:>9.3f} {'':>9} {cpu_b / max(st_cpu, 1e-3):>6.2f} {mem_b / mem_s:>9.2f}{same}", flush=True)
     for who, rs in (("safespec", rows), ("baseline", rows_b)):

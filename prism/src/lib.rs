@@ -3,8 +3,9 @@
 //! Imports PRISM-language DTMCs and MDPs into the safespec spec language: modules with
 //! bounded `int` / `bool` variables, guarded commands with probabilistic updates, module
 //! renaming (after formulas are expanded, as PRISM does it), synchronous composition on
-//! action labels (flattened statically into one command per combination of synchronising
-//! commands), constants (with `--const` overrides), formulas, labels, reward structures,
+//! action labels (one [`safespec_lang::ast::Product`] per label: the modules' commands on it,
+//! combined while the state space is explored; the printed spec shows every combination),
+//! constants (with `--const` overrides), formulas, labels, reward structures,
 //! `init … endinit` (a spec `init { … }` predicate: a set of initial states), PRISM's
 //! built-ins (`min`, `max`, `floor`, `ceil`, `round`, `pow`, `mod`, `log`, also in the old
 //! `func(f, …)` form) and a `system … endsystem` block that composes every module with `||`.

@@ -1,5 +1,5 @@
-//! The intermediate PRISM form → a safespec [`Spec`]: module renaming, static synchronous
-//! product of commands, identifier sanitising, constants with overrides.
+//! The intermediate PRISM form → a safespec [`Spec`]: module renaming, synchronous
+//! products of commands (one per action label), identifier sanitising, constants with overrides.
 
 use crate::parse::{self, Cmd, File, ModuleBody, VarDecl};
 use crate::PrismError;

@@ -133,11 +133,14 @@ struct CompiledCommand {
     span: safespec_lang::ast::Span,
 }
 
-/// Distinct guard conjuncts, shared between commands. PRISM imports flatten synchronised
-/// products into one command per combination of module commands, whose guards are
-/// conjunctions of the modules' guards: evaluating each distinct conjunct once per state and
-/// skipping whole runs of commands that share a false prefix makes the product cost about
-/// the number of enabled combinations instead of all of them.
+/// Distinct guard conjuncts, shared between commands (and the commands of products).
+/// Specs written as text may spell out synchronised products as one command per combination
+/// (an imported model's printed spec does), whose guards are conjunctions of the modules'
+/// guards: evaluating each distinct conjunct once per state and skipping whole runs of
+/// commands that share a false prefix makes such a list cost about the number of enabled
+/// combinations instead of all of them. Imported models keep their products
+/// ([`safespec_lang::model::Product`]), whose combinations are formed per state from each
+/// part's enabled commands.
 struct Guards {
     conjuncts: Vec<BoolFn>,
     /// Per conjunct, the state index it was last evaluated in and the value.
@@ -451,8 +454,11 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     let mut guards = Guards { conjuncts: Vec::new(), memo: Vec::new() };
     let mut conjunct_ids: FxHashMap<String, u32> = FxHashMap::default();
     let mut compile = |c: &safespec_lang::model::Command| compile_command(c, &mut guards, &mut conjunct_ids);
+    // The commands, then the products in order; a product of one part is that part's
+    // commands (nothing to combine), explored like commands.
     let mut commands = model.commands.iter().map(&mut compile).collect::<Result<Vec<_>, BuildError>>()?;
-    let mut products = Vec::with_capacity(model.products.len());
+    set_skips(&mut commands)?;
+    let mut blocks = vec![Block::Commands(commands)];
     for p in &model.products {
         let mut parts = Vec::with_capacity(p.parts.len());
         for part in &p.parts {
@@ -461,11 +467,17 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             parts.push(cmds);
         }
         let action = p.action.map(|a| u32_of(a, "actions")).transpose()?.unwrap_or(NO_ACTION);
-        products.push(CompiledProduct { action, parts, span: p.span });
+        blocks.push(match <[_; 1]>::try_from(parts) {
+            Ok([mut cmds]) => {
+                for c in &mut cmds {
+                    c.action = action;
+                }
+                Block::Commands(cmds)
+            }
+            Err(parts) => Block::Product(CompiledProduct { action, parts, span: p.span }),
+        });
     }
     guards.memo = vec![(usize::MAX, false); guards.conjuncts.len()];
-    // skip[d] of command i: the first j > i whose conjuncts 0..=d differ from i's.
-    set_skips(&mut commands)?;
     let mut label_defs = vec![("unsafe".to_string(), model.unsafe_expr()), ("goal".to_string(), model.goal_expr())];
     for p in model.unsafe_preds.iter().chain(&model.goals).chain(&model.labels) {
         if !label_defs.iter().any(|(n, _)| *n == p.name) {
@@ -547,41 +559,47 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
             rv.state.push(total);
         }
         let first_choice = mdp.choice_action.len();
-        let mut ci = 0usize;
-        while let Some(cmd) = commands.get(ci) {
-            if let Some(d) = guards.disabled_at(cmd, s, &cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
-                ci = (cmd.skip[d] as usize).max(ci + 1);
-                continue;
-            }
-            ci += 1;
-            dist.clear();
-            let mut sum = 0.0;
-            for br in &cmd.branches {
-                let p = (br.prob)(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
-                if !(0.0..=1.0 + opts.sum_tolerance).contains(&p) {
-                    return Err(BuildError::BadProbability { prob: p, state: mdp.layout.show(&cur), span: cmd.span });
-                }
-                sum += p;
-                if p == 0.0 {
+        for block in &blocks {
+            let prod = match block {
+                Block::Commands(commands) => {
+                    let mut ci = 0usize;
+                    while let Some(cmd) = commands.get(ci) {
+                        if let Some(d) = guards.disabled_at(cmd, s, &cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
+                            ci = (cmd.skip[d] as usize).max(ci + 1);
+                            continue;
+                        }
+                        ci += 1;
+                        dist.clear();
+                        let mut sum = 0.0;
+                        for br in &cmd.branches {
+                            let p = (br.prob)(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
+                            if !(0.0..=1.0 + opts.sum_tolerance).contains(&p) {
+                                return Err(BuildError::BadProbability { prob: p, state: mdp.layout.show(&cur), span: cmd.span });
+                            }
+                            sum += p;
+                            if p == 0.0 {
+                                continue;
+                            }
+                            nxt.copy_from_slice(&cur);
+                            for (var, f) in &br.updates {
+                                let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
+                                nxt[*var] = v;
+                            }
+                            let t = successor(&mdp, &mut index, &nxt, &mut key, (&cur, s, cmd.span), opts)?;
+                            match dist.iter_mut().find(|(u, _)| *u == t) {
+                                Some(e) => e.1 += p,
+                                None => dist.push((t, p)),
+                            }
+                        }
+                        if (sum - 1.0).abs() > opts.sum_tolerance {
+                            return Err(BuildError::BadSum { sum, state: mdp.layout.show(&cur), span: cmd.span });
+                        }
+                        push_choice(&mut mdp, &dist, cmd.action, &rewards, &cur)?;
+                    }
                     continue;
                 }
-                nxt.copy_from_slice(&cur);
-                for (var, f) in &br.updates {
-                    let v = f(&cur).map_err(|e| eval_err(e, &cur, &mdp.layout))?;
-                    nxt[*var] = v;
-                }
-                let t = successor(&mdp, &mut index, &nxt, &mut key, (&cur, s, cmd.span), opts)?;
-                match dist.iter_mut().find(|(u, _)| *u == t) {
-                    Some(e) => e.1 += p,
-                    None => dist.push((t, p)),
-                }
-            }
-            if (sum - 1.0).abs() > opts.sum_tolerance {
-                return Err(BuildError::BadSum { sum, state: mdp.layout.show(&cur), span: cmd.span });
-            }
-            push_choice(&mut mdp, &dist, cmd.action, &rewards, &cur)?;
-        }
-        for prod in &products {
+                Block::Product(prod) => prod,
+            };
             scratch.clear();
             if !scratch.enable(prod, &mut guards, s, &cur).map_err(|e| eval_err(e, &cur, &mdp.layout))? {
                 continue;
@@ -658,6 +676,13 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     Ok(mdp)
 }
 
+/// What the builder explores in each state, in order: plain commands, or a product of
+/// several parts whose combinations it forms.
+enum Block {
+    Commands(Vec<CompiledCommand>),
+    Product(CompiledProduct),
+}
+
 /// A compiled synchronised product ([`safespec_lang::model::Product`]).
 struct CompiledProduct {
     action: u32,
@@ -669,6 +694,7 @@ impl Guards {
     /// The first conjunct position of `cmd` that is false in state `s` (`None`: enabled);
     /// each distinct conjunct is evaluated once per state.
     #[expect(clippy::indexing_slicing, reason = "conjunct ids index conjuncts and memo (same length)")]
+    #[inline(always)]
     fn disabled_at(&mut self, cmd: &CompiledCommand, s: usize, cur: &[i64]) -> Result<Option<usize>, EvalError> {
         for (d, &k) in cmd.conjuncts.iter().enumerate() {
             let memo = &mut self.memo[k as usize];
@@ -781,6 +807,7 @@ impl ProductScratch {
 
 /// The index of successor `nxt` of state `s` (`cur`), reached by the command at `span`,
 /// inserting it when new (refused beyond the state limit or outside the declared ranges).
+#[inline(always)]
 fn successor(
     mdp: &Mdp,
     index: &mut StateIndex,
@@ -803,6 +830,7 @@ fn successor(
 
 /// Append one choice of the state being explored: its distribution, action and transition
 /// rewards (evaluated in `cur`).
+#[inline(always)]
 fn push_choice(mdp: &mut Mdp, dist: &[(u32, f64)], action: u32, rewards: &[CompiledReward], cur: &[i64]) -> Result<(), BuildError> {
     for &(t, p) in dist {
         mdp.succ.push(t);
