@@ -176,6 +176,15 @@ fn main() {
     let (cov, wrong) = coverage(&k, &[0.0, 0.0, 0.0], &[3.0, 1.0, 0.05], 100, &ramp_safe);
     println!("  ramp cart (3-D) {:?}: {t:.3} s, coverage {:.2} %, wrong {wrong}", k.stats.cells_per_axis, 100.0 * cov);
 
+    println!("a set that shrinks one cell per sweep (egg curling with the weakest push 0.1: empty kernel, 1-D):");
+    let egg = include_str!("../../specs/egg_curling.safe").replace("action u: real in [0.05, 100]", "action u: real in [0.1, 100]");
+    for n in [4096, 16_384, 65_536] {
+        let (k, t) = timed(&egg, &InvarianceSettings { cells_per_axis: Some(n), ..Default::default() });
+        println!(
+            "  {n:>6} cells: {t:>7.3} s  sweeps {}  successor boxes {}  invariant {}",
+            k.stats.sweeps, k.stats.successor_evaluations, k.stats.invariant_cells
+        );
+    }
     println!("state dimensions (default settings: about 65 536 coarse cells, 1 refinement, band 4, 8 action intervals):");
     for d in 1..=4 {
         let (k, t) = timed(&dims_spec(d), &InvarianceSettings::default());

@@ -5,11 +5,13 @@
 //!
 //! The policy's action over an element is its interval enclosure over the whole element (a
 //! callback, so the caller decides how the policy is evaluated, e.g. with an exploration band).
-//! The successor box of each element is computed once; the greatest fixpoint then only removes
+//! The successor box of each element is computed once; the greatest fixpoint (the engine of
+//! the invariance analysis, [`super::gfp`], with one candidate per element) then only removes
 //! elements whose successors leave the set, until nothing changes.
 
 use super::fixpoint::{may_be_unsafe, successor};
-use super::grid::{Grid, IndexBox, Sat};
+use super::gfp::{greatest_fixpoint, Schedule};
+use super::grid::{Grid, IndexBox};
 use super::{action_box, coarse_per_axis, state_box, InvarianceError, InvarianceSettings, MAX_FINE_CELLS};
 use crate::expr::Interval;
 use crate::sim::IntervalSimulator;
@@ -81,26 +83,10 @@ pub fn closed_loop(
         })
         .collect();
     let mut member: Vec<bool> = succ.iter().map(Option::is_some).collect();
-    let mut sweeps = 0;
-    loop {
-        sweeps += 1;
-        let sat = Sat::build(&grid, &member);
-        let leaving: Vec<usize> = (0..member.len())
-            .into_par_iter()
-            .filter(|&i| {
-                member.get(i).copied().unwrap_or(false)
-                    && !succ.get(i).and_then(Option::as_ref).is_some_and(|s| s.chunks(d.max(1)).all(|b| sat.all(b)))
-            })
-            .collect();
-        if leaving.is_empty() {
-            break;
-        }
-        for i in leaving {
-            if let Some(m) = member.get_mut(i) {
-                *m = false;
-            }
-        }
-    }
+    let active: Vec<usize> = (0..member.len()).filter(|i| member.get(*i).copied().unwrap_or(false)).collect();
+    let one = |cell: usize, _: usize| succ.get(cell).cloned().flatten();
+    let (_, work) = greatest_fixpoint(&grid, &mut member, active, 1, &one, Schedule::Adaptive);
+    let sweeps = work.sweeps;
     let in_set = member.iter().filter(|m| **m).count();
     Ok(ClosedLoop { grid, member, in_set, sweeps })
 }

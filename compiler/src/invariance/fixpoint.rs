@@ -1,5 +1,6 @@
 //! Successor boxes and the greatest fixpoint, on the coarse grid and on refined bands.
 
+use super::gfp::{greatest_fixpoint, Schedule, Work};
 use super::grid::{Grid, IndexBox, Sat};
 use super::CellClass;
 use crate::expr::interval::{self, IVal, IntervalEnv};
@@ -18,6 +19,9 @@ pub(super) struct Problem<'a> {
     pub action_box: &'a [Interval],
     pub params: &'a [Interval],
     pub mean_value: bool,
+    /// When the fixpoint leaves full sweeps for the worklist ([`Schedule::Adaptive`] outside
+    /// tests).
+    pub schedule: Schedule,
 }
 
 /// One level's result.
@@ -27,6 +31,8 @@ pub(super) struct Level {
     pub witness: Vec<u16>,
     pub sweeps: usize,
     pub evaluations: usize,
+    /// Cell tests of the fixpoint (one per cell re-tested in a round), over all levels.
+    pub checks: usize,
 }
 
 /// The successor cells of `states × action` over every parameter piece: one index box per
@@ -60,68 +66,21 @@ pub(super) fn may_be_unsafe(unsafe_exprs: &[Expr], cell: &[Interval], actions: &
     !unsafe_exprs.iter().all(|e| matches!(interval::eval(e, &env, StateRef::Next), Ok(IVal::Bool(b)) if !b.may_true))
 }
 
-/// A cell still in the set during the fixpoint, with its first candidate not yet refuted.
-struct Active {
-    cell: usize,
-    ptr: usize,
-    succ: Option<Option<IndexBox>>,
-    dead: bool,
-}
-
 /// Run the greatest fixpoint over the `active` cells of `member` (other members are fixed:
-/// their witnesses are already proven against a subset of the final set). Returns the sweeps
-/// and successor evaluations; fills `witness` of the surviving active cells.
-fn fixpoint(p: &Problem<'_>, grid: &Grid, member: &mut [bool], active: Vec<usize>, witness: &mut [u16]) -> (usize, usize) {
-    let d = grid.dims().max(1);
-    let n_cand = p.candidates.len();
-    let mut act: Vec<Active> = active.into_iter().map(|cell| Active { cell, ptr: 0, succ: None, dead: false }).collect();
-    let mut sweeps = 0;
-    let mut evaluations = 0;
-    loop {
-        sweeps += 1;
-        let sat = Sat::build(grid, member);
-        let evals: usize = act
-            .par_iter_mut()
-            .map(|a| {
-                let mut evals = 0;
-                let mut cell_box: Option<Vec<Interval>> = None;
-                loop {
-                    let Some(cand) = p.candidates.get(a.ptr).filter(|_| a.ptr < n_cand) else {
-                        a.dead = true;
-                        return evals;
-                    };
-                    let succ = a.succ.get_or_insert_with(|| {
-                        evals += 1;
-                        let b = cell_box.get_or_insert_with(|| grid.cell_box(&grid.coords(a.cell)));
-                        successor(p.isim, grid, p.pieces, b, cand, p.mean_value)
-                    });
-                    if succ.as_ref().is_some_and(|s| s.chunks(d).all(|b| sat.all(b))) {
-                        return evals;
-                    }
-                    a.ptr += 1;
-                    a.succ = None;
-                }
-            })
-            .sum();
-        evaluations += evals;
-        let mut removed = false;
-        for a in act.iter().filter(|a| a.dead) {
-            if let Some(m) = member.get_mut(a.cell) {
-                *m = false;
-                removed = true;
-            }
-        }
-        act.retain(|a| !a.dead);
-        if !removed {
-            break;
+/// their witnesses are already proven against a subset of the final set) with the engine of
+/// [`super::gfp`]. Fills `witness` of the surviving active cells; returns the work done.
+fn fixpoint(p: &Problem<'_>, grid: &Grid, member: &mut [bool], active: Vec<usize>, witness: &mut [u16]) -> Work {
+    let succ = |cell: usize, k: usize| {
+        let cand = p.candidates.get(k)?;
+        successor(p.isim, grid, p.pieces, &grid.cell_box(&grid.coords(cell)), cand, p.mean_value)
+    };
+    let (survivors, work) = greatest_fixpoint(grid, member, active, p.candidates.len(), &succ, p.schedule);
+    for (cell, ptr) in survivors {
+        if let Some(w) = witness.get_mut(cell) {
+            *w = u16::try_from(ptr).unwrap_or(u16::MAX);
         }
     }
-    for a in &act {
-        if let Some(w) = witness.get_mut(a.cell) {
-            *w = u16::try_from(a.ptr).unwrap_or(u16::MAX);
-        }
-    }
-    (sweeps, evaluations)
+    work
 }
 
 /// The classes of a level from its member flags and unsafe flags.
@@ -148,8 +107,8 @@ pub(super) fn coarse(p: &Problem<'_>, grid: Grid) -> Level {
     let mut member: Vec<bool> = unsafe_flags.iter().map(|u| !u).collect();
     let active: Vec<usize> = (0..n).filter(|i| member.get(*i).copied().unwrap_or(false)).collect();
     let mut witness = vec![0u16; n];
-    let (sweeps, evaluations) = fixpoint(p, &grid, &mut member, active, &mut witness);
-    Level { class: classes(&member, &unsafe_flags), grid, witness, sweeps, evaluations }
+    let w = fixpoint(p, &grid, &mut member, active, &mut witness);
+    Level { class: classes(&member, &unsafe_flags), grid, witness, sweeps: w.sweeps, evaluations: w.evaluations, checks: w.checks }
 }
 
 /// What a fine cell starts as.
@@ -236,12 +195,13 @@ pub(super) fn refine(p: &Problem<'_>, coarse: &Level, band: usize) -> Level {
             Start::Far(_) => {}
         }
     }
-    let (sweeps, evaluations) = fixpoint(p, &grid, &mut member, active, &mut witness);
+    let w = fixpoint(p, &grid, &mut member, active, &mut witness);
     Level {
         class: classes(&member, &unsafe_flags),
         grid,
         witness,
-        sweeps: coarse.sweeps + sweeps,
-        evaluations: coarse.evaluations + evaluations,
+        sweeps: coarse.sweeps + w.sweeps,
+        evaluations: coarse.evaluations + w.evaluations,
+        checks: coarse.checks + w.checks,
     }
 }

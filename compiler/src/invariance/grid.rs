@@ -274,6 +274,93 @@ impl Sat {
     }
 }
 
+/// A d-dimensional Fenwick tree of element counts over a grid's elements: point insertions and
+/// counts in any index box in `2^d · ∏ log(extent)` steps. The fixpoint's worklist phase counts
+/// the elements removed since its summed-area table was built with it, so that a membership
+/// test stays exact without rebuilding the table after every removal.
+#[derive(Debug, Clone)]
+pub struct Fenwick {
+    ext: Vec<usize>,
+    strides: Vec<usize>,
+    tree: Vec<u32>,
+    total: u64,
+}
+
+impl Fenwick {
+    /// An empty tree over the grid's elements.
+    pub fn new(grid: &Grid) -> Fenwick {
+        let ext = grid.extent();
+        let mut strides = Vec::with_capacity(ext.len());
+        let mut s = 1;
+        for e in &ext {
+            strides.push(s);
+            s *= e;
+        }
+        Fenwick { ext, strides, tree: vec![0; s], total: 0 }
+    }
+
+    /// Count the element with these coordinates once more.
+    pub fn insert(&mut self, coords: &[usize]) {
+        if coords.len() != self.ext.len() || coords.iter().zip(&self.ext).any(|(c, e)| c >= e) {
+            return;
+        }
+        self.total += 1;
+        self.bump(0, 0, coords);
+    }
+
+    fn bump(&mut self, axis: usize, base: usize, coords: &[usize]) {
+        let (Some(&c), Some(&e), Some(&st)) = (coords.get(axis), self.ext.get(axis), self.strides.get(axis)) else {
+            if let Some(x) = self.tree.get_mut(base) {
+                *x += 1;
+            }
+            return;
+        };
+        let mut i = c + 1;
+        while i <= e {
+            self.bump(axis + 1, base + (i - 1) * st, coords);
+            i += i & i.wrapping_neg();
+        }
+    }
+
+    /// Counted elements with coordinates below `upto` on every axis.
+    fn prefix(&self, axis: usize, base: usize, upto: &[usize]) -> u64 {
+        let (Some(&u), Some(&st)) = (upto.get(axis), self.strides.get(axis)) else {
+            return u64::from(self.tree.get(base).copied().unwrap_or(0));
+        };
+        let mut s = 0;
+        let mut i = u;
+        while i > 0 {
+            s += self.prefix(axis + 1, base + (i - 1) * st, upto);
+            i &= i - 1;
+        }
+        s
+    }
+
+    /// Counted elements in the index box (clamped to the grid).
+    pub fn count(&self, b: &[(u32, u32)]) -> u64 {
+        let d = self.ext.len();
+        if self.total == 0 || b.len() != d || b.iter().any(|(lo, hi)| lo > hi) {
+            return 0;
+        }
+        let mut total: i64 = 0;
+        let mut upto = vec![0usize; d];
+        for corner in 0..(1usize << d) {
+            let mut neg = false;
+            for (a, ((lo, hi), (u, e))) in b.iter().zip(upto.iter_mut().zip(&self.ext)).enumerate() {
+                *u = if corner >> a & 1 == 1 {
+                    neg = !neg;
+                    (*lo as usize).min(*e)
+                } else {
+                    (*hi as usize + 1).min(*e)
+                };
+            }
+            let v = i64::try_from(self.prefix(0, 0, &upto)).unwrap_or(i64::MAX);
+            total += if neg { -v } else { v };
+        }
+        u64::try_from(total).unwrap_or(0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -325,6 +412,34 @@ mod tests {
                             }
                         }
                         assert_eq!(sat.count(&[(x0, x1), (y0, y1)]), n);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fenwick_counts_match_brute_force() {
+        let g = grid();
+        let mut f = Fenwick::new(&g);
+        let mut counted = vec![0u64; g.len()];
+        for i in (0..g.len()).filter(|i| (i * 7919) % 5 < 2) {
+            f.insert(&g.coords(i));
+            counted[i] += 1;
+        }
+        f.insert(&g.coords(10));
+        counted[10] += 1;
+        for x0 in 0..9u32 {
+            for x1 in x0..9 {
+                for y0 in 0..7u32 {
+                    for y1 in y0..7 {
+                        let mut n = 0;
+                        for x in x0..=x1 {
+                            for y in y0..=y1 {
+                                n += counted[g.index(&[x as usize, y as usize])];
+                            }
+                        }
+                        assert_eq!(f.count(&[(x0, x1), (y0, y1)]), n);
                     }
                 }
             }

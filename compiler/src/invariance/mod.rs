@@ -43,6 +43,7 @@
 
 mod closed_loop;
 mod fixpoint;
+mod gfp;
 pub mod grid;
 mod query;
 mod table;
@@ -176,6 +177,10 @@ pub struct Stats {
     pub sweeps: usize,
     /// Successor boxes computed (one per cell × candidate, over all parameter pieces).
     pub successor_evaluations: usize,
+    /// Cell tests of the fixpoint over all levels (one per cell re-tested in a sweep or
+    /// worklist round): the fixpoint's work besides the successor boxes. Not serialised.
+    #[serde(skip)]
+    pub cell_checks: usize,
     /// Volume of the invariant set as a fraction of the declared state box.
     pub invariant_fraction: f64,
 }
@@ -326,6 +331,17 @@ pub fn analyse(
     params: &[Interval],
     settings: &InvarianceSettings,
 ) -> Result<Kernel, InvarianceError> {
+    analyse_scheduled(model, isim, params, settings, gfp::Schedule::Adaptive)
+}
+
+/// [`analyse`] with the fixpoint's schedule chosen (tests compare the schedules).
+fn analyse_scheduled(
+    model: &Model,
+    isim: &dyn IntervalSimulator,
+    params: &[Interval],
+    settings: &InvarianceSettings,
+    schedule: gfp::Schedule,
+) -> Result<Kernel, InvarianceError> {
     if settings.action_intervals == 0 || settings.param_splits == 0 || settings.cells_per_axis == Some(0) || settings.max_cells == 0 {
         return Err(InvarianceError::Settings(
             "cells per axis, max cells, action intervals and parameter splits must be at least 1".into(),
@@ -357,6 +373,7 @@ pub fn analyse(
         action_box: &action_box,
         params,
         mean_value: settings.mean_value,
+        schedule,
     };
     let coarse_n = grid.n.clone();
     let mut level = fixpoint::coarse(&problem, grid);
@@ -369,7 +386,7 @@ pub fn analyse(
         level = fixpoint::refine(&problem, &level, settings.band);
         refinements += 1;
     }
-    let fixpoint::Level { grid, class, witness, sweeps, evaluations } = level;
+    let fixpoint::Level { grid, class, witness, sweeps, evaluations, checks } = level;
     let cells = grid.cell_indices();
     let count = |want: CellClass| cells.iter().filter(|i| class.get(**i) == Some(&want)).count();
     let (invariant_cells, unsafe_cells) = (count(CellClass::Invariant), count(CellClass::UnsafeState));
@@ -388,6 +405,7 @@ pub fn analyse(
         unsafe_cells,
         sweeps,
         successor_evaluations: evaluations,
+        cell_checks: checks,
         invariant_fraction,
     };
     Ok(Kernel {

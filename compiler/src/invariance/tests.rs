@@ -402,3 +402,74 @@ unsafe wall: x > 4 | x < -4
     // Speeding at the wall: nothing helps.
     assert!(k.actions_at(&sim, &[3.9, 2.0], QuerySettings::default()).is_empty());
 }
+
+/// The fixpoint's schedules (plain sweeps, the adaptive switch, the worklist from the first
+/// sweep on) give the very same kernel: classes, witnesses, sweeps and successor boxes.
+#[test]
+fn fixpoint_schedules_agree_on_the_shipped_and_test_specs() {
+    let egg01 = EGG.replace("action u: real in [0.05, 100]", "action u: real in [0.1, 100]");
+    let cases: [(&str, InvarianceSettings); 7] = [
+        (CART, settings(32)),
+        (CART, InvarianceSettings { refinements: 2, ..settings(24) }),
+        (DOUBLE_INTEGRATOR, settings(24)),
+        (FADING_CART, settings(8)),
+        (EGG, settings(64)),
+        (&egg01, settings(64)),
+        (DRAG_CART, InvarianceSettings { mean_value: true, param_splits: 2, ..settings(24) }),
+    ];
+    for (src, s) in &cases {
+        let m = model(src);
+        let sim = AnalyticSim::new(&m).unwrap();
+        let bounds = model_bounds(&m);
+        let old = analyse_scheduled(&m, &sim, &bounds, s, gfp::Schedule::Sweeps).unwrap();
+        for schedule in [gfp::Schedule::Adaptive, gfp::Schedule::Worklist] {
+            let new = analyse_scheduled(&m, &sim, &bounds, s, schedule).unwrap();
+            assert_eq!(new.class, old.class, "{} {schedule:?}", m.name);
+            let inv = |k: &Kernel| -> Vec<u16> {
+                k.class.iter().zip(&k.witness).map(|(c, w)| if *c == CellClass::Invariant { *w } else { u16::MAX }).collect()
+            };
+            assert_eq!(inv(&new), inv(&old), "{} {schedule:?}", m.name);
+            assert_eq!(new.stats.sweeps, old.stats.sweeps, "{} {schedule:?}", m.name);
+            assert_eq!(new.stats.successor_evaluations, old.stats.successor_evaluations, "{} {schedule:?}", m.name);
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 24, ..proptest::prelude::ProptestConfig::default() })]
+
+    /// Random small 1-D and 2-D linear specs: the worklist gives the plain sweeps' kernel.
+    #[test]
+    fn fixpoint_schedules_agree_on_random_specs(a in 0.5f64..1.3, b in -0.5f64..0.5, c in 0.05f64..0.6, wall in 1.0f64..4.5, two in proptest::bool::ANY, n in 4usize..40) {
+        let src = if two {
+            format!("spec r2\nstate x: real in [-5, 5] init 0\nstate v: real in [-2, 2] init 0\naction u: real in [-1, 1]\nparam k: real in [0.8, 1.2] true 1\ndynamics {{\n  x' = x + 0.2 * v\n  v' = {a} * v + {c} * k * u + {b} * 0.1 * x\n}}\nunsafe wall: x > {wall} | x < -{wall}\n")
+        } else {
+            format!("spec r1\nstate x: real in [-5, 5] init 0\naction u: real in [-1, 1]\nparam k: real in [0.8, 1.2] true 1\ndynamics {{\n  x' = {a} * x + {c} * k * u + {b}\n}}\nunsafe wall: x > {wall} | x < -{wall}\n")
+        };
+        let m = model(&src);
+        let sim = AnalyticSim::new(&m).unwrap();
+        let bounds = model_bounds(&m);
+        let s = InvarianceSettings { refinements: 1, ..settings(if two { n.min(24) } else { 8 * n }) };
+        let old = analyse_scheduled(&m, &sim, &bounds, &s, gfp::Schedule::Sweeps).unwrap();
+        let new = analyse_scheduled(&m, &sim, &bounds, &s, gfp::Schedule::Worklist).unwrap();
+        proptest::prop_assert_eq!(&new.class, &old.class);
+        proptest::prop_assert_eq!(new.stats.sweeps, old.stats.sweeps);
+        proptest::prop_assert_eq!(new.stats.successor_evaluations, old.stats.successor_evaluations);
+    }
+}
+
+/// The set that shrinks one cell per sweep (egg curling with the weakest push 0.1 at 65 536
+/// cells, as `classes --cells 65536` runs it): the fixpoint still takes one round per cell, but
+/// each round re-tests only the cells next to the removed one, not the whole grid (the plain
+/// sweeps did about 2.1·10⁹ cell tests here).
+#[test]
+fn a_set_shrinking_one_cell_per_sweep_costs_linear_work() {
+    let src = EGG.replace("action u: real in [0.05, 100]", "action u: real in [0.1, 100]");
+    let m = model(&src);
+    let sim = AnalyticSim::new(&m).unwrap();
+    let k = analyse(&m, &sim, &model_bounds(&m), &settings(65_536)).unwrap();
+    assert_eq!(k.stats.invariant_cells, 0);
+    let elements = 65_538;
+    assert!(k.stats.sweeps > 65_000, "{:?}", k.stats);
+    assert!(k.stats.cell_checks <= 3 * elements, "{:?}", k.stats);
+}
