@@ -29,6 +29,9 @@ use rustc_hash::FxHashMap;
 /// piece, flattened), or `None` when the candidate is unusable there.
 pub(super) type Successors<'a> = dyn Fn(usize, usize) -> Option<IndexBox> + Sync + 'a;
 
+/// Whether every element of an index box is in the set.
+type Members<'a> = dyn Fn(&[(u32, u32)]) -> bool + Sync + 'a;
+
 /// When the engine leaves the full sweeps for the worklist.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Schedule {
@@ -83,7 +86,7 @@ struct Active {
 
 /// Re-test `a` against the membership `all`: advance its pointer past refuted candidates, or
 /// mark it dead. Returns the successor evaluations.
-fn check(a: &mut Active, n_cand: usize, d: usize, succ: &Successors<'_>, all: &(dyn Fn(&[(u32, u32)]) -> bool + Sync)) -> usize {
+fn check(a: &mut Active, n_cand: usize, d: usize, succ: &Successors<'_>, all: &Members<'_>) -> usize {
     let mut evals = 0;
     while a.ptr < n_cand {
         let (cell, ptr) = (a.cell, a.ptr);
@@ -394,8 +397,7 @@ mod tests {
                 })
             })
         };
-        loop {
-            let Some(&gone) = c.active.iter().find(|&&i| member[i] && ok(&member, i).is_none()) else { break };
+        while let Some(&gone) = c.active.iter().find(|&&i| member[i] && ok(&member, i).is_none()) {
             member[gone] = false;
         }
         let survivors = c.active.iter().filter(|&&i| member[i]).map(|&i| (i, ok(&member, i).unwrap())).collect();
