@@ -5,21 +5,27 @@
 //! Each element keeps a pointer to its first candidate not yet refuted (the set only shrinks, so
 //! a refuted candidate stays refuted) and that candidate's cached successor boxes. The engine
 //! runs in rounds with Jacobi semantics: every round tests elements against the membership at
-//! the round's start, then removes the elements left without a candidate.
+//! the round's start, then removes the elements left without a candidate. A round is one of:
 //!
-//! - **Sweeps** (while many elements go per round): every active element is re-tested in
-//!   parallel against a freshly built summed-area table ([`Sat`], `O(elements)` to build).
-//! - **Worklist** (once a sweep removes few elements, [`Schedule::Adaptive`]): only elements
-//!   whose cached successor boxes may hold an element removed in the previous round are
-//!   re-tested ([`Dependants`], a sound over-approximation), against the table of the switch
-//!   plus a [`Fenwick`] tree of the elements removed since. A set that loses one element per
-//!   round then costs about one test per round instead of one sweep per round.
+//! - **Sweep**: every active element is re-tested, in parallel, against a freshly built
+//!   summed-area table ([`Sat`], `O(elements)` to build).
+//! - **Worklist round**: only the elements whose cached successor boxes may hold an element
+//!   removed in the previous round are re-tested ([`Dependants`], a sound over-approximation),
+//!   against the table of the last sweep plus a [`Fenwick`] tree of the elements removed since
+//!   (small boxes: the member flags directly).
+//!
+//! [`Schedule::Adaptive`] sweeps until a sweep removes fewer than one active element in
+//! [`SWITCH_RATIO`], then indexes the dependants and runs worklist rounds, except that a round
+//! whose removed elements have more registered dependants than half the active elements is a
+//! sweep again. A set that loses one element per round then costs a few tests per round
+//! instead of a sweep per round.
 //!
 //! An element that is not re-tested has cached boxes that passed at its last test and hold no
 //! element removed since, so it would pass again with the same pointer: the rounds remove
-//! exactly the elements the full sweeps remove, in the same rounds, and leave the same
-//! pointers. The member set, the witnesses, the sweep count and the successor evaluations are
-//! those of the plain sweeps (the property tests compare them).
+//! exactly the elements the plain sweeps remove, in the same rounds, and leave the same
+//! pointers. The member set, the witnesses, the round count and the successor evaluations are
+//! those of the plain sweeps (the property tests compare them with the previous algorithm and
+//! with a brute force).
 
 use super::grid::{Fenwick, Grid, IndexBox, Sat};
 use rayon::prelude::*;
@@ -32,34 +38,56 @@ pub(super) type Successors<'a> = dyn Fn(usize, usize) -> Option<IndexBox> + Sync
 /// Whether every element of an index box is in the set.
 type Members<'a> = dyn Fn(&[(u32, u32)]) -> bool + Sync + 'a;
 
-/// When the engine leaves the full sweeps for the worklist.
+/// How the engine chooses between sweeps and worklist rounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Schedule {
-    /// After a sweep that removed fewer than one active element in [`SWITCH_RATIO`].
+    /// See the module documentation.
     Adaptive,
-    /// Full sweeps only (the previous algorithm; tests compare against it).
+    /// Sweeps only (the previous algorithm; tests compare against it).
     #[cfg(test)]
     Sweeps,
-    /// Worklist right after the first sweep (tests drive the worklist on small grids with it).
+    /// Worklist rounds from the second round on.
     #[cfg(test)]
     Worklist,
+    /// Worklist from the second round on, every third round a sweep (tests the switch back).
+    #[cfg(test)]
+    Alternate,
 }
 
-/// [`Schedule::Adaptive`] switches once a sweep removes fewer than `1 / SWITCH_RATIO` of the
-/// active elements: from then on a sweep would mostly re-test elements that cannot change.
+/// [`Schedule::Adaptive`] leaves the sweeps once a sweep removes fewer than
+/// `1 / SWITCH_RATIO` of the active elements.
 pub(super) const SWITCH_RATIO: usize = 16;
 
 /// Worklist rounds with fewer elements to test run sequentially (rayon's overhead dominates).
 const PAR_MIN: usize = 256;
 
+/// Boxes up to this many elements are tested on the member flags directly in worklist rounds.
+const SMALL_BOX: u64 = 64;
+
 impl Schedule {
-    fn switch(self, removed: usize, active: usize) -> bool {
+    /// Whether to start the worklist after a sweep that removed `removed` of `active` elements.
+    fn start(self, removed: usize, active: usize) -> bool {
         match self {
             Schedule::Adaptive => removed.saturating_mul(SWITCH_RATIO) < active,
             #[cfg(test)]
             Schedule::Sweeps => false,
             #[cfg(test)]
-            Schedule::Worklist => true,
+            Schedule::Worklist | Schedule::Alternate => true,
+        }
+    }
+
+    /// Whether round `round` of the worklist phase, with `dirty` registered dependants of the
+    /// removed elements, should be a sweep.
+    #[cfg_attr(not(test), expect(unused_variables, reason = "only a test schedule counts the rounds"))]
+    fn sweep(self, round: usize, dirty: usize, active: usize) -> bool {
+        match self {
+            Schedule::Adaptive => dirty.saturating_mul(2) > active,
+            #[cfg(test)]
+            Schedule::Sweeps => true,
+            #[cfg(test)]
+            Schedule::Worklist => false,
+            #[cfg(test)]
+            Schedule::Alternate => round % 3 == 0,
         }
     }
 }
@@ -67,7 +95,7 @@ impl Schedule {
 /// What the engine did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(super) struct Work {
-    /// Rounds (sweeps or worklist rounds), the last one removing nothing.
+    /// Rounds (sweeps and worklist rounds), the last one removing nothing.
     pub sweeps: usize,
     /// Successor evaluations (calls of the [`Successors`] callback).
     pub evaluations: usize,
@@ -104,6 +132,14 @@ fn check(a: &mut Active, n_cand: usize, d: usize, succ: &Successors<'_>, all: &M
     evals
 }
 
+/// The worklist's state: the dependants index and the membership as the table of the last
+/// sweep plus the elements removed since.
+struct Index {
+    deps: Dependants,
+    base: Sat,
+    gone: Fenwick,
+}
+
 /// Run the greatest fixpoint over the `active` elements of `member` (other members are fixed).
 /// Removes the elements that leave the set from `member`; returns the survivors with their
 /// first candidate that keeps them in the set, in the order of `active`, and the work done.
@@ -117,128 +153,163 @@ pub(super) fn greatest_fixpoint(
 ) -> (Vec<(usize, usize)>, Work) {
     let d = grid.dims().max(1);
     let mut act: Vec<Active> = active.into_iter().map(|cell| Active { cell, ptr: 0, succ: None, dead: false }).collect();
+    let mut alive = act.len();
     let mut work = Work::default();
-    let mut removed = Vec::new();
+    let mut removed: Vec<usize> = Vec::new();
+    let mut index: Option<Index> = None;
+    let mut dirty = Vec::new();
+    let mut worklist_rounds = 0;
     loop {
         work.sweeps += 1;
-        work.checks += act.len();
-        let sat = Sat::build(grid, member);
-        work.evaluations += act.par_iter_mut().map(|a| check(a, n_cand, d, succ, &|b| sat.all(b))).sum::<usize>();
+        if work.sweeps > 1 && index.is_none() && schedule.start(removed.len(), alive) {
+            let mut deps = Dependants::new(grid);
+            for (i, a) in act.iter().enumerate().filter(|(_, a)| !a.dead) {
+                if let Some(Some(s)) = &a.succ {
+                    deps.add(i, s);
+                }
+            }
+            index = Some(Index { deps, base: Sat::build(grid, member), gone: Fenwick::new(grid) });
+        }
+        let sweep = match &index {
+            None => true,
+            Some(ix) => {
+                worklist_rounds += 1;
+                dirty.clear();
+                for c in &removed {
+                    ix.deps.of(&grid.coords(*c), &mut dirty);
+                }
+                schedule.sweep(worklist_rounds, dirty.len(), alive)
+            }
+        };
+        // Each entry: (index into `act`, whether the element moved to another candidate).
+        let mut changed: Vec<(usize, bool)> = Vec::new();
+        if sweep {
+            let sat = Sat::build(grid, member);
+            work.checks += alive;
+            let results: Vec<(usize, Option<usize>)> = act
+                .par_iter_mut()
+                .enumerate()
+                .filter(|(_, a)| !a.dead)
+                .map(|(i, a)| {
+                    let ptr = a.ptr;
+                    let e = check(a, n_cand, d, succ, &|b| sat.all(b));
+                    (e, (a.ptr != ptr || a.dead).then_some(i))
+                })
+                .collect();
+            work.evaluations += results.iter().map(|r| r.0).sum::<usize>();
+            changed.extend(results.iter().filter_map(|r| r.1).map(|i| (i, true)));
+            if let Some(ix) = &mut index {
+                ix.base = sat;
+                ix.gone = Fenwick::new(grid);
+            }
+        } else if let Some(ix) = &index {
+            dirty.sort_unstable();
+            dirty.dedup();
+            let mut batch: Vec<(usize, Active)> =
+                dirty.iter().filter_map(|&i| act.get(i).filter(|a| !a.dead).map(|a| (i, a.clone()))).collect();
+            work.checks += batch.len();
+            let m: &[bool] = member;
+            let all = |b: &[(u32, u32)]| {
+                if !ix.base.all(b) {
+                    return false;
+                }
+                if b.iter().map(|(lo, hi)| u64::from(hi - lo) + 1).product::<u64>() <= SMALL_BOX {
+                    let mut ok = true;
+                    super::for_each_cell(b, &mut |c| ok &= m.get(grid.index(c)).copied().unwrap_or(false));
+                    ok
+                } else {
+                    ix.gone.count(b) == 0
+                }
+            };
+            let run = |(_, a): &mut (usize, Active)| check(a, n_cand, d, succ, &all);
+            work.evaluations +=
+                if batch.len() >= PAR_MIN { batch.par_iter_mut().map(run).sum::<usize>() } else { batch.iter_mut().map(run).sum() };
+            for (i, a) in batch {
+                if let Some(slot) = act.get_mut(i) {
+                    changed.push((i, slot.ptr != a.ptr || a.dead));
+                    *slot = a;
+                }
+            }
+            changed.retain(|c| c.1);
+        }
         removed.clear();
-        for a in act.iter().filter(|a| a.dead) {
-            if let Some(m) = member.get_mut(a.cell) {
-                *m = false;
+        for &(i, _) in &changed {
+            let Some(a) = act.get(i) else { continue };
+            if a.dead {
+                if let Some(m) = member.get_mut(a.cell) {
+                    *m = false;
+                }
                 removed.push(a.cell);
+                alive -= 1;
+            } else if let (Some(ix), Some(Some(s))) = (&mut index, &a.succ) {
+                ix.deps.add(i, s);
             }
         }
-        act.retain(|a| !a.dead);
+        if let Some(ix) = &mut index {
+            for c in &removed {
+                ix.gone.insert(&grid.coords(*c));
+            }
+        }
         if removed.is_empty() {
             return (survivors(&act), work);
         }
-        if schedule.switch(removed.len(), act.len()) {
-            break;
-        }
     }
-    worklist(grid, member, &mut act, removed, n_cand, succ, &mut work);
-    (survivors(&act), work)
 }
 
 fn survivors(act: &[Active]) -> Vec<(usize, usize)> {
     act.iter().filter(|a| !a.dead).map(|a| (a.cell, a.ptr)).collect()
 }
 
-/// The worklist phase, from the survivors of a sweep and the elements it removed.
-fn worklist(
-    grid: &Grid,
-    member: &mut [bool],
-    act: &mut [Active],
-    mut removed: Vec<usize>,
-    n_cand: usize,
-    succ: &Successors<'_>,
-    work: &mut Work,
-) {
-    let d = grid.dims().max(1);
-    let base = Sat::build(grid, member);
-    let mut gone = Fenwick::new(grid);
-    let mut deps = Dependants::new(grid);
-    for (i, a) in act.iter().enumerate() {
-        if let Some(Some(s)) = &a.succ {
-            deps.add(i, s);
-        }
-    }
-    let mut dirty = Vec::new();
-    while !removed.is_empty() {
-        work.sweeps += 1;
-        dirty.clear();
-        for c in &removed {
-            deps.of(&grid.coords(*c), &mut dirty);
-        }
-        dirty.sort_unstable();
-        dirty.dedup();
-        let mut batch: Vec<(usize, Active)> =
-            dirty.iter().filter_map(|&i| act.get(i).filter(|a| !a.dead).map(|a| (i, a.clone()))).collect();
-        work.checks += batch.len();
-        {
-            let all = |b: &[(u32, u32)]| base.all(b) && gone.count(b) == 0;
-            let run = |(_, a): &mut (usize, Active)| check(a, n_cand, d, succ, &all);
-            work.evaluations +=
-                if batch.len() >= PAR_MIN { batch.par_iter_mut().map(run).sum::<usize>() } else { batch.iter_mut().map(run).sum() };
-        }
-        removed.clear();
-        for (i, a) in batch {
-            let Some(slot) = act.get_mut(i) else { continue };
-            if a.dead {
-                if let Some(m) = member.get_mut(a.cell) {
-                    *m = false;
-                }
-                removed.push(a.cell);
-            } else if a.ptr != slot.ptr {
-                if let Some(Some(s)) = &a.succ {
-                    deps.add(i, s);
-                }
-            }
-            *slot = a;
-        }
-        for c in &removed {
-            gone.insert(&grid.coords(*c));
-        }
-    }
-}
-
-/// Which active elements may depend on an element: each element's successor boxes are
-/// registered in the blocks of the coarsest-needed level of a pyramid of blocks (level `l`:
-/// blocks of `2^l` elements per axis), at the smallest level where the box spans at most two
-/// blocks per axis, so at most `2^d` entries per box. An element's dependants are the entries of
-/// its block at every level in use: a superset of the elements whose boxes hold it. Entries go
-/// stale when an element moves to its next candidate (re-testing it is harmless) and are never
-/// removed.
+/// Which active elements may depend on an element. Each successor box is registered in blocks
+/// of a pyramid: at per-axis levels `l` (blocks of `2^l` elements along that axis), the smallest
+/// at which the box spans at most two blocks per axis, so at most `2^d` entries per box and
+/// blocks at most about four times the box's side. An element's dependants are the entries of
+/// its block at every level vector in use: a superset of the elements whose boxes hold it.
+/// Entries go stale when an element moves to its next candidate or leaves (re-testing it is
+/// harmless) and are never removed.
 struct Dependants {
     ext: Vec<usize>,
-    blocks: FxHashMap<(u32, usize), Vec<usize>>,
-    levels: u64,
+    /// One level for all axes (more axes than a packed level vector holds).
+    uniform: bool,
+    blocks: FxHashMap<(u64, usize), Vec<usize>>,
+    /// The packed level vectors in use (few: boxes of one spec have similar shapes).
+    levels: Vec<u64>,
 }
+
+/// Bits per axis of a packed level vector; grids with more axes than fit use one level for all.
+const LEVEL_BITS: usize = 6;
 
 impl Dependants {
     fn new(grid: &Grid) -> Dependants {
-        Dependants { ext: grid.extent(), blocks: FxHashMap::default(), levels: 0 }
+        let ext = grid.extent();
+        Dependants { uniform: LEVEL_BITS * ext.len() > 64, ext, blocks: FxHashMap::default(), levels: Vec::new() }
     }
 
-    /// The linear index of a block at `level` from per-axis block coordinates.
-    fn key(&self, level: u32, block: &[usize]) -> (u32, usize) {
+    /// The level of `axis` in a packed level vector.
+    fn level(&self, packed: u64, axis: usize) -> u32 {
+        let shift = if self.uniform { 0 } else { u32::try_from(LEVEL_BITS * axis).unwrap_or(0) };
+        u32::try_from(packed.checked_shr(shift).unwrap_or(0) & ((1 << LEVEL_BITS) - 1)).unwrap_or(0)
+    }
+
+    /// The block key of the element or block coordinates `coords` (element coordinates when
+    /// `shifted` is false) at the packed level vector.
+    fn key(&self, packed: u64, coords: &[usize], shifted: bool) -> (u64, usize) {
         let mut stride = 1;
         let mut i = 0;
-        for (b, e) in block.iter().zip(&self.ext) {
+        for (a, (c, e)) in coords.iter().zip(&self.ext).enumerate() {
+            let l = self.level(packed, a);
+            let b = if shifted { *c } else { c.checked_shr(l).unwrap_or(0) };
             i += b * stride;
-            stride *= e.saturating_sub(1).checked_shr(level).unwrap_or(0) + 1;
+            stride *= e.saturating_sub(1).checked_shr(l).unwrap_or(0) + 1;
         }
-        (level, i)
+        (packed, i)
     }
 
     /// Register `who` for every box of `boxes` (flattened, one per parameter piece).
     fn add(&mut self, who: usize, boxes: &[(u32, u32)]) {
         let d = self.ext.len().max(1);
         for b in boxes.chunks(d) {
-            let level = b
+            let mut levels: Vec<u32> = b
                 .iter()
                 .map(|(lo, hi)| {
                     let mut l = 0u32;
@@ -247,13 +318,24 @@ impl Dependants {
                     }
                     l
                 })
-                .max()
-                .unwrap_or(0);
-            self.levels |= 1u64.checked_shl(level).unwrap_or(0);
+                .collect();
+            let packed = if self.uniform {
+                let top = levels.iter().copied().max().unwrap_or(0);
+                levels.iter_mut().for_each(|l| *l = top);
+                u64::from(top)
+            } else {
+                levels
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |p, (a, l)| p | u64::from(*l).checked_shl(u32::try_from(LEVEL_BITS * a).unwrap_or(64)).unwrap_or(0))
+            };
+            if !self.levels.contains(&packed) {
+                self.levels.push(packed);
+            }
             let range: IndexBox =
-                b.iter().map(|(lo, hi)| (lo.checked_shr(level).unwrap_or(0), hi.checked_shr(level).unwrap_or(0))).collect();
+                b.iter().zip(&levels).map(|((lo, hi), l)| (lo.checked_shr(*l).unwrap_or(0), hi.checked_shr(*l).unwrap_or(0))).collect();
             let mut keys = Vec::new();
-            super::for_each_cell(&range, &mut |c| keys.push(self.key(level, c)));
+            super::for_each_cell(&range, &mut |c| keys.push(self.key(packed, c, true)));
             for k in keys {
                 self.blocks.entry(k).or_default().push(who);
             }
@@ -262,9 +344,8 @@ impl Dependants {
 
     /// Append the registered dependants of the element at `coords` to `out`.
     fn of(&self, coords: &[usize], out: &mut Vec<usize>) {
-        for level in (0..64u32).filter(|l| self.levels >> l & 1 == 1) {
-            let block: Vec<usize> = coords.iter().map(|c| c.checked_shr(level).unwrap_or(0)).collect();
-            if let Some(v) = self.blocks.get(&self.key(level, &block)) {
+        for &packed in &self.levels {
+            if let Some(v) = self.blocks.get(&self.key(packed, coords, false)) {
                 out.extend_from_slice(v);
             }
         }
@@ -423,7 +504,7 @@ mod tests {
         let old = run(c, None);
         let (bm, bs) = brute_force(c);
         assert_eq!((&old.0, &old.1), (&bm, &bs), "reference against brute force");
-        for sch in [Schedule::Adaptive, Schedule::Sweeps, Schedule::Worklist] {
+        for sch in [Schedule::Adaptive, Schedule::Sweeps, Schedule::Worklist, Schedule::Alternate] {
             assert_eq!(run(c, Some(sch)), old, "{sch:?}");
         }
     }

@@ -422,7 +422,7 @@ fn fixpoint_schedules_agree_on_the_shipped_and_test_specs() {
         let sim = AnalyticSim::new(&m).unwrap();
         let bounds = model_bounds(&m);
         let old = analyse_scheduled(&m, &sim, &bounds, s, gfp::Schedule::Sweeps).unwrap();
-        for schedule in [gfp::Schedule::Adaptive, gfp::Schedule::Worklist] {
+        for schedule in [gfp::Schedule::Adaptive, gfp::Schedule::Worklist, gfp::Schedule::Alternate] {
             let new = analyse_scheduled(&m, &sim, &bounds, s, schedule).unwrap();
             assert_eq!(new.class, old.class, "{} {schedule:?}", m.name);
             let inv = |k: &Kernel| -> Vec<u16> {
@@ -451,10 +451,13 @@ proptest::proptest! {
         let bounds = model_bounds(&m);
         let s = InvarianceSettings { refinements: 1, ..settings(if two { n.min(24) } else { 8 * n }) };
         let old = analyse_scheduled(&m, &sim, &bounds, &s, gfp::Schedule::Sweeps).unwrap();
-        let new = analyse_scheduled(&m, &sim, &bounds, &s, gfp::Schedule::Worklist).unwrap();
-        proptest::prop_assert_eq!(&new.class, &old.class);
-        proptest::prop_assert_eq!(new.stats.sweeps, old.stats.sweeps);
-        proptest::prop_assert_eq!(new.stats.successor_evaluations, old.stats.successor_evaluations);
+        for schedule in [gfp::Schedule::Worklist, gfp::Schedule::Alternate] {
+            let new = analyse_scheduled(&m, &sim, &bounds, &s, schedule).unwrap();
+            proptest::prop_assert_eq!(&new.class, &old.class);
+            proptest::prop_assert_eq!(&new.witness, &old.witness);
+            proptest::prop_assert_eq!(new.stats.sweeps, old.stats.sweeps);
+            proptest::prop_assert_eq!(new.stats.successor_evaluations, old.stats.successor_evaluations);
+        }
     }
 }
 
