@@ -87,7 +87,7 @@ impl Schedule {
             #[cfg(test)]
             Schedule::Worklist => false,
             #[cfg(test)]
-            Schedule::Alternate => round % 3 == 0,
+            Schedule::Alternate => round.is_multiple_of(3),
         }
     }
 }
