@@ -25,7 +25,10 @@
 //!   candidate actions maps all its successors into cells of the set; repeat until nothing is
 //!   removed. Since the set only shrinks, an action that failed once fails forever, so each cell
 //!   keeps a pointer to its first candidate not yet refuted, and the membership test of a
-//!   successor box is one summed-area-table query ([`grid::Sat`]).
+//!   successor box is one summed-area-table query ([`grid::Sat`]). Once a sweep removes few
+//!   cells, only the cells whose cached successor boxes may hold a removed cell are re-tested
+//!   (the engine in `gfp.rs`): a set that shrinks one cell per sweep costs linear work, not a
+//!   sweep of the whole grid per removed cell, and the result is the same.
 //! - **Refinement**: after the fixpoint, the grid is halved along every axis near the set's
 //!   boundary (within [`InvarianceSettings::band`] coarse cells of it) and the fixpoint is run
 //!   again on those fine cells; fine cells inside the coarse set keep their coarse action (a
