@@ -25,7 +25,10 @@
 //!   candidate actions maps all its successors into cells of the set; repeat until nothing is
 //!   removed. Since the set only shrinks, an action that failed once fails forever, so each cell
 //!   keeps a pointer to its first candidate not yet refuted, and the membership test of a
-//!   successor box is one summed-area-table query ([`grid::Sat`]).
+//!   successor box is one summed-area-table query ([`grid::Sat`]). Once a sweep removes few
+//!   cells, only the cells whose cached successor boxes may hold a removed cell are re-tested
+//!   (the engine in `gfp.rs`): a set that shrinks one cell per sweep costs linear work, not a
+//!   sweep of the whole grid per removed cell, and the result is the same.
 //! - **Refinement**: after the fixpoint, the grid is halved along every axis near the set's
 //!   boundary (within [`InvarianceSettings::band`] coarse cells of it) and the fixpoint is run
 //!   again on those fine cells; fine cells inside the coarse set keep their coarse action (a
@@ -43,6 +46,7 @@
 
 mod closed_loop;
 mod fixpoint;
+mod gfp;
 pub mod grid;
 mod query;
 mod table;
@@ -176,6 +180,10 @@ pub struct Stats {
     pub sweeps: usize,
     /// Successor boxes computed (one per cell × candidate, over all parameter pieces).
     pub successor_evaluations: usize,
+    /// Cell tests of the fixpoint over all levels (one per cell re-tested in a sweep or
+    /// worklist round): the fixpoint's work besides the successor boxes. Not serialised.
+    #[serde(skip)]
+    pub cell_checks: usize,
     /// Volume of the invariant set as a fraction of the declared state box.
     pub invariant_fraction: f64,
 }
@@ -326,6 +334,17 @@ pub fn analyse(
     params: &[Interval],
     settings: &InvarianceSettings,
 ) -> Result<Kernel, InvarianceError> {
+    analyse_scheduled(model, isim, params, settings, gfp::Schedule::Adaptive)
+}
+
+/// [`analyse`] with the fixpoint's schedule chosen (tests compare the schedules).
+fn analyse_scheduled(
+    model: &Model,
+    isim: &dyn IntervalSimulator,
+    params: &[Interval],
+    settings: &InvarianceSettings,
+    schedule: gfp::Schedule,
+) -> Result<Kernel, InvarianceError> {
     if settings.action_intervals == 0 || settings.param_splits == 0 || settings.cells_per_axis == Some(0) || settings.max_cells == 0 {
         return Err(InvarianceError::Settings(
             "cells per axis, max cells, action intervals and parameter splits must be at least 1".into(),
@@ -357,6 +376,7 @@ pub fn analyse(
         action_box: &action_box,
         params,
         mean_value: settings.mean_value,
+        schedule,
     };
     let coarse_n = grid.n.clone();
     let mut level = fixpoint::coarse(&problem, grid);
@@ -369,7 +389,7 @@ pub fn analyse(
         level = fixpoint::refine(&problem, &level, settings.band);
         refinements += 1;
     }
-    let fixpoint::Level { grid, class, witness, sweeps, evaluations } = level;
+    let fixpoint::Level { grid, class, witness, sweeps, evaluations, checks } = level;
     let cells = grid.cell_indices();
     let count = |want: CellClass| cells.iter().filter(|i| class.get(**i) == Some(&want)).count();
     let (invariant_cells, unsafe_cells) = (count(CellClass::Invariant), count(CellClass::UnsafeState));
@@ -388,6 +408,7 @@ pub fn analyse(
         unsafe_cells,
         sweeps,
         successor_evaluations: evaluations,
+        cell_checks: checks,
         invariant_fraction,
     };
     Ok(Kernel {
