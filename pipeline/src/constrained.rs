@@ -95,7 +95,7 @@ pub struct Recheck {
     pub open_states: usize,
     /// `true` when the float bounds of `unsafe_probability` straddled the bound (the policy
     /// attains it, up to rounding) and both figures were then solved in rational arithmetic
-    /// on the induced chain ([`exact_recheck`]); the figures above are then exact.
+    /// on the induced chain (`exact_recheck`); the figures above are then exact.
     pub exact: bool,
 }
 

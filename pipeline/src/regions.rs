@@ -480,7 +480,7 @@ fn product(axes: &[Vec<f64>]) -> Vec<Vec<f64>> {
 
 /// Known-safe learner points (state variables, then actions) from a continuous spec's
 /// declared `safe` regions: the states of a grid over the state box that lie in a region (at
-/// most [`KNOWN_SAFE_STATES`] per region, evenly chosen), each with every action of a grid over
+/// most `KNOWN_SAFE_STATES` per region, evenly chosen), each with every action of a grid over
 /// the action box (a state derived safe is safe under every action). Deterministic.
 pub fn known_safe_points(spec: &Spec) -> Result<Vec<Vec<f64>>> {
     let model = &spec.model;

@@ -111,7 +111,7 @@ impl Kernel {
 
     /// The invariant action table of the set: per element of the finest grid, the action
     /// intervals proven to keep it in the set (empty outside the set; see
-    /// [`Kernel::element_actions`]). Needs exactly one action variable.
+    /// `Kernel::element_actions`). Needs exactly one action variable.
     pub fn action_table(&self, isim: &dyn IntervalSimulator) -> Result<InvariantTable, InvarianceError> {
         if self.action_box.len() != 1 {
             return Err(InvarianceError::Settings(format!(
