@@ -93,8 +93,9 @@ pub struct Options {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TableKind {
     /// The invariant table (safe forever) where the spec allows it — expression dynamics, so
-    /// that successors can be enclosed by interval arithmetic — else the one-step table (physics
-    /// scenes). An empty invariant set ships nothing rather than falling back silently.
+    /// that successors can be enclosed by interval arithmetic. A physics scene has no interval
+    /// form and gets neither table: it needs a classifier. An empty invariant set ships nothing
+    /// rather than falling back silently.
     #[default]
     Auto,
     /// The one-step table (`--one-step`): every listed action keeps the *next* state safe for

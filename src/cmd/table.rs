@@ -15,8 +15,8 @@ pub struct Table {
     #[arg(long, conflicts_with = "one_step")]
     pub invariant: bool,
     /// Ship the *one-step* action table instead: every listed action keeps the next state
-    /// safe for every plausible parameter, and nothing is proven about the steps after it
-    /// (physics scenes always get this one).
+    /// safe for every plausible parameter, and nothing is proven about the steps after it. (A
+    /// physics scene has no interval form, so it gets neither table: it ships a classifier.)
     #[arg(long)]
     pub one_step: bool,
 }
