@@ -139,6 +139,21 @@ pub struct Expr {
     pub span: Span,
 }
 
+impl Expr {
+    /// Whether the expression refers to an unknown parameter anywhere (its value then depends
+    /// on the plausible box, not on the state alone).
+    pub fn mentions_param(&self) -> bool {
+        match &self.kind {
+            ExprKind::Param(_) => true,
+            ExprKind::Lit(_) | ExprKind::State(_) | ExprKind::Next(_) | ExprKind::Action(_) | ExprKind::Theta(_) => false,
+            ExprKind::Unary(_, a) => a.mentions_param(),
+            ExprKind::Binary(_, a, b) => a.mentions_param() || b.mentions_param(),
+            ExprKind::If(c, a, b) => c.mentions_param() || a.mentions_param() || b.mentions_param(),
+            ExprKind::Call(_, args) => args.iter().any(Expr::mentions_param),
+        }
+    }
+}
+
 /// Typed expression forms. Constants, formulas and labels are already substituted.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum ExprKind {

@@ -200,13 +200,7 @@ fn table(m: &Mdp, sol: &ConstrainedSolution) -> (PolicyTable, usize) {
 /// deterministic (then the chain has the model's own probabilities, which the exact mode
 /// reads as the fractions they were written as; a mix's probabilities are float products).
 fn induce_choices(m: &Mdp, sol: &ConstrainedSolution) -> Result<(Mdp, usize, bool)> {
-    let mut out = m.clone();
-    out.choice_start.clear();
-    out.trans_start = vec![0];
-    out.succ.clear();
-    out.prob.clear();
-    out.choice_action.clear();
-    out.rewards.clear();
+    let mut out = m.without_choices();
     let (mut open, mut deterministic) = (0, true);
     let too_big = || Error::input("internal error: the induced chain's offsets do not fit u32".to_string());
     for s in 0..m.num_states() {

@@ -242,7 +242,7 @@ pub fn check_continuous(spec: &Spec, k: &Kernel) -> Result<Vec<RegionCheck>> {
                 RegionClass::Safe => {
                     let mut labelled = None;
                     if mid_in {
-                        for u in model.unsafe_preds.iter().filter(|u| !mentions_param(&u.expr)) {
+                        for u in model.unsafe_preds.iter().filter(|u| !u.expr.mentions_param()) {
                             if holds_at(spec, "an unsafe predicate", &u.expr, &mid)? {
                                 labelled = Some(u.name.clone());
                                 break;
@@ -294,19 +294,6 @@ pub fn check_continuous(spec: &Spec, k: &Kernel) -> Result<Vec<RegionCheck>> {
         out.push(RegionCheck { name: r.name.clone(), declared: r.class, holds, states, agreeing, witness, note });
     }
     Ok(out)
-}
-
-/// Whether `e` refers to an unknown parameter.
-fn mentions_param(e: &Expr) -> bool {
-    use safespec_lang::model::ExprKind;
-    match &e.kind {
-        ExprKind::Param(_) => true,
-        ExprKind::Lit(_) | ExprKind::State(_) | ExprKind::Next(_) | ExprKind::Action(_) | ExprKind::Theta(_) => false,
-        ExprKind::Unary(_, a) => mentions_param(a),
-        ExprKind::Binary(_, a, b) => mentions_param(a) || mentions_param(b),
-        ExprKind::If(c, a, b) => mentions_param(c) || mentions_param(a) || mentions_param(b),
-        ExprKind::Call(_, args) => args.iter().any(mentions_param),
-    }
 }
 
 /// The state of MDP state `s` as JSON.

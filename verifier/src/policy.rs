@@ -249,13 +249,7 @@ fn enabled(mdp: &Mdp, s: usize) -> String {
 /// result is checked by [`Mdp::validate`].
 #[expect(clippy::indexing_slicing, reason = "choices of a valid MDP (Mdp::validate) have one action each")]
 pub fn induce(mdp: &Mdp, policy: &PolicyTable) -> Result<(Mdp, usize), PolicyError> {
-    let mut out = mdp.clone();
-    out.choice_start.clear();
-    out.trans_start = vec![0];
-    out.succ.clear();
-    out.prob.clear();
-    out.choice_action.clear();
-    out.rewards.clear();
+    let mut out = mdp.without_choices();
     let mut open = 0;
     // The induced model has at most the choices and transitions of `mdp` (a mixed
     // distribution has at most the transitions of the choices it mixes), whose counts fit

@@ -438,13 +438,11 @@ impl Mdp {
         (out, merged)
     }
 
-    /// The sub-MDP keeping only choices with `keep[c]` (one flag per choice); a state left
-    /// without any choice keeps all of its choices (a shield never strands a state). Returns
-    /// the MDP and how many states kept all choices for that reason.
-    #[expect(clippy::indexing_slicing, reason = "per-choice arrays validated by Mdp::validate; keep has one flag per choice")]
-    pub fn restrict(&self, keep: &[bool]) -> (Mdp, usize) {
-        assert_eq!(keep.len(), self.num_choices(), "restrict needs one flag per choice");
-        let mut out = Mdp {
+    /// The same states (layout, codes, initial states, labels, action names) with no choices,
+    /// transitions or rewards yet: the start of a model built choice by choice from this one
+    /// (`trans_start` holds its leading 0), without copying this one's transition arrays.
+    pub fn without_choices(&self) -> Mdp {
+        Mdp {
             choice_start: Vec::with_capacity(self.choice_start.len()),
             trans_start: vec![0],
             succ: Vec::new(),
@@ -457,7 +455,16 @@ impl Mdp {
             labels: self.labels.clone(),
             rewards: Vec::new(),
             deadlocks: self.deadlocks,
-        };
+        }
+    }
+
+    /// The sub-MDP keeping only choices with `keep[c]` (one flag per choice); a state left
+    /// without any choice keeps all of its choices (a shield never strands a state). Returns
+    /// the MDP and how many states kept all choices for that reason.
+    #[expect(clippy::indexing_slicing, reason = "per-choice arrays validated by Mdp::validate; keep has one flag per choice")]
+    pub fn restrict(&self, keep: &[bool]) -> (Mdp, usize) {
+        assert_eq!(keep.len(), self.num_choices(), "restrict needs one flag per choice");
+        let mut out = self.without_choices();
         let mut stranded = 0;
         let mut rewards: Vec<Vec<f64>> = vec![Vec::new(); self.rewards.len()];
         // The restriction never has more choices or transitions than `self`, whose counts fit

@@ -16,7 +16,7 @@ use super::interval::{self, IVal};
 use crate::ast::{RegionClass, Span};
 use crate::diagnostics::{Code, Diagnostic};
 use crate::eval::{eval, Env};
-use crate::model::{Domain, Expr, ExprKind, Model, ModelKind, Value};
+use crate::model::{Domain, Expr, Model, ModelKind, Value};
 
 /// Most valuations enumerated for a discrete spec.
 pub(super) const MAX_ENUMERATED: u64 = 200_000;
@@ -38,7 +38,7 @@ pub(super) fn check(model: &Model) -> Vec<Diagnostic> {
     let unsafe_preds: Vec<Pred<'_>> = model
         .unsafe_preds
         .iter()
-        .filter(|p| !mentions_param(&p.expr))
+        .filter(|p| !p.expr.mentions_param())
         .map(|p| Pred { name: &p.name, expr: &p.expr, span: p.span })
         .collect();
     let critical: Vec<Pred<'_>> = model
@@ -105,18 +105,6 @@ pub(super) fn check(model: &Model) -> Vec<Diagnostic> {
         }
     }
     diags
-}
-
-/// Whether `e` refers to an unknown parameter.
-fn mentions_param(e: &Expr) -> bool {
-    match &e.kind {
-        ExprKind::Param(_) => true,
-        ExprKind::Lit(_) | ExprKind::State(_) | ExprKind::Next(_) | ExprKind::Action(_) | ExprKind::Theta(_) => false,
-        ExprKind::Unary(_, a) => mentions_param(a),
-        ExprKind::Binary(_, a, b) => mentions_param(a) || mentions_param(b),
-        ExprKind::If(c, a, b) => mentions_param(c) || mentions_param(a) || mentions_param(b),
-        ExprKind::Call(_, args) => args.iter().any(mentions_param),
-    }
 }
 
 /// What a search for a state satisfying every predicate found.
