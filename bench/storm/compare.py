@@ -267,7 +267,11 @@ def main_qvbs(max_states):
           " seconds vs Storm's build+check CPU seconds (time.process_time, Python startup excluded); RSS: peak resident"
           " memory of each process (Storm's includes the Python interpreter and stormpy)")
     print(f"{'instance':52} {'states':>8} {'props':>5} {'ours b+c':>9} {'storm b+c':>9} {'ratio':>6} {'ours cpu':>9} {'storm cpu':>9} {'ratio':>6} {'RSS ratio':>9}")
+    import re
+    only = re.compile(os.environ.get("QVBS_ONLY", ""))
     for tag, path, consts, props_file in qvbs_instances(max_states):
+        if not only.search(tag):
+            continue
         props = supported_props(path, consts, props_file)
         if not props:
             print(f"{tag:52} no supported property")

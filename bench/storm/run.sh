@@ -6,7 +6,8 @@
 # of both on those instances with the properties of their files that safespec supports
 # (compare.py --qvbs); (3) whole-process time and peak memory on the 1000 x 1000
 # slippery grid (slippery_grid.py) and on the holed gridworlds of bench/gridworld.py.
-# QVBS_MAX=N limits parts (1) and (2) to instances of at most N states; SKIP_QVBS=1 skips them.
+# QVBS_MAX=N limits parts (1) and (2) to instances of at most N states; QVBS_ONLY=REGEX to the
+# instances whose tag ("model/file consts") matches; SKIP_QVBS=1 skips them.
 # SAFESPEC_BASELINE=PATH also times an older safespec binary in parts (2) and (3), against the
 # same Storm runs (before/after ratios in one run; see compare.py).
 set -euo pipefail

@@ -42,3 +42,22 @@ fn consensus_2_k2_values() {
     let v = expected_reward(&m, &preds, r, &fin, OptDir::Max, &opts).at_initial(&m);
     assert!((v.estimate() - 75.0).abs() < 1e-6, "{v:?}");
 }
+
+/// consensus.4 (K = 2): the expected steps have reference values 363 (max) and 192 (min).
+/// The maximum used to end `unknown` with no upper bound at all: rewards had no optimistic
+/// guess, and the policy certificate failed on tied choices.
+#[test]
+fn consensus_4_expected_steps_are_bounded_on_both_sides() {
+    let m = load("consensus/consensus.4.prism", &[("K", "2")]);
+    assert_eq!(m.num_states(), 22656);
+    let fin = m.label("finished").unwrap().to_vec();
+    let preds = Preds::new(&m);
+    let opts = SolveOptions::default();
+    let r = m.rewards.iter().position(|r| r.name == "steps").unwrap();
+    for (opt, exact) in [(OptDir::Max, 363.0), (OptDir::Min, 192.0)] {
+        let v = expected_reward(&m, &preds, r, &fin, opt, &opts).at_initial(&m);
+        assert!(v.status != Status::Unknown, "{opt:?}: {v:?}");
+        assert!(v.lower <= exact && exact <= v.upper, "{opt:?}: {v:?}");
+        assert!(v.upper - v.lower <= 2e-6 * exact, "{opt:?}: {v:?}");
+    }
+}

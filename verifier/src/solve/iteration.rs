@@ -87,6 +87,9 @@ impl Problem<'_> {
         let has_upper = self.cost.is_none();
         let maximise = self.opt == OptDir::Max;
         let mut next_guess = 8u64;
+        // How far the lower bound's last sweep may still move it (relative) before an upper
+        // guess is tried.
+        let mut guess_tol = 0.5 * eps;
         let mut exact_tries = 0u32;
         let mut ovi_failed = false;
         // Exact fallback (issue 17): tried once, at the first stall.
@@ -147,19 +150,24 @@ impl Problem<'_> {
                 break;
             }
             let (delta_lo, max_lo) = (st.delta, st.max);
-            if has_upper && sweeps >= next_guess && (delta_lo <= 0.5 * eps * max_lo || delta_lo <= 1e-17) {
+            // Expected rewards have no upper iteration (no finite start): the optimistic guess
+            // is their only upper bound short of policy iteration, for both directions.
+            if sweeps >= next_guess && (delta_lo <= guess_tol * max_lo || delta_lo <= 1e-17) {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
-                let ok = if maximise {
+                let ok = if maximise && has_upper {
                     self.grouped_upper(comp, pos, &packed.node_at, lower, upper)
                 } else {
                     self.optimistic(comp, lower, upper)
                 };
                 hi = packed.gather(upper);
                 if ok {
-                    method = if maximise { Method::GroupCertificate } else { Method::OptimisticIteration };
+                    method = if maximise && has_upper { Method::GroupCertificate } else { Method::OptimisticIteration };
                     break;
                 }
                 next_guess = sweeps + if maximise { 16 } else { sweeps.max(8) };
+                // A failed guess means the lower bound was still far from the value: ask it
+                // to settle further before the next one (Hartmanns & Kaminski's rule).
+                guess_tol *= 0.5;
                 ovi_failed = true;
             }
             let stalled =
@@ -234,7 +242,7 @@ impl Problem<'_> {
     /// of the Bellman operator, `T(U) ≤ U`, hence an upper bound of its least fixpoint, the
     /// optimal value (Knaster–Tarski). On success the upper bounds
     /// are tightened and true is returned; otherwise they are restored.
-    fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64]) -> bool {
+    pub(super) fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64]) -> bool {
         let eps = self.opts.epsilon;
         let saved: Vec<f64> = comp.nodes.iter().map(|&s| upper[s as usize]).collect();
         for &node in &comp.nodes {

@@ -264,6 +264,18 @@ impl Problem<'_> {
                 }
             })
         };
+        // First the value scaled away from the fixpoint: with positive costs,
+        // `T(x(1 + δ)) = (1 + δ)T(x) − δ·cost ≤ x(1 + δ)` once `δ·cost` covers the gap, for
+        // every choice at once — which ties between choices can deny the correction below.
+        for delta in [1e-11, 1e-9, 1e-7] {
+            let y: Vec<f64> = match side {
+                Side::Lower => x.iter().map(|&xi| (xi - xi.abs() * delta).max(0.0)).collect(),
+                Side::Upper => x.iter().map(|&xi| (xi + xi.abs() * delta + 1e-300).min(cap)).collect(),
+            };
+            if y.iter().all(|v| !v.is_nan()) && holds(&y) {
+                return Some(y);
+            }
+        }
         let mut scale = 2.0;
         for _attempt in 0..6 {
             let g: Vec<f64> = gap.iter().zip(x).map(|(&d, &xi)| scale * (d + 4.0 * f64::EPSILON * xi.abs()) + 1e-300).collect();
@@ -329,6 +341,12 @@ impl Problem<'_> {
                 debug_assert!(hi[i] >= lower[s], "certified bounds cross at state {s}: [{}, {}]", lower[s], hi[i]);
                 upper[s] = upper[s].min(hi[i]).max(lower[s]);
             }
+        }
+        // The upper certificate needs every choice below the guess, which ties and zero-cost
+        // choices can break; the certified lower bound is then close enough to the value
+        // for an optimistic guess (the only upper bound rewards have).
+        if hi.is_none() && lo.is_some() {
+            self.optimistic(comp, lower, upper);
         }
         let eps = self.opts.epsilon;
         comp.nodes.iter().all(|&s| met(lower[s as usize], upper[s as usize], eps))

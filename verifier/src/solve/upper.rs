@@ -282,7 +282,7 @@ impl Problem<'_> {
             if new > old && old < limit {
                 // A guess that has risen beyond ε of the lower bound cannot close the gap; the
                 // lower bound is not yet good enough, so stop and let the caller iterate on.
-                if visits > 4 * full && ms.iter().any(|&i| !met(lo(i), new, eps)) || visits > 256 * full {
+                if visits > full && ms.iter().any(|&i| !met(lo(i), new, eps)) || visits > 256 * full {
                     return false;
                 }
                 let siblings = if dissolved[og] { all } else { &[] };
