@@ -218,6 +218,51 @@ impl Packed {
         }
         stats
     }
+
+    /// Optimistic value iteration's verification on the packed copy (Hartmanns & Kaminski
+    /// 2020): guess `hi` just above the lower bound `lo` (relative `eps`, never above the
+    /// known `hi`), then sweep `hi ← T(hi)` with every choice rounded up. A sweep in which no
+    /// value rises proves `T(U) ≤ U`, so `U` bounds the least fixpoint from above
+    /// (Knaster–Tarski); then `hi` keeps the new bounds (never above the old ones) and the
+    /// result is whether every position `met` its lower bound. Otherwise, after `max_sweeps`
+    /// sweeps (or at once when an exit's upper bound is infinite), `hi` is restored and the
+    /// result is false.
+    #[expect(clippy::indexing_slicing, reason = "layout checked by Packed::validate; the vectors have one entry per position")]
+    pub fn optimistic(&self, lo: &[f64], hi: &mut [f64], eps: f64, max_sweeps: u64, met: impl Fn(f64, f64) -> bool) -> bool {
+        debug_assert_eq!(lo.len(), self.len());
+        // An exit without a finite upper bound makes every guess fail: don't try.
+        if self.exit_hi.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        let saved = hi.to_vec();
+        for (h, &l) in hi.iter_mut().zip(lo) {
+            *h = (l + eps * l + 1e-15).min(*h).max(l);
+        }
+        for _ in 0..max_sweeps {
+            let (mut decreasing, mut all_met) = (true, true);
+            for pos in 0..self.len() {
+                let choices = Self::range(&self.choice_start, pos);
+                let mut best = self.choice_value(choices.start, hi, true);
+                for c in choices.skip(1) {
+                    let v = self.choice_value(c, hi, true);
+                    if if self.maximise { v > best } else { v < best } {
+                        best = v;
+                    }
+                }
+                decreasing &= best <= hi[pos];
+                all_met &= met(lo[pos], best);
+                hi[pos] = best;
+            }
+            if decreasing {
+                for ((h, &old), &l) in hi.iter_mut().zip(&saved).zip(lo) {
+                    *h = h.min(old).max(l);
+                }
+                return all_met;
+            }
+        }
+        hi.copy_from_slice(&saved);
+        false
+    }
 }
 
 #[cfg(test)]
@@ -249,6 +294,48 @@ mod tests {
             p.sweep(&mut hi, true, Some(&lo), None);
         }
         assert!((hi[0] - 0.7).abs() < 1e-12, "{hi:?}");
+    }
+
+    /// A reward chain: position 0 costs 1 and moves to 1 or exits (to 0) with 1/2 each;
+    /// position 1 costs 2 and returns to 0 or exits (to `exit`) with 1/2 each. Exact values:
+    /// x0 = 1 + x1/2, x1 = 2 + x0/2 + exit/2, so x0 = (8 + exit)/3, x1 = (10 + 2·exit)/3.
+    fn reward_chain(exit: f64) -> Packed {
+        Packed::new(vec![0, 1], vec![0, 1], true, f64::INFINITY, move |p| match p {
+            0 => vec![(0, 1.0, vec![(Ok(1), 0.5), (Err((0.0, 0.0)), 0.5)])],
+            _ => vec![(1, 2.0, vec![(Ok(0), 0.5), (Err((exit, exit)), 0.5)])],
+        })
+    }
+
+    #[test]
+    fn an_optimistic_guess_bounds_the_value_from_above_or_fails() {
+        let eps = 1e-6;
+        let met = |l: f64, h: f64| h.is_finite() && h - l <= eps * (h + l);
+        let p = reward_chain(3.0);
+        let exact = [11.0 / 3.0, 16.0 / 3.0];
+        // A lower bound still far from the value: the bounds cannot meet; whatever the
+        // sweeps left in `hi` is still an upper bound.
+        let far = vec![1.0, 1.0];
+        let mut hi = vec![f64::INFINITY; 2];
+        assert!(!p.optimistic(&far, &mut hi, eps, 256, met));
+        assert!(hi.iter().zip(exact).all(|(&h, e)| h >= e), "{hi:?}");
+        // Too few sweeps to get anywhere: the bounds are restored.
+        let mut hi = vec![f64::INFINITY; 2];
+        assert!(!p.optimistic(&far, &mut hi, eps, 1, met));
+        assert_eq!(hi, vec![f64::INFINITY; 2]);
+        let mut hi = vec![f64::INFINITY; 2];
+        // A converged lower bound: the guess passes and bounds the exact values.
+        let mut lo = vec![0.0; 2];
+        for _ in 0..200 {
+            p.sweep(&mut lo, false, None, None);
+        }
+        assert!(p.optimistic(&lo, &mut hi, eps, 256, met), "{lo:?} {hi:?}");
+        for i in 0..2 {
+            assert!(lo[i] <= exact[i] && exact[i] <= hi[i] && met(lo[i], hi[i]), "{i}: [{}, {}]", lo[i], hi[i]);
+        }
+        // An exit without a finite upper bound: never verified.
+        let p = reward_chain(f64::INFINITY);
+        let mut hi = vec![f64::INFINITY; 2];
+        assert!(!p.optimistic(&lo, &mut hi, eps, 256, met));
     }
 
     #[test]

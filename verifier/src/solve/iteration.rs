@@ -10,6 +10,9 @@ use crate::scc::SccScratch;
 use crate::sweep::Packed;
 use safespec_compiler::mdp::OptDir;
 
+/// Most optimistic guesses per component for an expected reward.
+const MAX_REWARD_GUESSES: u32 = 4;
+
 #[expect(
     clippy::indexing_slicing,
     reason = "indices validated by Mdp::validate and Component::validate; per-state vectors have one entry per state"
@@ -90,6 +93,9 @@ impl Problem<'_> {
         // How far the lower bound's last sweep may still move it (relative) before an upper
         // guess is tried.
         let mut guess_tol = 0.5 * eps;
+        // Reward guesses made (each failed one costs up to 256 unpacked sweeps, and a reward
+        // with zero-cost cycles may never pass one).
+        let mut guesses = 0u32;
         let mut exact_tries = 0u32;
         let mut ovi_failed = false;
         // Exact fallback (issue 17): tried once, at the first stall.
@@ -152,14 +158,17 @@ impl Problem<'_> {
             let (delta_lo, max_lo) = (st.delta, st.max);
             // Expected rewards have no upper iteration (no finite start): the optimistic guess
             // is their only upper bound short of policy iteration, for both directions.
-            if sweeps >= next_guess && (delta_lo <= guess_tol * max_lo || delta_lo <= 1e-17) {
+            if sweeps >= next_guess && (has_upper || guesses < MAX_REWARD_GUESSES) && (delta_lo <= guess_tol * max_lo || delta_lo <= 1e-17)
+            {
+                guesses += 1;
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
                 let ok = if maximise && has_upper {
-                    self.grouped_upper(comp, pos, &packed.node_at, lower, upper)
+                    let ok = self.grouped_upper(comp, pos, &packed.node_at, lower, upper);
+                    hi = packed.gather(upper);
+                    ok
                 } else {
-                    self.optimistic(comp, lower, upper)
+                    packed.optimistic(&lo, &mut hi, eps, 256, |l, h| met(l, h, eps))
                 };
-                hi = packed.gather(upper);
                 if ok {
                     method = if maximise && has_upper { Method::GroupCertificate } else { Method::OptimisticIteration };
                     break;
@@ -241,8 +250,9 @@ impl Problem<'_> {
     /// update rounded up. A sweep in which no value increases proves the result a pre-fixpoint
     /// of the Bellman operator, `T(U) ≤ U`, hence an upper bound of its least fixpoint, the
     /// optimal value (Knaster–Tarski). On success the upper bounds
-    /// are tightened and true is returned; otherwise they are restored.
-    pub(super) fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64]) -> bool {
+    /// are tightened and true is returned; otherwise (after at most `max_sweeps` sweeps) they
+    /// are restored.
+    pub(super) fn optimistic(&self, comp: &Component, lower: &[f64], upper: &mut [f64], max_sweeps: u64) -> bool {
         let eps = self.opts.epsilon;
         let saved: Vec<f64> = comp.nodes.iter().map(|&s| upper[s as usize]).collect();
         for &node in &comp.nodes {
@@ -250,7 +260,7 @@ impl Problem<'_> {
             let l = lower[s];
             upper[s] = (l + eps * l + 1e-15).min(upper[s]).max(l);
         }
-        for _ in 0..256 {
+        for _ in 0..max_sweeps {
             let mut decreasing = true;
             let mut all_met = true;
             for (i, &node) in comp.nodes.iter().enumerate() {

@@ -209,9 +209,10 @@ pub struct Solution {
     pub policy: Vec<u32>,
 }
 
-/// Whether the bounds `[lo, hi]` have met within relative precision `eps`.
+/// Whether the bounds `[lo, hi]` have met within relative precision `eps`. An infinite upper
+/// bound never has (`∞ − lo ≤ ε·∞` would say it had).
 fn met(lo: f64, hi: f64, eps: f64) -> bool {
-    hi - lo <= eps * (hi + lo) || hi - lo <= 1e-15
+    hi.is_finite() && (hi - lo <= eps * (hi + lo) || hi - lo <= 1e-15)
 }
 
 impl Solution {

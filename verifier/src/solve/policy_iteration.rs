@@ -346,7 +346,7 @@ impl Problem<'_> {
         // choices can break; the certified lower bound is then close enough to the value
         // for an optimistic guess (the only upper bound rewards have).
         if hi.is_none() && lo.is_some() {
-            self.optimistic(comp, lower, upper);
+            self.optimistic(comp, lower, upper, 32);
         }
         let eps = self.opts.epsilon;
         comp.nodes.iter().all(|&s| met(lower[s as usize], upper[s as usize], eps))
