@@ -33,6 +33,9 @@ enum Command {
     /// Model-check a discrete spec's properties (exit 1 if one is violated), a PRISM model, or a
     /// compiled artifact against its spec (`--artifact`: the CI gate, JSON or JUnit).
     Verify(cmd::verify::Args),
+    /// Parameter regions of a parametric discrete spec: where a property provably holds, is
+    /// violated or is unknown over the parameter box (text, JSON or a 2-parameter SVG).
+    Regions(cmd::param_regions::Args),
     /// Translate a PRISM model (DTMC/MDP) into a spec.
     Import(cmd::import::Args),
     /// Safety classes (unsafe / critical / safe) per state and shields with verified guarantees;
@@ -77,6 +80,7 @@ fn main() -> ExitCode {
         Command::Prune(a) => cmd::prune::run(a),
         Command::SampleObservations(a) => cmd::sample_observations::run(a),
         Command::Verify(a) => cmd::verify::run(a),
+        Command::Regions(a) => cmd::param_regions::run(a),
         Command::Import(a) => cmd::import::run(a),
         Command::Classes(a) => cmd::classes::run(a),
         Command::Map(a) => cmd::map::run(a),

@@ -236,7 +236,7 @@ impl Product {
             .iter()
             .skip(1)
             .fold(combo.first().map_or(Expr::synthetic(ExprKind::Bool(true)), |c| c.guard.clone()), |g, c| and(g, &c.guard));
-        let mut branches = vec![Branch { prob: None, updates: Vec::new(), span: Span::default() }];
+        let mut branches = vec![Branch { prob: None, upper: None, updates: Vec::new(), span: Span::default() }];
         for c in combo {
             branches = branches
                 .iter()
@@ -249,7 +249,8 @@ impl Product {
                             }
                         };
                         let updates = b.updates.iter().chain(&d.updates).cloned().collect();
-                        Branch { prob, updates, span: Span::default() }
+                        // Interval branches are refused in products by the checker.
+                        Branch { prob, upper: None, updates, span: Span::default() }
                     })
                 })
                 .collect();
@@ -258,11 +259,15 @@ impl Product {
     }
 }
 
-/// `p: (x' = e) & (y' = f)`; `prob` is `None` when omitted (probability 1).
+/// `p: (x' = e) & (y' = f)`; `prob` is `None` when omitted (probability 1). An interval
+/// branch `[lo, hi]: …` has `prob = Some(lo)` and `upper = Some(hi)`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Branch {
-    /// The branch probability.
+    /// The branch probability (the lower end of an interval branch).
     pub prob: Option<Expr>,
+    /// The upper end of an interval probability `[prob, upper]` (PRISM interval MDPs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub upper: Option<Expr>,
     /// Assignments to next-state variables; empty means `true` (no change).
     pub updates: Vec<Assignment>,
     /// The branch's extent.

@@ -104,6 +104,14 @@ pub enum Code {
     /// E0420: a declared `safe` or `critical` region holds no state of the domain (proven by
     /// enumeration or interval arithmetic): the claim says nothing.
     EmptyRegion,
+    /// E0601: a branch probability that depends on parameters is not proven (by interval
+    /// arithmetic over the declared parameter box) to lie in [0, 1].
+    ParamProbabilityRange,
+    /// E0602: the branch probabilities of a command whose probabilities depend on parameters
+    /// (or are intervals) cannot sum to 1: the sum's interval over the box excludes 1.
+    ParamProbabilitySum,
+    /// E0603: an interval probability `[lo, hi]` whose lower end exceeds its upper end.
+    ProbabilityInterval,
     /// W0001: a declared name is never used.
     Unused,
     /// W0002: a `policy safe` property in a discrete spec, which carries no policy: only
@@ -113,7 +121,7 @@ pub enum Code {
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 46] = [
+    pub const ALL: [Code; 49] = [
         Code::Syntax,
         Code::Unreadable,
         Code::TooDeep,
@@ -158,6 +166,9 @@ impl Code {
         Code::SafeOverlapsUnsafe,
         Code::SafeOverlapsCritical,
         Code::EmptyRegion,
+        Code::ParamProbabilityRange,
+        Code::ParamProbabilitySum,
+        Code::ProbabilityInterval,
         Code::Unused,
         Code::PolicyNotGiven,
     ];
@@ -209,6 +220,9 @@ impl Code {
             Code::SafeOverlapsUnsafe => "safespec::E0418",
             Code::SafeOverlapsCritical => "safespec::E0419",
             Code::EmptyRegion => "safespec::E0420",
+            Code::ParamProbabilityRange => "safespec::E0601",
+            Code::ParamProbabilitySum => "safespec::E0602",
+            Code::ProbabilityInterval => "safespec::E0603",
             Code::Unused => "safespec::W0001",
             Code::PolicyNotGiven => "safespec::W0002",
         }

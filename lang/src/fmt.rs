@@ -430,9 +430,10 @@ fn command(c: &Command) -> String {
                     .collect::<Vec<_>>()
                     .join(&format!("{}& ", mark(Brk::Update)))
             };
-            match &b.prob {
-                Some(p) => format!("{}: {u}", expr(p)),
-                None => u,
+            match (&b.prob, &b.upper) {
+                (Some(p), Some(q)) => format!("[{}{}{}]: {u}", expr(p), comma(), expr(q)),
+                (Some(p), None) => format!("{}: {u}", expr(p)),
+                (None, _) => u,
             }
         })
         .collect();

@@ -140,6 +140,18 @@ pub struct Expr {
 }
 
 impl Expr {
+    /// Whether the expression reads the state (current or next values).
+    pub fn mentions_state(&self) -> bool {
+        match &self.kind {
+            ExprKind::State(_) | ExprKind::Next(_) => true,
+            ExprKind::Lit(_) | ExprKind::Param(_) | ExprKind::Action(_) | ExprKind::Theta(_) => false,
+            ExprKind::Unary(_, a) => a.mentions_state(),
+            ExprKind::Binary(_, a, b) => a.mentions_state() || b.mentions_state(),
+            ExprKind::If(c, a, b) => c.mentions_state() || a.mentions_state() || b.mentions_state(),
+            ExprKind::Call(_, args) => args.iter().any(Expr::mentions_state),
+        }
+    }
+
     /// Whether the expression refers to an unknown parameter anywhere (its value then depends
     /// on the plausible box, not on the state alone).
     pub fn mentions_param(&self) -> bool {
@@ -321,8 +333,13 @@ pub struct Product {
 /// One probabilistic branch of a command.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Branch {
-    /// Probability (real; may depend on state and parameters).
+    /// Probability (real; may depend on state and parameters); the lower end of an interval
+    /// branch.
     pub prob: Expr,
+    /// The upper end of an interval probability `[prob, upper]` (PRISM interval MDPs): nature
+    /// picks the branch's probability inside the interval at every step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub upper: Option<Expr>,
     /// `(state index, new value)`; variables not listed keep their value.
     pub updates: Vec<(usize, Expr)>,
     /// Where it was written.

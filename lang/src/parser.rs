@@ -411,10 +411,16 @@ fn build_command(p: Pair<'_, Rule>) -> R<Command> {
 fn build_branch(p: Pair<'_, Rule>) -> R<Branch> {
     let span = span_of(&p);
     let mut prob = None;
+    let mut upper = None;
     let mut updates = Vec::new();
     for q in inner(p) {
         match q.as_rule() {
             Rule::expr => prob = Some(build_expr(q)?),
+            Rule::prob_interval => {
+                let mut ends = inner(q);
+                prob = Some(build_expr(ends.next().ok_or(Shape)?)?);
+                upper = Some(build_expr(ends.next().ok_or(Shape)?)?);
+            }
             Rule::updates => {
                 for u in inner(q) {
                     if u.as_rule() == Rule::update {
@@ -425,7 +431,7 @@ fn build_branch(p: Pair<'_, Rule>) -> R<Branch> {
             _ => return Err(Shape),
         }
     }
-    Ok(Branch { prob, updates, span })
+    Ok(Branch { prob, upper, updates, span })
 }
 
 fn build_assignment(p: Pair<'_, Rule>) -> R<Assignment> {

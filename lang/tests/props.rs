@@ -84,6 +84,7 @@ fn long_item_kind() -> impl Strategy<Value = ItemKind> {
     let assignment = || (ident(), long_expr()).prop_map(|(target, value)| Assignment { target, value, span: Span::default() });
     let branch = (long_expr(), prop::collection::vec(assignment(), 1..4)).prop_map(|(p, updates)| Branch {
         prob: Some(p),
+        upper: None,
         updates,
         span: Span::default(),
     });
@@ -145,6 +146,7 @@ fn var_type() -> impl Strategy<Value = VarType> {
 fn command() -> impl Strategy<Value = Command> {
     let branch = (prop::option::of(expr()), prop::collection::vec(assignment(), 0..3)).prop_map(|(prob, updates)| Branch {
         prob,
+        upper: None,
         updates,
         span: Span::default(),
     });

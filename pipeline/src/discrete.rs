@@ -21,6 +21,12 @@ use std::collections::BTreeMap;
 /// A limit reached is [`Error::StateLimit`]; the limits are [`BuildOptions::default`] (the
 /// process-wide ones the CLI sets from `--max-states` / `--max-memory`).
 pub fn build_mdp(spec: &Spec) -> Result<Mdp> {
+    if mdp::interval::is_parametric(&spec.model) {
+        return Err(Error::Parametric {
+            file: spec.file.clone(),
+            message: "its transition probabilities depend on parameters (or are intervals): only `verify` and `regions` check parametric discrete specs so far (robust classes, shields and artifacts are not implemented yet)\n  help: `safespec verify SPEC` gives the worst case over the parameter box; `safespec regions SPEC --property NAME` splits the box".into(),
+        });
+    }
     mdp::build(&spec.model, &BuildOptions::default()).map_err(|source| match source {
         mdp::BuildError::TooManyStates { .. } => Error::StateLimit { file: spec.file.clone(), source: Box::new(source) },
         source => {

@@ -304,6 +304,40 @@ pub enum Error {
         /// The first state where it leaves the shield.
         message: String,
     },
+    /// A parametric discrete spec's interval MDP could not be built: a reachable state's
+    /// parametric probabilities are not a distribution for every parameter value in the box
+    /// (or a construct the interval builder does not take).
+    #[error("{}: error: safespec::E0605: {source}\n  help: the probabilities of each command must lie in [0, 1] and sum to 1 for every parameter value in the declared box: narrow the box or correct the probabilities", located(file, *line_col))]
+    #[diagnostic(code(safespec::E0605))]
+    Robust {
+        /// The spec file.
+        file: String,
+        /// Line and column of the offending command, when known.
+        line_col: Option<(usize, usize)>,
+        /// The interval builder's error.
+        #[source]
+        source: Box<safespec_compiler::mdp::interval::IntervalError>,
+    },
+    /// `regions --property NAME` names no property of the spec, or one that parameter
+    /// regions cannot judge (not a probability bound).
+    #[error("{file}: safespec::E0606: {message}\n  help: name a `Pmax`/`Pmin` property of the spec's `verify {{ … }}` block (`safespec verify SPEC` lists them)")]
+    #[diagnostic(code(safespec::E0606))]
+    RegionsProperty {
+        /// The spec file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A command that does not take parametric discrete specs yet (probabilities that depend
+    /// on parameters or are intervals), or a robust option on a spec that is not parametric.
+    #[error("{file}: safespec::E0607: {message}")]
+    #[diagnostic(code(safespec::E0607))]
+    Parametric {
+        /// The spec file.
+        file: String,
+        /// What was refused and what to use instead.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

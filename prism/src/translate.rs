@@ -432,6 +432,7 @@ pub fn import_with(
             .into_iter()
             .map(|(p, asg)| Branch {
                 prob: p.as_ref().map(fix),
+                upper: None,
                 updates: asg
                     .iter()
                     .map(|(n, e)| Assignment { target: Ident::synthetic(&rn(n)), value: fix(e), span: Span::default() })

@@ -14,6 +14,7 @@ pub mod keygen;
 pub mod learn;
 pub mod limits;
 pub mod map;
+pub mod param_regions;
 pub mod pareto;
 pub mod prune;
 pub mod run;

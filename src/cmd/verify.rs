@@ -132,9 +132,26 @@ pub struct Args {
     /// probable path to an unsafe state) is printed and replayed.
     #[arg(long, value_name = "FILE|shield")]
     pub policy: Option<String>,
+    /// Parametric discrete specs (transition probabilities that depend on parameters, or
+    /// interval probabilities): `coupled` (the default) judges one parameter vector per run
+    /// by splitting the parameter box into regions; `uncoupled` lets every state–action
+    /// distribution vary inside its hull over the box at every step (an interval MDP; faster,
+    /// and an over-approximation of the coupled worst case). Either way a property holds only
+    /// when it holds for every parameter value in the box.
+    #[arg(long, value_enum, value_name = "MODE", conflicts_with_all = ["artifact", "exact", "policy", "prism"])]
+    pub robust: Option<RobustMode>,
     /// Limits of explicit-state building.
     #[command(flatten)]
     pub limits: super::limits::Limits,
+}
+
+/// The semantics of `--robust`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobustMode {
+    /// One parameter vector for the whole run (parameter-region refinement).
+    Coupled,
+    /// Distributions chosen step by step inside their hulls (robust value iteration).
+    Uncoupled,
 }
 
 fn fail(msg: &str) -> u8 {
@@ -184,7 +201,43 @@ pub fn run(args: &Args) -> u8 {
     Failure::exit_code(run_discrete(args, &spec, &opts))
 }
 
+/// `verify` on a parametric discrete spec: each property's worst case over the parameter box.
+fn run_robust(args: &Args, spec: &Spec, opts: &SolveOptions) -> Result<u8, Failure> {
+    use safespec_pipeline::robust;
+    if args.exact || args.policy.is_some() {
+        return Err(safespec_pipeline::Error::Parametric {
+            file: spec.file.clone(),
+            message: "`--exact` and `--policy` do not take parametric specs yet\n  help: drop them: `verify` reports each property's worst case over the parameter box".into(),
+        }
+        .into());
+    }
+    let t0 = std::time::Instant::now();
+    let mut ropts = robust::RobustOptions::new(*opts);
+    if args.robust == Some(RobustMode::Uncoupled) {
+        ropts.mode = robust::Mode::Uncoupled;
+    }
+    let report = robust::verify(spec, &ropts)?;
+    match args.format {
+        Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+        Format::Text | Format::Junit | Format::Csv => io::stdout(&robust::text(&report)),
+    }
+    if args.stats {
+        io::stderr(&format!("build and robust check: {:.1} ms\n", t0.elapsed().as_secs_f64() * 1e3));
+    }
+    Ok(if report.holds == Some(true) { exit::OK } else { exit::VIOLATED })
+}
+
 fn run_discrete(args: &Args, spec: &Spec, opts: &SolveOptions) -> Result<u8, Failure> {
+    if safespec_compiler::mdp::interval::is_parametric(&spec.model) {
+        return run_robust(args, spec, opts);
+    }
+    if args.robust.is_some() {
+        return Err(safespec_pipeline::Error::Parametric {
+            file: spec.file.clone(),
+            message: "`--robust` applies to parametric specs (transition probabilities that depend on parameters); this spec's probabilities are fixed\n  help: drop `--robust`".into(),
+        }
+        .into());
+    }
     let t0 = std::time::Instant::now();
     let text;
     let policy = match args.policy.as_deref() {

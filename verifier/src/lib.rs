@@ -17,6 +17,7 @@ pub mod graph;
 pub mod invariant;
 pub mod linear;
 pub mod policy;
+pub mod robust;
 pub mod rounding;
 pub mod scc;
 pub mod solve;

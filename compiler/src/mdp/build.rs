@@ -450,6 +450,12 @@ pub fn build(model: &Model, opts: &BuildOptions) -> Result<Mdp, BuildError> {
     if model.kind != ModelKind::Discrete {
         return Err(BuildError::NotDiscrete);
     }
+    if let Some(span) = super::interval::parametric_span(model) {
+        return Err(BuildError::Unsupported {
+            what: "a probability that depends on parameters or is an interval (an interval MDP: mdp::interval::build_interval)".into(),
+            span,
+        });
+    }
     let layout = layout(model)?;
     let mut guards = Guards { conjuncts: Vec::new(), memo: Vec::new() };
     let mut conjunct_ids: FxHashMap<String, u32> = FxHashMap::default();

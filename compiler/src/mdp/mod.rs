@@ -9,6 +9,7 @@
 
 mod build;
 pub mod expr;
+pub mod interval;
 mod props;
 mod validate;
 

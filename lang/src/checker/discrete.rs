@@ -3,12 +3,29 @@
 //! [`Checker::updates`] is shared with continuous `dynamics`, which are updates of every state
 //! variable; guards and updates of discrete models may not use the unknown parameters.
 
+use super::interval::{self, IVal};
 use super::{lit, type_name, Checker, Ctx, Sym};
 use crate::ast::{self, Span};
 use crate::diagnostics::{Code, Diagnostic};
 use crate::model::*;
 use crate::suggest::suggest_or;
 use std::collections::HashMap;
+
+/// Slack on proven probability bounds and sums (outward rounding makes an exact 1 look like
+/// `1 + 4ε`), the checker's tolerance on constant sums as well.
+const PROB_TOLERANCE: f64 = 1e-9;
+
+/// A bound for a message: six decimals, trailing zeros dropped (outward rounding shows as
+/// `0.19999999999999984` otherwise).
+fn short(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
+}
 
 impl<'a> Checker<'a> {
     /// One guarded command `[a] guard -> p1: updates + …`: the label, the guard, the branch probabilities (constant ones in [0, 1] summing to 1) and the updates.
@@ -45,13 +62,42 @@ impl<'a> Checker<'a> {
                 Some(_) => const_sum = None,
                 None => ok = false,
             }
+            let upper = match &b.upper {
+                None => None,
+                Some(u) => {
+                    const_sum = None;
+                    let upper =
+                        self.expr(u, Ctx::new("a branch probability").state().param()).filter(|p| self.expect_num(p, "a probability"));
+                    match upper.as_ref().map(|p| &p.kind) {
+                        Some(ExprKind::Lit(v)) => {
+                            let x = v.as_f64().unwrap_or(f64::NAN);
+                            if !(0.0..=1.0).contains(&x) {
+                                self.error(
+                                    Code::ProbabilityRange,
+                                    u.span,
+                                    format!("probability {x} is outside [0, 1]"),
+                                    "not a probability",
+                                    "branch probabilities must lie between 0 and 1",
+                                );
+                                ok = false;
+                            }
+                        }
+                        Some(_) => {}
+                        None => ok = false,
+                    }
+                    upper
+                }
+            };
             let mut update_ctx = Ctx::new("an update").state();
             update_ctx.discrete_params = discrete;
             let updates = self.updates(&b.updates, update_ctx);
             ok &= updates.is_some();
             if let (Some(prob), Some(updates)) = (prob, updates) {
-                branches.push(Branch { prob, updates, span: b.span });
+                branches.push(Branch { prob, upper, updates, span: b.span });
             }
+        }
+        if ok && discrete && branches.iter().any(|b| b.upper.is_some() || b.prob.mentions_param()) {
+            ok &= self.parametric_distribution(cmd, &branches);
         }
         if let Some(s) = const_sum {
             if (s - 1.0).abs() > 1e-9 && ok {
@@ -109,6 +155,84 @@ impl<'a> Checker<'a> {
             }
         }
         ok.then_some(Product { action, parts, span: product.span })
+    }
+
+    /// Prove by interval arithmetic over the declared parameter box that the branches of a
+    /// command whose probabilities depend on parameters (or are intervals `[lo, hi]`) form a
+    /// distribution for every parameter value: each probability in `[0, 1]` (E0601) and the
+    /// sum's interval containing 1 (E0602); an interval's lower end not above its upper end
+    /// (E0603). Probabilities that also depend on the state are bounded over the whole
+    /// declared state domain, which may be much wider than the reachable states: for them
+    /// only a certain failure is reported here, and the robust builder checks each reachable
+    /// state.
+    fn parametric_distribution(&mut self, cmd: &ast::Command, branches: &[Branch]) -> bool {
+        let state_box: Vec<(f64, f64)> = self
+            .states
+            .iter()
+            .map(|s| match s.domain {
+                Domain::Int { lo, hi } => (lo as f64, hi as f64),
+                Domain::Real { lo, hi } => (lo, hi),
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            })
+            .collect();
+        let params: Vec<(f64, f64)> = self.params.iter().map(|p| (p.lo, p.hi)).collect();
+        let bounds = |e: &Expr| match interval::eval_with(e, &state_box, &params) {
+            IVal::Num(l, h) => (l, h),
+            IVal::Bool(..) => (f64::NEG_INFINITY, f64::INFINITY),
+        };
+        let mut ok = true;
+        let (mut sum_lo, mut sum_hi) = (0.0f64, 0.0f64);
+        for (b, ab) in branches.iter().zip(&cmd.branches) {
+            let (lo, lo_hi) = bounds(&b.prob);
+            let (hi_lo, hi) = b.upper.as_ref().map_or((lo, lo_hi), bounds);
+            let span = ab.prob.as_ref().map_or(ab.span, |p| ab.upper.as_ref().map_or(p.span, |u| p.span.join(u.span)));
+            let state_dependent = b.prob.mentions_state() || b.upper.as_ref().is_some_and(Expr::mentions_state);
+            if b.upper.is_some() && lo > hi_lo.max(hi) + PROB_TOLERANCE {
+                self.error(
+                    Code::ProbabilityInterval,
+                    span,
+                    format!("the interval's lower end ({}) exceeds its upper end ({})", short(lo), short(hi)),
+                    "empty probability interval",
+                    "write the interval as `[lo, hi]` with lo <= hi",
+                );
+                ok = false;
+                continue;
+            }
+            let proven = lo >= -PROB_TOLERANCE && hi <= 1.0 + PROB_TOLERANCE;
+            let surely_bad = lo_hi.max(hi) < -PROB_TOLERANCE || lo.min(hi_lo) > 1.0 + PROB_TOLERANCE;
+            if !proven && (!state_dependent || surely_bad) {
+                self.error(
+                    Code::ParamProbabilityRange,
+                    span,
+                    format!(
+                        "this probability is not proven to lie in [0, 1] for every parameter value: over the box it ranges over [{}, {}]",
+                        short(lo),
+                        short(hi)
+                    ),
+                    "may leave [0, 1]",
+                    "narrow the parameter ranges or clamp the probability (e.g. `min(1, max(0, …))`)",
+                );
+                ok = false;
+            }
+            sum_lo += lo.max(0.0);
+            sum_hi += hi.min(1.0);
+        }
+        if ok && (sum_lo > 1.0 + PROB_TOLERANCE || sum_hi < 1.0 - PROB_TOLERANCE) {
+            let span = cmd.branches.first().map_or(cmd.span, |b| b.span).join(cmd.branches.last().map_or(cmd.span, |b| b.span));
+            self.error(
+                Code::ParamProbabilitySum,
+                span,
+                format!(
+                    "the branch probabilities cannot sum to 1 for any parameter value: their sum lies in [{}, {}]",
+                    short(sum_lo),
+                    short(sum_hi)
+                ),
+                "not a distribution",
+                "make the probabilities add up to 1 (e.g. write the last one as `1 - p`)",
+            );
+            ok = false;
+        }
+        ok
     }
 
     /// The index of an action label (`None`: unlabelled, or an error reported).

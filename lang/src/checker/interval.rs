@@ -51,10 +51,18 @@ fn monotone(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> IVal {
 /// Bounds of `e` when every state variable `i` lies in `state[i]`. `Enum` and other
 /// non-numeric values are not expected here (continuous models have real states only).
 pub(super) fn eval(e: &Expr, state: &[(f64, f64)]) -> IVal {
+    eval_with(e, state, &[])
+}
+
+/// Bounds of `e` when every state variable `i` lies in `state[i]` and every parameter `j` in
+/// `params[j]` (a parameter without an entry is unbounded).
+pub(super) fn eval_with(e: &Expr, state: &[(f64, f64)], params: &[(f64, f64)]) -> IVal {
+    let eval = |x: &Expr, state: &[(f64, f64)]| eval_with(x, state, params);
     match &e.kind {
         ExprKind::Lit(Value::Bool(b)) => IVal::Bool(!b, *b),
         ExprKind::Lit(v) => v.as_f64().map_or(ANY, |x| IVal::Num(x, x)),
         ExprKind::State(i) => state.get(*i).map_or(ANY, |(l, h)| IVal::Num(*l, *h)),
+        ExprKind::Param(j) if e.ty != crate::model::Type::Bool => params.get(*j).map_or(ANY, |(l, h)| IVal::Num(*l, *h)),
         ExprKind::Next(_) | ExprKind::Action(_) | ExprKind::Param(_) | ExprKind::Theta(_) => match e.ty {
             crate::model::Type::Bool => UNKNOWN,
             _ => ANY,
