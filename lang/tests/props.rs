@@ -144,12 +144,10 @@ fn var_type() -> impl Strategy<Value = VarType> {
 }
 
 fn command() -> impl Strategy<Value = Command> {
-    let branch = (prop::option::of(expr()), prop::collection::vec(assignment(), 0..3)).prop_map(|(prob, updates)| Branch {
-        prob,
-        upper: None,
-        updates,
-        span: Span::default(),
-    });
+    // An interval branch `[lo, hi]: …` has both ends (an upper end needs a lower one).
+    let branch = (prop::option::of(expr()), prop::option::of(expr()), prop::collection::vec(assignment(), 0..3)).prop_map(
+        |(prob, upper, updates)| Branch { upper: if prob.is_some() { upper } else { None }, prob, updates, span: Span::default() },
+    );
     // `true + p: …` always parses as one branch with probability `true + p`, so a branch
     // without a probability followed by others is not a tree the parser can produce.
     (prop::option::of(ident()), expr(), prop::collection::vec(branch, 1..3), expr()).prop_map(|(action, guard, mut branches, p)| {

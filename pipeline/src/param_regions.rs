@@ -88,7 +88,7 @@ pub struct RegionsReport {
     pub formula: String,
     /// The declared parameter box.
     pub parameters: Vec<Range>,
-    /// The regions, in refinement order (breadth first).
+    /// The regions, ordered by their lower corners (first parameter first).
     pub regions: Vec<Region>,
     /// The fraction of the box's volume whose verdict is holds.
     pub holds_fraction: f64,
@@ -161,6 +161,8 @@ pub fn regions(spec: &Spec, property: &str, target: Target, opts: &SolverOptions
         }
         out.push(Region { bx: ranges(&bx), depth, verdict, volume: vol, worst, best });
     }
+    // By position: lower corners compared parameter by parameter.
+    out.sort_by(|a, b| a.bx.iter().zip(&b.bx).map(|(x, y)| x.lo.total_cmp(&y.lo)).find(|o| o.is_ne()).unwrap_or(std::cmp::Ordering::Equal));
     let frac = |v: Verdict| out.iter().filter(|r| r.verdict == v).map(|r| r.volume).sum::<f64>();
     let (holds_fraction, violated_fraction) = (frac(Verdict::Holds), frac(Verdict::Violated));
     let holds = if out.iter().all(|r| r.verdict == Verdict::Holds) {

@@ -13,9 +13,13 @@
 //! - *coupled* (the default): one parameter vector for the whole run. The box is split into
 //!   regions (parameter lifting); each region's worst case is bounded by the uncoupled
 //!   semantics on that region, and each region's centre by the (nearly degenerate)
-//!   interval model at that point. The worst case lies between the best centre and the worst
-//!   region; the region with the worst bound is split until the bounds meet or the budget
-//!   ([`RobustOptions::max_regions`], [`RobustOptions::max_depth`]) is spent.
+//!   interval model at its corners and centre ([`probes`], with nature cooperative: a proven
+//!   bound on the far side of the value at that point). The worst case lies between the
+//!   best probe and the worst region; the region with the worst bound is split until the
+//!   bounds meet or the budget ([`RobustOptions::max_regions`], [`RobustOptions::max_depth`])
+//!   is spent. Interval probabilities `[lo, hi]` stay uncoupled in both modes (nature picks
+//!   inside them at every step); with them the probes' bounds are the cooperative case of
+//!   those intervals too, sound but looser.
 
 use crate::error::{Error, Result};
 use crate::spec::Spec;
@@ -381,7 +385,12 @@ pub fn verify(spec: &Spec, opts: &RobustOptions) -> Result<RobustReport> {
             Err(why) => r.note = Some(why),
             Ok(p) => {
                 r.nature = dir_name(p.nature());
+                // Without parameters (interval probabilities only) there is nothing to couple:
+                // nature chooses inside the intervals step by step in both modes.
                 let q = match opts.mode {
+                    Mode::Coupled if !imdp.params.iter().any(|r| r.hi > r.lo) => {
+                        solve_on(&imdp, spec, &imdp.params, &p, p.nature(), &opts.solver)?
+                    }
                     Mode::Uncoupled => solve_on(&imdp, spec, &imdp.params, &p, p.nature(), &opts.solver)?,
                     Mode::Coupled => {
                         let c = coupled(&imdp, spec, &p, opts)?;
