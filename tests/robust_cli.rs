@@ -97,9 +97,10 @@ fn refusals_are_coded() {
     let (code, _, err) = safespec(&["verify", "specs/cliff_grid.safe", "--robust", "uncoupled"]);
     assert_eq!(code, 2);
     assert!(err.contains("safespec::E0607"), "{err}");
-    let (code, _, err) = safespec(&["classes", "specs/cliff_grid_slip.safe"]);
+    let out = std::env::temp_dir().join(format!("safespec-robust-{}-a.json", std::process::id()));
+    let (code, _, err) = safespec(&["compile", "specs/cliff_grid_slip.safe", "-o", &out.to_string_lossy()]);
     assert_eq!(code, 2);
-    assert!(err.contains("safespec::E0607"), "{err}");
+    assert!(err.contains("safespec::E0607") && !out.exists(), "{err}");
     // Fine for the checker (state-dependent, not surely outside [0, 1]), but 2 * 0.6 > 1 in a
     // reachable state: the interval builder says where.
     let bad = tmp_spec(
@@ -119,4 +120,19 @@ verify { r: Pmax(F unsafe) <= 1 }
     let (code, _, err) = safespec(&["verify", &bad]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("safespec::E0605") && err.contains("bad.safe:6:") && err.contains("x=2"), "{err}");
+}
+
+#[test]
+fn classes_against_the_worst_parameters() {
+    let (code, out, err) = safespec(&["classes", "specs/cliff_grid_slip.safe", "--bound", "0.2", "--format", "json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["mode"], "uncoupled");
+    assert_eq!(v["summary"]["unsafe"], 4);
+    let rec = v["recommended_shield"].as_str().unwrap();
+    let shield = v["shields"].as_array().unwrap().iter().find(|s| s["name"] == rec).unwrap();
+    assert_eq!(shield["meets_bound"], true);
+    assert!(shield["worst_pmax_unsafe"]["upper"].as_f64().unwrap() <= 0.2);
+    let (_, text, _) = safespec(&["classes", "specs/cliff_grid_slip.safe", "--bound", "0.2"]);
+    assert!(text.contains("against the worst parameters in slip in [0.05, 0.3]") && text.contains("recommended shield"), "{text}");
 }

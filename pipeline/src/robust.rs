@@ -463,3 +463,95 @@ pub fn text(r: &RobustReport) -> String {
     }
     out
 }
+
+/// `classes SPEC` on a parametric discrete spec: the classes and shields against the worst
+/// parameters (uncoupled, so every guarantee holds for every parameter value in the box).
+#[derive(Debug, Clone, Serialize)]
+pub struct RobustClassesReport {
+    /// The spec's name.
+    pub spec: String,
+    /// Reachable states.
+    pub states: usize,
+    /// The negligible-effect threshold δ.
+    pub delta: f64,
+    /// The shield bound.
+    pub bound: f64,
+    /// Where the bound came from.
+    pub bound_source: crate::shield::BoundSource,
+    /// The declared parameter box the classes and guarantees hold for.
+    pub parameters: Vec<Range>,
+    /// Always `uncoupled` (an over-approximation of every fixed parameter vector).
+    pub mode: Mode,
+    /// States per class.
+    pub summary: std::collections::BTreeMap<&'static str, usize>,
+    /// The unshielded model's robust figures.
+    pub unshielded: safespec_verifier::classes::ShieldReport,
+    /// The candidate shields with their robust worst cases.
+    pub shields: Vec<safespec_verifier::classes::ShieldReport>,
+    /// The recommended shield (meets the bound; best reach-avoid, then most choices).
+    pub recommended_shield: Option<String>,
+}
+
+/// Robust classes and shields of a parametric discrete spec; `bound` overrides the spec's
+/// shield bound (`--bound`).
+pub fn classes(spec: &Spec, bound: Option<f64>, opts: &SolverOptions) -> Result<RobustClassesReport> {
+    use safespec_verifier::classes::{self as plain_classes, Class};
+    use safespec_verifier::robust::classes as rc;
+    let imdp = build(spec)?;
+    let props = crate::discrete::properties(spec, &imdp.mdp)?;
+    let (unsafe_set, goal) = plain_classes::unsafe_and_goal(&imdp.mdp);
+    let b = crate::shield::bound_of(spec, &props, &unsafe_set, bound);
+    let m = IntervalModel { mdp: &imdp.mdp, intervals: &imdp.intervals };
+    let c = rc::classify(&m, &unsafe_set, goal.as_deref(), spec.model.delta, b.value, opts);
+    let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
+    let summary =
+        [("unsafe", count(Class::Unsafe)), ("critical", count(Class::Critical)), ("safe", count(Class::Safe))].into_iter().collect();
+    let recommended_shield = rc::recommended(&c).map(|s| s.name.clone());
+    Ok(RobustClassesReport {
+        spec: spec.model.name.clone(),
+        states: imdp.mdp.num_states(),
+        delta: spec.model.delta,
+        bound: b.value,
+        bound_source: b.source,
+        parameters: ranges(&imdp.params),
+        mode: Mode::Uncoupled,
+        summary,
+        unshielded: c.unshielded,
+        shields: c.shields,
+        recommended_shield,
+    })
+}
+
+/// The robust classes report as text.
+pub fn classes_text(r: &RobustClassesReport) -> String {
+    let mut out = format!(
+        "spec {}: {} states, delta {}, bound {} ({}), against the worst parameters in {} (uncoupled)\n",
+        r.spec,
+        r.states,
+        r.delta,
+        r.bound,
+        r.bound_source.as_str(),
+        box_words(&r.parameters)
+    );
+    for (k, v) in &r.summary {
+        out.push_str(&format!("  {k:<9} {v}\n"));
+    }
+    out.push_str("shield             allowed  blocked  worst Pmax(F unsafe)  best reach-avoid  meets bound\n");
+    let cell = |q: &Quantity| crate::text::quantity_against(q, &[r.bound]);
+    for s in std::iter::once(&r.unshielded).chain(&r.shields) {
+        out.push_str(&format!(
+            "  {:<16} {:>7}  {:>7}  {}  {}  {}\n",
+            s.name,
+            s.allowed_choices,
+            s.blocked_choices,
+            cell(&s.worst_pmax_unsafe),
+            s.best_reach_avoid.as_ref().map_or("-".to_string(), cell),
+            if s.meets_bound { "yes" } else { "no" }
+        ));
+    }
+    match &r.recommended_shield {
+        Some(n) => out.push_str(&format!("recommended shield: {n} (its worst case holds for every parameter value in the box)\n")),
+        None => out.push_str("no shield meets the bound for every parameter value in the box\n"),
+    }
+    out
+}

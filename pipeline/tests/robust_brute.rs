@@ -179,3 +179,70 @@ verify {
         assert_eq!(r.properties[1].holds, Some(true));
     }
 }
+
+/// Robust classes and shields against the plain analysis at sampled parameter points: a state
+/// the plain model at a point calls unsafe (critical) is unsafe (at least critical) robustly,
+/// and every robust shield that meets the bound meets it, by the plain verifier, on the plain
+/// model at every sampled point.
+fn check_classes(name: &str, bound: f64, k: usize) {
+    use safespec_verifier::classes::{self, Class};
+    let spec = load(name);
+    let opts = SolverOptions::default();
+    let report = robust::classes(&spec, Some(bound), &opts).unwrap();
+    let imdp = robust::build(&spec).unwrap();
+    let m = safespec_verifier::robust::IntervalModel { mdp: &imdp.mdp, intervals: &imdp.intervals };
+    let (unsafe_set, goal) = classes::unsafe_and_goal(&imdp.mdp);
+    let rc = safespec_verifier::robust::classes::classify(&m, &unsafe_set, goal.as_deref(), spec.model.delta, bound, &opts);
+    let bx: Vec<(f64, f64)> = spec.model.params.iter().map(|p| (p.lo, p.hi)).collect();
+    let mut shields_checked = 0;
+    for point in grid(&bx, k) {
+        let pt = Spec {
+            file: spec.file.clone(),
+            source: spec.source.clone(),
+            model: interval::at_point(&spec.model, &point),
+            warnings: Vec::new(),
+        };
+        let a = discrete::Analysis::new(&pt, Some(bound), &SolveOptions::default()).unwrap();
+        let index = a.mdp.code_index();
+        // Robust state s is plain state map[s] (same layout), when reachable at this point.
+        let map: Vec<Option<usize>> = (0..imdp.mdp.num_states()).map(|s| index.get(imdp.mdp.code(s)).copied()).collect();
+        for (s, t) in map.iter().enumerate() {
+            let Some(t) = *t else { continue };
+            let (robust_class, plain_class) = (rc.classes[s], a.classification.classes[t]);
+            if plain_class == Class::Unsafe {
+                assert_eq!(robust_class, Class::Unsafe, "{name} at {point:?}: state {} plain unsafe", imdp.mdp.show_state(s));
+            }
+            if plain_class == Class::Critical {
+                assert_ne!(robust_class, Class::Safe, "{name} at {point:?}: state {} plain critical", imdp.mdp.show_state(s));
+            }
+        }
+        for sh in report.shields.iter().filter(|s| s.meets_bound) {
+            // The shield's flags moved onto the plain model's choices (same order per state).
+            let mut allowed = vec![true; a.mdp.num_choices()];
+            for (s, t) in map.iter().enumerate() {
+                let Some(t) = *t else { continue };
+                assert_eq!(imdp.mdp.choices(s).len(), a.mdp.choices(t).len());
+                for (c, d) in imdp.mdp.choices(s).zip(a.mdp.choices(t)) {
+                    allowed[d] = sh.allowed[c];
+                }
+            }
+            let (pu, pg) = classes::unsafe_and_goal(&a.mdp);
+            let plain = classes::evaluate(&a.mdp, &sh.name, String::new(), allowed, &pu, pg.as_deref(), bound, &SolveOptions::default());
+            assert!(
+                plain.worst_pmax_unsafe.lower <= sh.worst_pmax_unsafe.upper + TOL && plain.worst_pmax_unsafe.lower <= bound + TOL,
+                "{name} at {point:?}: shield {} robustly {:?}, plainly {:?}",
+                sh.name,
+                sh.worst_pmax_unsafe,
+                plain.worst_pmax_unsafe
+            );
+            shields_checked += 1;
+        }
+    }
+    assert!(shields_checked > 0, "{name}: no shield meets {bound}");
+}
+
+#[test]
+fn robust_classes_and_shields_hold_at_sampled_points() {
+    check_classes("cliff_grid_slip.safe", 0.2, 6);
+    check_classes("lossy_link.safe", 0.01, 4);
+}

@@ -56,6 +56,15 @@ fn go(args: &Args) -> Result<u8, Failure> {
     if !spec.is_discrete() {
         return continuous(args, &spec);
     }
+    if safespec_compiler::mdp::interval::is_parametric(&spec.model) {
+        let opts = safespec_verifier::robust::RobustOptions::default();
+        let report = safespec_pipeline::robust::classes(&spec, args.bound, &opts)?;
+        match args.format {
+            Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
+            Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::robust::classes_text(&report)),
+        }
+        return Ok(exit::OK);
+    }
     let report = discrete::classes(&spec, args.bound)?;
     match args.format {
         Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),

@@ -432,5 +432,7 @@ impl Mode {
     }
 }
 
+pub mod classes;
+
 #[cfg(test)]
 mod tests;

@@ -21,7 +21,8 @@ fn brute_vertices(lo: &[f64], hi: &[f64]) -> Vec<Vec<f64>> {
                     continue;
                 }
             }
-            if (p.iter().sum::<f64>() - 1.0).abs() < 1e-9 {
+            // Feasible up to rounding only (a looser test would admit points off the simplex).
+            if (p.iter().sum::<f64>() - 1.0).abs() < 1e-12 {
                 out.push(p);
             }
         }
