@@ -64,8 +64,16 @@ pub struct Inner {
 /// by the greedy rule; `order` is scratch space. The bounds account for the rounding of the
 /// distribution and of the sum.
 pub fn inner(lower: &[f64], upper: &[f64], values: &[f64], nature: OptDir, order: &mut Vec<usize>) -> Inner {
+    let mut dist = Vec::new();
+    let (lo, hi) = inner_into(lower, upper, values, nature, order, &mut dist);
+    Inner { dist, lower: lo, upper: hi }
+}
+
+/// [`inner`] into a reused buffer: the distribution is left in `dist`, the bounds returned.
+fn inner_into(lower: &[f64], upper: &[f64], values: &[f64], nature: OptDir, order: &mut Vec<usize>, dist: &mut Vec<f64>) -> (f64, f64) {
     let k = lower.len().min(upper.len()).min(values.len());
-    let mut dist: Vec<f64> = lower.iter().take(k).copied().collect();
+    dist.clear();
+    dist.extend(lower.iter().take(k).copied());
     let mut rest = 1.0 - dist.iter().sum::<f64>();
     let mut adjusted = false;
     if rest > 0.0 {
@@ -99,7 +107,7 @@ pub fn inner(lower: &[f64], upper: &[f64], values: &[f64], nature: OptDir, order
     let slack = err * vmax;
     let (lower_v, upper_v) =
         if slack == 0.0 { (lo, hi) } else { (crate::rounding::next_down(lo - slack), crate::rounding::next_up(hi + slack)) };
-    Inner { dist, lower: lower_v.clamp(0.0, 1.0), upper: upper_v.clamp(0.0, 1.0) }
+    (lower_v.clamp(0.0, 1.0), upper_v.clamp(0.0, 1.0))
 }
 
 /// The distinct vertices of the polytope `{lower ≤ p ≤ upper, Σ p = 1}` (one distribution
@@ -230,27 +238,32 @@ impl Default for RobustOptions {
     clippy::indexing_slicing,
     reason = "per-state vectors have one entry per state; transitions index the interval arrays (same length as succ)"
 )]
+#[expect(clippy::too_many_arguments, reason = "the iteration's mode (steps, rounding, warm start, budget) in one private kernel")]
 fn iterate(
     m: &IntervalModel<'_>,
     q: &Reach<'_>,
     nature: OptDir,
     steps: Option<u32>,
     up: bool,
+    start: Option<Vec<f64>>,
+    budget: u64,
     opts: &RobustOptions,
 ) -> (Vec<f64>, Vec<u32>, u64) {
     let mdp = m.mdp;
     let n = mdp.num_states();
     let fixed = |s: usize| q.target[s] || q.stay.is_some_and(|st| !st[s]);
-    // Both iterations start from the target's indicator (an unbounded one only goes up).
-    let mut x: Vec<f64> = (0..n).map(|s| if q.target[s] { 1.0 } else { 0.0 }).collect();
+    // Both iterations start from the target's indicator (an unbounded one only goes up; it
+    // may continue from earlier proven lower bounds, `start`).
+    let mut x: Vec<f64> = start.unwrap_or_else(|| (0..n).map(|s| if q.target[s] { 1.0 } else { 0.0 }).collect());
     let mut policy = vec![0u32; n];
     let mut order = Vec::new();
     let mut vals: Vec<f64> = Vec::new();
+    let mut dist: Vec<f64> = Vec::new();
     let better = |a: f64, b: f64| match q.opt {
         OptDir::Max => a > b,
         OptDir::Min => a < b,
     };
-    let budget = steps.map_or(opts.max_sweeps, u64::from);
+    let budget = steps.map_or(budget, u64::from);
     let mut sweeps = 0;
     let mut next = x.clone();
     while sweeps < budget {
@@ -266,8 +279,8 @@ fn iterate(
                 let tr = mdp.transitions(c);
                 vals.clear();
                 vals.extend(mdp.succ[tr.clone()].iter().map(|&t| src[t as usize]));
-                let r = inner(&m.intervals.lower[tr.clone()], &m.intervals.upper[tr], &vals, nature, &mut order);
-                let v = if up { r.upper } else { r.lower };
+                let (lo, hi) = inner_into(&m.intervals.lower[tr.clone()], &m.intervals.upper[tr], &vals, nature, &mut order, &mut dist);
+                let v = if up { hi } else { lo };
                 // Choice numbers fit `u32` (the MDP's offsets are `u32`).
                 if best.is_none_or(|(b, _)| better(v, b)) {
                     best = Some((v, c as u32));
@@ -284,7 +297,9 @@ fn iterate(
         if steps.is_some() {
             std::mem::swap(&mut x, &mut next);
             next.clone_from(&x);
-        } else if change <= opts.solve.epsilon * 1e-3 {
+        } else if change <= opts.solve.epsilon * 1e-2 {
+            // The bounds come from the derived plain models; the iteration only has to point
+            // the scheduler and nature the right way.
             break;
         }
     }
@@ -330,68 +345,128 @@ fn derived(m: &IntervalModel<'_>, only: Option<&[u32]>, fixed: Option<&[Vec<f64>
 }
 
 /// Robust reachability `stay U target` (`F<=k` with `steps`): the scheduler optimises in
-/// `q.opt`, nature in `nature`. Bounds (see the module docs):
+/// `q.opt`, nature in `nature`. Bounds (see the module docs), with `σ*` the robust
+/// iteration's scheduler and `ν*` nature's greedy distributions at its values:
 /// - same direction: the derived model with every vertex as a choice is solved by the
 ///   plain verifier in that direction, both bounds;
-/// - scheduler `Min`, nature `Max`: the derived model with the scheduler fixed to the robust
-///   iteration's choices and every vertex as a choice, maximised: an upper bound (that
-///   scheduler is one candidate of the minimum);
-/// - scheduler `Max`, nature `Min`: the plain model with nature fixed to its greedy
-///   distributions at the lower values, maximised: an upper bound (that nature is one
-///   candidate of the minimum).
+/// - scheduler `Min`, nature `Max`: upper — the scheduler fixed to `σ*`, every vertex a
+///   choice, maximised (`σ*` is one candidate of the minimum); lower — nature fixed to `ν*`,
+///   minimised over schedulers (`min_σ P(σ, ν*) ≤ min_σ max_ν P(σ, ν)`);
+/// - scheduler `Max`, nature `Min`: upper — nature fixed to `ν*`, maximised; lower — the
+///   scheduler fixed to `σ*`, every vertex a choice, minimised.
 ///
-/// The lower bound is always at least the robust iteration from below.
+/// The lower bound is also at least the robust iteration from below.
 #[expect(clippy::indexing_slicing, reason = "per-state vectors have one entry per state; transitions index the interval arrays")]
 pub fn robust_reach(m: &IntervalModel<'_>, q: &Reach<'_>, nature: OptDir, steps: Option<u32>, opts: &RobustOptions) -> RobustSolution {
     let mdp = m.mdp;
-    let n = mdp.num_states();
     let eps = opts.solve.epsilon;
     if let Some(k) = steps {
-        let (lower, policy, sweeps) = iterate(m, q, nature, Some(k), false, opts);
-        let (upper, _, _) = iterate(m, q, nature, Some(k), true, opts);
+        let (lower, policy, sweeps) = iterate(m, q, nature, Some(k), false, None, 0, opts);
+        let (upper, _, _) = iterate(m, q, nature, Some(k), true, None, 0, opts);
         return RobustSolution { lower, upper, policy, epsilon: eps, sweeps, method: Method::StepIteration };
     }
-    let (mut lower, policy, sweeps) = iterate(m, q, nature, None, false, opts);
-    let plain = match (q.opt, nature) {
-        (a, b) if a == b => derived(m, None, None),
-        (OptDir::Min, _) => derived(m, Some(&policy), None),
+    // Rounds: robust iteration (warm-started), then the derived plain models; a round whose
+    // bounds have not met at the initial states gets four times the sweeps, up to the budget.
+    let mut budget = INITIAL_SWEEPS.min(opts.max_sweeps);
+    let mut sweeps = 0;
+    let mut start = None;
+    loop {
+        let (iterated, policy, done) = iterate(m, q, nature, None, false, start.take(), budget, opts);
+        sweeps += done;
+        let (lower, upper, method) = bound_round(m, q, nature, iterated.clone(), &policy, opts);
+        let met = mdp.initial.iter().all(|&s| {
+            let (l, h) = (lower[s as usize], upper[s as usize]);
+            h - l <= eps * (h + l) || h - l <= 1e-15
+        });
+        if met || done < budget || sweeps >= opts.max_sweeps {
+            return finish(q, lower, upper, policy, eps, sweeps, method);
+        }
+        start = Some(iterated);
+        budget = (budget * 4).min(opts.max_sweeps - sweeps);
+    }
+}
+
+/// Sweeps of the first round of robust iteration.
+const INITIAL_SWEEPS: u64 = 1000;
+
+/// Targets at 1 and each upper bound at least its lower bound.
+fn finish(
+    q: &Reach<'_>,
+    mut lower: Vec<f64>,
+    mut upper: Vec<f64>,
+    policy: Vec<u32>,
+    eps: f64,
+    sweeps: u64,
+    method: Method,
+) -> RobustSolution {
+    for (s, (l, h)) in lower.iter_mut().zip(upper.iter_mut()).enumerate() {
+        if q.target.get(s).copied().unwrap_or(false) {
+            *l = 1.0;
+            *h = 1.0;
+        }
+        *h = h.max(*l);
+    }
+    RobustSolution { lower, upper, policy, epsilon: eps, sweeps, method }
+}
+
+/// One round's bounds from the robust iteration's values and scheduler (see
+/// [`robust_reach`]).
+#[expect(clippy::indexing_slicing, reason = "per-state vectors have one entry per state; transitions index the interval arrays")]
+fn bound_round(
+    m: &IntervalModel<'_>,
+    q: &Reach<'_>,
+    nature: OptDir,
+    mut lower: Vec<f64>,
+    policy: &[u32],
+    opts: &RobustOptions,
+) -> (Vec<f64>, Vec<f64>, Method) {
+    let mdp = m.mdp;
+    let n = mdp.num_states();
+    // Nature's greedy distributions at the robust lower values (one per choice).
+    let greedy = || {
+        let mut order = Vec::new();
+        (0..mdp.num_choices())
+            .map(|c| {
+                let tr = mdp.transitions(c);
+                let vals: Vec<f64> = mdp.succ[tr.clone()].iter().map(|&t| lower[t as usize]).collect();
+                inner(&m.intervals.lower[tr.clone()], &m.intervals.upper[tr], &vals, nature, &mut order).dist
+            })
+            .collect::<Vec<Vec<f64>>>()
+    };
+    // Derived plain models, each solved in a direction and giving the upper and/or the lower
+    // bound (see the function docs for why each bound is one).
+    let solves: Vec<(Mdp, OptDir, bool, bool)> = match (q.opt, nature) {
+        (a, b) if a == b => vec![(derived(m, None, None), a, true, true)],
+        (OptDir::Min, _) => {
+            let nu = greedy();
+            vec![(derived(m, Some(policy), None), OptDir::Max, true, false), (derived(m, None, Some(&nu)), OptDir::Min, false, true)]
+        }
         _ => {
-            let mut order = Vec::new();
-            let dists: Vec<Vec<f64>> = (0..mdp.num_choices())
-                .map(|c| {
-                    let tr = mdp.transitions(c);
-                    let vals: Vec<f64> = mdp.succ[tr.clone()].iter().map(|&t| lower[t as usize]).collect();
-                    inner(&m.intervals.lower[tr.clone()], &m.intervals.upper[tr], &vals, nature, &mut order).dist
-                })
-                .collect();
-            derived(m, None, Some(&dists))
+            let nu = greedy();
+            vec![(derived(m, None, Some(&nu)), OptDir::Max, true, false), (derived(m, Some(policy), None), OptDir::Min, false, true)]
         }
     };
     let mut upper = vec![1.0; n];
     let mut method = Method::IntervalIteration;
-    if plain.validate().is_ok() {
+    for (plain, dir, gives_upper, gives_lower) in solves {
+        if plain.validate().is_err() {
+            continue;
+        }
         let preds = Preds::new(&plain);
-        // Same direction: the derived model's choices are both players'; otherwise the free
-        // player of the derived model maximises (nature against a fixed minimising
-        // scheduler, or the maximising scheduler against a fixed nature).
-        let dir = if q.opt == nature { q.opt } else { OptDir::Max };
         let sol = solve::reach(&plain, &preds, &Reach { stay: q.stay, target: q.target, opt: dir }, &opts.solve);
         for s in 0..n {
-            upper[s] = sol.upper[s];
-            if q.opt == nature {
+            if gives_upper {
+                upper[s] = sol.upper[s];
+            }
+            if gives_lower {
                 lower[s] = lower[s].max(sol.lower[s]);
             }
         }
-        method = sol.at_initial(&plain).method;
-    }
-    for s in 0..n {
-        if q.target[s] {
-            lower[s] = 1.0;
-            upper[s] = 1.0;
+        if gives_upper {
+            method = sol.at_initial(&plain).method;
         }
-        upper[s] = upper[s].max(lower[s]);
     }
-    RobustSolution { lower, upper, policy, epsilon: eps, sweeps, method }
+    (lower, upper, method)
 }
 
 /// The direction nature takes against a bound: it maximises the value for `value <= b`
