@@ -136,3 +136,17 @@ fn classes_against_the_worst_parameters() {
     let (_, text, _) = safespec(&["classes", "specs/cliff_grid_slip.safe", "--bound", "0.2"]);
     assert!(text.contains("against the worst parameters in slip in [0.05, 0.3]") && text.contains("recommended shield"), "{text}");
 }
+
+#[test]
+fn claims_not_judged_yet_are_unknown() {
+    let spec = std::fs::read_to_string(format!("{}/specs/cliff_grid_slip.safe", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let claimed = tmp_spec("claimed.safe", &format!("{spec}\nsafe upper_rows: y >= 2\n"));
+    let (code, out, err) = safespec(&["verify", &claimed, "--format", "json"]);
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let region = v["properties"].as_array().unwrap().iter().find(|p| p["name"] == "upper_rows").unwrap();
+    assert_eq!(region["holds"], serde_json::Value::Null);
+    let (code, out, _) = safespec(&["classes", &claimed, "--bound", "0.2"]);
+    assert_eq!(code, 1);
+    assert!(out.contains("not checked"), "{out}");
+}

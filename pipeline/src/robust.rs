@@ -414,6 +414,25 @@ pub fn verify(spec: &Spec, opts: &RobustOptions) -> Result<RobustReport> {
         }
         results.push(r);
     }
+    // Claims robust checking does not judge yet are reported unknown, never silently passed.
+    let unjudged = |name: String, formula: String, what: &str| RobustResult {
+        name,
+        holds: None,
+        quantity: None,
+        formula,
+        mode: opts.mode,
+        nature: "max",
+        regions: None,
+        worst_region: None,
+        note: Some(format!("{what} are not checked on parametric specs yet: unknown")),
+    };
+    for ir in crate::shield::deployed_properties(spec, &imdp.mdp)? {
+        let formula = crate::discrete::written_formula(spec, &ir).unwrap_or_else(|| ir.name.clone());
+        results.push(unjudged(ir.name.clone(), formula, "properties of the deployed system (`verify under shield`, `require`)"));
+    }
+    for region in &spec.model.regions {
+        results.push(unjudged(region.name.clone(), "declared region".into(), "declared `safe` / `critical` regions"));
+    }
     let holds = overall(results.iter().map(|r| r.holds));
     Ok(RobustReport {
         spec: spec.model.name.clone(),
@@ -490,6 +509,10 @@ pub struct RobustClassesReport {
     pub shields: Vec<safespec_verifier::classes::ShieldReport>,
     /// The recommended shield (meets the bound; best reach-avoid, then most choices).
     pub recommended_shield: Option<String>,
+    /// Declared `safe` / `critical` regions, not checked on parametric specs yet (so the
+    /// command's verdict is unknown when there are any).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub unchecked_regions: Vec<String>,
 }
 
 /// Robust classes and shields of a parametric discrete spec; `bound` overrides the spec's
@@ -519,6 +542,7 @@ pub fn classes(spec: &Spec, bound: Option<f64>, opts: &SolverOptions) -> Result<
         unshielded: c.unshielded,
         shields: c.shields,
         recommended_shield,
+        unchecked_regions: spec.model.regions.iter().map(|r| r.name.clone()).collect(),
     })
 }
 
@@ -552,6 +576,9 @@ pub fn classes_text(r: &RobustClassesReport) -> String {
     match &r.recommended_shield {
         Some(n) => out.push_str(&format!("recommended shield: {n} (its worst case holds for every parameter value in the box)\n")),
         None => out.push_str("no shield meets the bound for every parameter value in the box\n"),
+    }
+    if !r.unchecked_regions.is_empty() {
+        out.push_str(&format!("declared regions not checked on parametric specs yet (unknown): {}\n", r.unchecked_regions.join(", ")));
     }
     out
 }

@@ -63,7 +63,8 @@ fn go(args: &Args) -> Result<u8, Failure> {
             Format::Json => io::stdout(&format!("{}\n", serde_json::to_string_pretty(&report).unwrap_or_default())),
             Format::Text | Format::Junit | Format::Csv => io::stdout(&safespec_pipeline::robust::classes_text(&report)),
         }
-        return Ok(exit::OK);
+        // Declared regions are not judged on parametric specs yet: unknown, never "holds".
+        return Ok(if report.unchecked_regions.is_empty() { exit::OK } else { exit::VIOLATED });
     }
     let report = discrete::classes(&spec, args.bound)?;
     match args.format {
