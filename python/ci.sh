@@ -21,7 +21,11 @@ cargo build --manifest-path "$repo/Cargo.toml" -p safespec --bin safespec
 rm -rf "$venv"
 python3 -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet maturin numpy gymnasium pytest
+# No maturin here: `pip install ./python` gets the build backend from pyproject.toml in an
+# isolated build environment, as on a fresh machine.
+"$venv/bin/python" -m pip install --quiet numpy gymnasium pytest ray
 MATURIN_PEP517_ARGS="--profile dev" "$venv/bin/python" -m pip install --quiet "$here"
 (cd "$repo" && "$venv/bin/pytest" -q -p no:cacheprovider "$here/tests")
+# The README's Python example, as a user runs it from the repo root.
+(cd "$repo" && SAFESPEC_README_OUT="$(mktemp -d)" "$venv/bin/python" "$here/readme_example.py" README.md)
 echo "python/ci.sh: ok in $(( $(date +%s) - start )) s"

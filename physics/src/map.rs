@@ -85,6 +85,13 @@ fn axes(model: &Model) -> Result<(Axis, Axis), Error> {
 /// Compute the map of `model` on an `n_state` × `n_action` grid (parallel over cells on the
 /// current rayon pool; the result does not depend on the pool size).
 pub fn compute(model: &Model, n_state: usize, n_action: usize, mode: Mode) -> Result<Map, Error> {
+    compute_rows(model, n_state, n_action, mode, 0..n_state)
+}
+
+/// The rows `range` (state indices of the full `n_state` grid, clamped to it) of the map of
+/// [`compute`]: the same cells, computed the same way, so that the rows of disjoint ranges put
+/// back together are the full map exactly. `state_values` holds the rows' state values only.
+pub fn compute_rows(model: &Model, n_state: usize, n_action: usize, mode: Mode, range: std::ops::Range<usize>) -> Result<Map, Error> {
     let sim = StepDescentSim::from_model(model)?;
     let ((sname, slo, shi), (aname, alo, ahi)) = axes(model)?;
     let (insts, verdict) = match mode {
@@ -93,9 +100,11 @@ pub fn compute(model: &Model, n_state: usize, n_action: usize, mode: Mode) -> Re
     };
     // Reject an unsupported verdict before simulating anything.
     instances::combine(verdict, &[true])?;
-    let state_values = axis(slo, shi, n_state);
+    let all_states = axis(slo, shi, n_state);
+    let start = range.start.min(n_state);
+    let state_values = all_states.get(start..range.end.clamp(start, n_state)).unwrap_or(&[]).to_vec();
     let action_values = axis(alo, ahi, n_action);
-    let mut jobs = Vec::with_capacity(n_state * n_action * insts.len());
+    let mut jobs = Vec::with_capacity(state_values.len() * n_action * insts.len());
     for &s in &state_values {
         for &a in &action_values {
             for inst in &insts {
@@ -109,7 +118,7 @@ pub fn compute(model: &Model, n_state: usize, n_action: usize, mode: Mode) -> Re
         episodes.push(r?);
     }
     let per_cell = insts.len().max(1);
-    let mut rows = Vec::with_capacity(n_state);
+    let mut rows = Vec::with_capacity(state_values.len());
     let mut chunks = episodes.chunks(per_cell);
     for _ in 0..state_values.len() {
         let mut row = Vec::with_capacity(n_action);

@@ -304,6 +304,26 @@ pub enum Error {
         /// The first state where it leaves the shield.
         message: String,
     },
+    /// A map shard document (`map --shard I/N`) that cannot be read as one: not JSON of the
+    /// shard format, another version, or cells that do not fill the rows it claims.
+    #[error("{path}: safespec::E0591: {message}\n  help: shard files are written by `safespec map SPEC --shard I/N --out FILE`")]
+    #[diagnostic(code(safespec::E0591))]
+    ShardFile {
+        /// The shard file.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Map shards that do not put together into the map asked for: of another spec, grid or
+    /// mode, of different shard counts, given twice, or missing.
+    #[error("{path}: safespec::E0592: {message}\n  help: merge every shard 1/N … N/N of one `map SPEC --grid G [--true] --shard I/N` run, with the same spec, --grid and --true")]
+    #[diagnostic(code(safespec::E0592))]
+    ShardMismatch {
+        /// The shard file (the first one when a shard is missing).
+        path: String,
+        /// What does not fit.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

@@ -1,7 +1,8 @@
 """safespec in Python: check specs, load verified artifacts, shield Gymnasium environments.
 
 The native module ``safespec._native`` (Rust, pyo3) does the work; this package re-exports it.
-``safespec.gym`` (needs ``gymnasium``) holds ``SpecEnv`` and the ``Shield`` wrapper.
+``safespec.gym`` (needs ``gymnasium``) holds ``SpecEnv``, the ``Shield`` wrapper and the vector
+form; ``safespec.ray`` (needs ``ray``) runs the sharded ``map`` as Ray tasks.
 """
 
 import json as _json
@@ -10,7 +11,9 @@ from typing import Any, Dict, Optional
 from safespec._native import Spec as _NativeSpec
 from safespec._native import (
     ArtifactError,
+    ContinuousModel,
     DiscreteModel,
+    NothingSafeError,
     Runtime,
     SafespecError,
     SpecError,
@@ -20,7 +23,9 @@ from safespec._native import (
 
 __all__ = [
     "ArtifactError",
+    "ContinuousModel",
     "DiscreteModel",
+    "NothingSafeError",
     "Runtime",
     "SafespecError",
     "Spec",
@@ -58,6 +63,39 @@ class Spec:
     def classes(self, bound: Optional[float] = None) -> Dict[str, Any]:
         """``safespec classes SPEC --format json [--bound B]`` (discrete specs)."""
         return _json.loads(self._native.classes_json(bound))
+
+    def compile(
+        self,
+        observations: Optional[str] = None,
+        *,
+        out: Optional[str] = None,
+        bound: Optional[float] = None,
+        cells: Optional[int] = None,
+        max_cells: Optional[int] = None,
+        table: str = "auto",
+        classifier: Optional[str] = None,
+        policy: Optional[str] = None,
+    ) -> Dict[str, Any]:
+        """``safespec compile SPEC --out OUT --format json`` (the same options): the CLI's JSON
+        summary as a dict (``artifact``, ``content_sha256``, ``spec``, ``summary`` and, for
+        discrete specs, ``bound``). The artifact is written atomically to ``out`` when given
+        (``artifact`` is then ``out``); without ``out`` the dict's ``artifact`` is ``None`` and
+        ``artifact_text`` holds the sealed JSON (``Runtime.from_text`` loads it). Raises
+        ``NothingSafeError`` when nothing safe can be compiled (the CLI's exit 1)."""
+        summary, text = self._native.compile_json(
+            None if observations is None else str(observations),
+            None if out is None else str(out),
+            bound,
+            cells,
+            max_cells,
+            table,
+            None if classifier is None else str(classifier),
+            None if policy is None else str(policy),
+        )
+        report = _json.loads(summary)
+        if out is None:
+            report["artifact_text"] = text
+        return report
 
     def __repr__(self) -> str:
         return f"Spec({self.file!r})"

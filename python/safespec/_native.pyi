@@ -1,6 +1,6 @@
 """Type stubs of the native module ``safespec._native``."""
 
-from typing import List, Optional, Sequence, Tuple, TypedDict, Union
+from typing import Dict, List, Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +32,9 @@ class SpecError(SafespecError):
 class ArtifactError(SafespecError):
     """An artifact the runtime's loader refused (format, version, hash, signature)."""
 
+class NothingSafeError(SafespecError):
+    """Nothing safe to compile (no shield meets the bound, an empty invariant set)."""
+
 def check(path: str) -> List[Diagnostic]:
     """Check the spec at ``path``; its diagnostics (empty when clean)."""
 
@@ -42,6 +45,8 @@ class Runtime:
 
     @staticmethod
     def load(path: str, trusted_key: Optional[str] = None, signature: Optional[str] = None) -> "Runtime": ...
+    @staticmethod
+    def from_text(text: str, name: str = "<artifact>") -> "Runtime": ...
     @property
     def path(self) -> str: ...
     @property
@@ -95,3 +100,57 @@ class Spec:
     def is_discrete(self) -> bool: ...
     def verify_json(self) -> str: ...
     def classes_json(self, bound: Optional[float] = None) -> str: ...
+    def compile_json(
+        self,
+        observations: Optional[str] = None,
+        out: Optional[str] = None,
+        bound: Optional[float] = None,
+        cells: Optional[int] = None,
+        max_cells: Optional[int] = None,
+        table: str = "auto",
+        classifier: Optional[str] = None,
+        policy: Optional[str] = None,
+    ) -> Tuple[str, str]: ...
+
+class ContinuousModel:
+    """A continuous spec's expression dynamics, playing fixed parameter values."""
+
+    @staticmethod
+    def load(path: str, params: Optional[Sequence[float]] = None) -> "ContinuousModel": ...
+    @property
+    def file(self) -> str: ...
+    @property
+    def state_names(self) -> List[str]: ...
+    @property
+    def state_bounds(self) -> List[Tuple[float, float]]: ...
+    @property
+    def action_names(self) -> List[str]: ...
+    @property
+    def action_bounds(self) -> List[Tuple[float, float]]: ...
+    @property
+    def param_names(self) -> List[str]: ...
+    @property
+    def param_bounds(self) -> List[Tuple[float, float]]: ...
+    @property
+    def params(self) -> List[float]: ...
+    def start_states(self) -> List[List[float]]: ...
+    def is_unsafe(self, state: Sequence[float]) -> bool: ...
+    def is_goal(self, state: Sequence[float]) -> bool: ...
+    def step(self, state: Sequence[float], action: Sequence[float]) -> Tuple[List[float], float, Optional[str]]: ...
+    def step_batch(
+        self, states: _ArrayLike, actions: _ArrayLike, params: Optional[_ArrayLike] = None
+    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+
+def map_shard(
+    path: str, grid: Tuple[int, int], index: int, count: int, use_true: bool = False, threads: Optional[int] = None
+) -> str:
+    """Shard ``index``/``count`` of a physics scene's map: the shard document (JSON)."""
+
+def map_render(
+    path: str,
+    grid: Tuple[int, int],
+    use_true: bool = False,
+    threads: Optional[int] = None,
+    shards: Optional[Sequence[str]] = None,
+) -> Dict[str, str]:
+    """The map's ``summary``, ``csv``, ``json`` and ``svg`` texts (merged from ``shards`` if given)."""

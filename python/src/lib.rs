@@ -8,7 +8,9 @@
 //! file, line and column.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing))]
 
+mod continuous;
 mod errors;
+mod map;
 mod model;
 mod runtime;
 mod spec;
@@ -22,7 +24,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SafespecError", py.get_type::<errors::SafespecError>())?;
     m.add("SpecError", py.get_type::<errors::SpecError>())?;
     m.add("ArtifactError", py.get_type::<errors::ArtifactError>())?;
+    m.add("NothingSafeError", py.get_type::<spec::NothingSafeError>())?;
     m.add_function(wrap_pyfunction!(errors::check, m)?)?;
+    m.add_function(wrap_pyfunction!(map::map_shard, m)?)?;
+    m.add_function(wrap_pyfunction!(map::map_render, m)?)?;
+    m.add_class::<continuous::ContinuousModel>()?;
     m.add_class::<runtime::Runtime>()?;
     m.add_class::<model::DiscreteModel>()?;
     m.add_class::<spec::Spec>()?;

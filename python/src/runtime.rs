@@ -77,7 +77,11 @@ impl Runtime {
             Some(key) => {
                 let key = read_bytes(py, key)?;
                 let sig_path = signature.map_or_else(|| format!("{path}.sig"), str::to_string);
-                let sig = read_bytes(py, &sig_path)?;
+                let sig = std::fs::read(&sig_path).map_err(|e| {
+                    // The CLI's code for "a trusted key but no signature" (`verify-artifact`).
+                    let message = format!("no signature for `{path}` at `{sig_path}` ({e}): with a trusted key only signed artifacts are accepted");
+                    located::<ArtifactError>(py, "safespec::E0513", &message, &Place { file: &sig_path, line_col: None })
+                })?;
                 Inner::from_signed(&bytes, &sig, &key)
             }
             None => match String::from_utf8(bytes) {
@@ -93,6 +97,14 @@ impl Runtime {
             },
         };
         Runtime::loaded(py, path, r)
+    }
+
+    /// Load an artifact from its JSON text (e.g. what `Spec.compile` returns); `name` is used
+    /// in errors. No signature check: use `load(path, trusted_key=…)` for signed artifacts.
+    #[staticmethod]
+    #[pyo3(signature = (text, name="<artifact>"))]
+    fn from_text(py: Python<'_>, text: &str, name: &str) -> PyResult<Runtime> {
+        Runtime::loaded(py, name, Inner::from_json(text))
     }
 
     /// The artifact's path as loaded.

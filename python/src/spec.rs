@@ -6,6 +6,16 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use safespec_verifier::solve::SolveOptions;
 
+pyo3::create_exception!(
+    _native,
+    NothingSafeError,
+    crate::errors::SafespecError,
+    "Nothing safe to compile: no shield meets the bound, or the invariant set is empty (the CLI's exit 1)."
+);
+
+/// Action-table cells per state axis when `cells` is not given (as the CLI's `compile`).
+const DEFAULT_CELLS: u32 = 256;
+
 /// A checked spec (`Spec.load(path)`).
 #[pyclass(module = "safespec._native", frozen)]
 pub struct Spec {
@@ -68,6 +78,91 @@ impl Spec {
         let report =
             py.detach(|| safespec_pipeline::discrete::classes(&self.spec, bound)).map_err(|e| pipeline_error(py, &self.spec.file, &e))?;
         json(&report)
+    }
+
+    /// `safespec compile SPEC [--observations F] [--bound B] [--cells N] [--invariant |
+    /// --one-step] [--classifier M] [--policy P] --out OUT --format json`: the CLI's JSON
+    /// summary (`artifact` is `out`, or null) and the sealed artifact text, written atomically
+    /// to `out` when given. When nothing safe can be compiled (no shield meets a discrete
+    /// spec's bound, an empty invariant set: the CLI's exit 1) raises `NothingSafeError`.
+    #[pyo3(signature = (observations=None, out=None, bound=None, cells=None, max_cells=None, table="auto", classifier=None, policy=None))]
+    #[expect(clippy::too_many_arguments, reason = "the CLI's `compile` options, as Python keyword arguments")]
+    fn compile_json(
+        &self,
+        py: Python<'_>,
+        observations: Option<String>,
+        out: Option<String>,
+        bound: Option<f64>,
+        cells: Option<u32>,
+        max_cells: Option<usize>,
+        table: &str,
+        classifier: Option<String>,
+        policy: Option<String>,
+    ) -> PyResult<(String, String)> {
+        use safespec_pipeline::compile::{build, Compilation, Options, TableKind};
+        let table = match table {
+            "auto" => TableKind::Auto,
+            "invariant" => TableKind::Invariant,
+            "one_step" | "one-step" => TableKind::OneStep,
+            other => return Err(PyValueError::new_err(format!("table must be 'auto', 'invariant' or 'one_step', got {other:?}"))),
+        };
+        let file = self.spec.file.clone();
+        if let Some(o) = &out {
+            let inputs: Vec<(&str, &str)> = [
+                Some(("the spec", file.as_str())),
+                observations.as_deref().map(|p| ("--observations", p)),
+                classifier.as_deref().map(|p| ("--classifier", p)),
+                policy.as_deref().map(|p| ("--policy", p)),
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            safespec_pipeline::io::refuse_overwrite(&[("--out", std::path::Path::new(o))], &inputs).map_err(|e| pipeline_error(py, &file, &e))?;
+        }
+        let opts = Options {
+            observations,
+            classifier,
+            policy_file: policy,
+            cells: cells.unwrap_or(DEFAULT_CELLS),
+            cells_given: cells.is_some(),
+            max_cells: max_cells.unwrap_or(safespec_pipeline::limits::DEFAULT_MAX_TABLE_CELLS),
+            table,
+            bound,
+            ..Options::default()
+        };
+        let compiled = py.detach(|| build(&self.spec, &opts)).map_err(|e| pipeline_error(py, &file, &e))?;
+        let c = match compiled {
+            Compilation::Sealed(c) => *c,
+            Compilation::NoShield { reason, .. } => {
+                return Err(NothingSafeError::new_err(format!("{file}: {reason}; nothing safe to compile")));
+            }
+            Compilation::NoInvariantSet { cells_per_axis } => {
+                return Err(NothingSafeError::new_err(format!(
+                    "{file}: no state is proven invariant on a {cells_per_axis:?} grid: nothing safe to compile (a finer grid, cells=…, may find a set; table='one_step' ships the one-step table)"
+                )));
+            }
+        };
+        if let Some(o) = &out {
+            py.detach(|| safespec_pipeline::io::write_atomic(std::path::Path::new(o), c.text.as_bytes()))
+                .map_err(|e| pipeline_error(py, &file, &e))?;
+        }
+        #[derive(serde::Serialize)]
+        struct Summary<'a> {
+            artifact: Option<&'a str>,
+            content_sha256: &'a str,
+            spec: &'a str,
+            summary: &'a str,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            bound: Option<safespec_pipeline::shield::ShieldBound>,
+        }
+        let doc = Summary {
+            artifact: out.as_deref(),
+            content_sha256: &c.artifact.content_sha256,
+            spec: &c.artifact.spec.name,
+            summary: &c.summary,
+            bound: c.bound,
+        };
+        Ok((json(&doc)?, c.text))
     }
 
     fn __repr__(&self) -> String {
