@@ -46,7 +46,8 @@ pub fn map_shard(
     check_grid(grid)?;
     let id = ShardId::parse(&format!("{index}/{count}")).map_err(PyValueError::new_err)?;
     let spec = load(py, path)?;
-    let shard = py.detach(|| safespec_pipeline::map::shard(&spec, grid, use_true, threads, id)).map_err(|e| pipeline_error(py, path, &e))?;
+    let shard =
+        py.detach(|| safespec_pipeline::map::shard(&spec, grid, use_true, threads, id)).map_err(|e| pipeline_error(py, path, &e))?;
     Ok(shard.to_json())
 }
 

@@ -79,7 +79,8 @@ impl Runtime {
                 let sig_path = signature.map_or_else(|| format!("{path}.sig"), str::to_string);
                 let sig = std::fs::read(&sig_path).map_err(|e| {
                     // The CLI's code for "a trusted key but no signature" (`verify-artifact`).
-                    let message = format!("no signature for `{path}` at `{sig_path}` ({e}): with a trusted key only signed artifacts are accepted");
+                    let message =
+                        format!("no signature for `{path}` at `{sig_path}` ({e}): with a trusted key only signed artifacts are accepted");
                     located::<ArtifactError>(py, "safespec::E0513", &message, &Place { file: &sig_path, line_col: None })
                 })?;
                 Inner::from_signed(&bytes, &sig, &key)

@@ -117,7 +117,8 @@ impl Spec {
             .into_iter()
             .flatten()
             .collect();
-            safespec_pipeline::io::refuse_overwrite(&[("--out", std::path::Path::new(o))], &inputs).map_err(|e| pipeline_error(py, &file, &e))?;
+            safespec_pipeline::io::refuse_overwrite(&[("--out", std::path::Path::new(o))], &inputs)
+                .map_err(|e| pipeline_error(py, &file, &e))?;
         }
         let opts = Options {
             observations,

@@ -64,15 +64,29 @@ def test_compile_observations_narrow_like_the_cli(tmp_path: Path) -> None:
     assert (tmp_path / "p.json").read_bytes() == (tmp_path / "c.json").read_bytes()
 
 
+UNAVOIDABLE = """spec coin
+state s: {ready, won, lost} init ready
+action flip
+transitions {
+  [flip] s == ready -> 0.5: (s' = won) + 0.5: (s' = lost)
+  [] s != ready -> true
+}
+unsafe lost_it: s == lost
+"""
+
+
 def test_nothing_safe_raises(tmp_path: Path) -> None:
-    spec = str(SPECS / "cliff_grid.safe")
-    run = subprocess.run([cli(), "compile", spec, "--bound", "0", "--out", str(tmp_path / "x.json")], capture_output=True, text=True)
-    if run.returncode == 0:
-        pytest.skip("a zero bound has a shield on this spec")
-    assert run.returncode == 1
-    with pytest.raises(safespec.NothingSafeError):
-        safespec.Spec.load(spec).compile(bound=0.0)
-    assert not (tmp_path / "x.json").exists()
+    spec = tmp_path / "coin.safe"
+    spec.write_text(UNAVOIDABLE)
+    run = subprocess.run([cli(), "compile", str(spec), "--bound", "0.1", "--out", str(tmp_path / "x.json")], capture_output=True, text=True)
+    assert run.returncode == 1, run.stderr
+    with pytest.raises(safespec.NothingSafeError) as e:
+        safespec.Spec.load(str(spec)).compile(out=str(tmp_path / "y.json"), bound=0.1)
+    assert "nothing safe to compile" in str(e.value)
+    assert isinstance(e.value, safespec.SafespecError)
+    assert not (tmp_path / "x.json").exists() and not (tmp_path / "y.json").exists()
+    # With a bound the coin meets, both compile.
+    assert safespec.Spec.load(str(spec)).compile(bound=0.6)["bound"]["value"] == 0.6
 
 
 def test_compile_bad_options_raise() -> None:
@@ -80,7 +94,7 @@ def test_compile_bad_options_raise() -> None:
     with pytest.raises(ValueError):
         spec.compile(table="forever")
     with pytest.raises(safespec.SpecError) as e:
-        spec.compile(str(SPECS / "missing.csv"))
+        safespec.Spec.load(str(SPECS / "egg_curling.safe")).compile(str(SPECS / "missing.csv"))
     assert e.value.code == "safespec::E0501"
 
 

@@ -96,7 +96,8 @@ def test_out_of_range_ends_the_episode() -> None:
 @pytest.fixture(scope="module")
 def rail_artifact(tmp_path_factory: pytest.TempPathFactory) -> str:
     out = tmp_path_factory.mktemp("rail") / "rail.json"
-    safespec.Spec.load(RAIL).compile(out=str(out), cells=24)
+    report = safespec.Spec.load(RAIL).compile(out=str(out))
+    assert report["summary"].startswith("sound invariant action table"), report
     return str(out)
 
 
@@ -159,7 +160,7 @@ def test_project_shield_refuses_masks_and_mismatches(rail_artifact: str, artifac
     with pytest.raises(ValueError):
         Shield(SpecEnv(RAIL), safespec.Runtime.load(artifacts["cliff_grid"]), mode="project")
     with pytest.raises(ValueError):
-        Shield(SpecEnv(BRAKE), rt, mode="project")
+        Shield(SpecEnv(BRAKE), safespec.Runtime.load(artifacts["egg_curling"]), mode="project")
     env = Shield(SpecEnv(RAIL), rt, mode="project")
     env.reset()
     with pytest.raises(ValueError):

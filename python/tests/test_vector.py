@@ -31,8 +31,9 @@ def test_vector_masks_equal_each_sub_env(artifacts: dict) -> None:
         # One allowed action per sub-env.
         actions = np.array([int(rng.choice(np.flatnonzero(m))) if m.any() else 0 for m in masks])
         obs, _, term, trunc, info = venv.step(actions)
-        falls += int(np.sum(info["cost"]))
-        assert not info["shield_interference"].any()
+        # Sub-envs that were reset in this step (all at once after max_steps) report no cost.
+        falls += int(np.sum(info.get("cost", 0.0)))
+        assert not np.any(info.get("shield_interference", False))
     assert falls == 0 or falls <= 2  # the shield's bound is small; a fall is possible, not likely
 
 
