@@ -10,6 +10,9 @@ import sys
 
 
 def main() -> None:
+    # Import the installed package, not python/safespec/ beside this script (no native module).
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != here]
     readme = open(sys.argv[1] if len(sys.argv) > 1 else "README.md", encoding="utf-8").read()
     section = readme.split("\n## Python\n", 1)[1]
     m = re.search(r"```python\n(.*?)```", section, re.S)
