@@ -13,6 +13,9 @@ use safespec_lang::model::{Action, Domain, Dynamics, Expr, Model, Type, Value};
 /// An array argument: any array-like of numbers, converted to float64.
 type Arg<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 
+/// Next states, rewards and unsafe flags before they become NumPy arrays.
+type RawSteps = (Array2<f64>, Vec<f64>, Vec<bool>);
+
 /// What `step_batch` returns: next states, rewards, unsafe flags.
 type Steps<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>);
 
@@ -223,7 +226,7 @@ impl ContinuousModel {
                 (true, v)
             }
         };
-        let out = py.detach(|| -> Result<(Array2<f64>, Vec<f64>, Vec<bool>), String> {
+        let out = py.detach(|| -> Result<RawSteps, String> {
             let mut next = Array2::<f64>::zeros((n, ds));
             let mut reward = vec![0.0; n];
             let mut unsafe_ = vec![false; n];
