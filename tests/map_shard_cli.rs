@@ -39,8 +39,11 @@ fn shards(spec: &str, grid: &str, extra: &[&str], n: usize, tag: &str) -> Vec<Pa
         .collect()
 }
 
-/// The unsharded run's (stdout, CSV, SVG) and the merged run's, for these shard paths.
-fn both(grid: &str, extra: &[&str], merged_from: &[PathBuf], tag: &str) -> ((Vec<u8>, Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>, Vec<u8>)) {
+/// What a map run leaves: stdout (text then JSON), the CSV and the SVG.
+type Outputs = (Vec<u8>, Vec<u8>, Vec<u8>);
+
+/// The unsharded run's outputs and the merged run's, for these shard paths.
+fn both(grid: &str, extra: &[&str], merged_from: &[PathBuf], tag: &str) -> (Outputs, Outputs) {
     let run = |merge: &[PathBuf], which: &str, format: &str| {
         let (csv, svg) = (tmp(&format!("{tag}-{which}-{format}.csv")), tmp(&format!("{tag}-{which}-{format}.svg")));
         let mut args = vec!["map", SPEC, "--grid", grid, "--format", format, "--out", s(&csv), "--svg", s(&svg)];
