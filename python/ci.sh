@@ -21,11 +21,12 @@ cargo build --manifest-path "$repo/Cargo.toml" -p safespec --bin safespec
 rm -rf "$venv"
 python3 -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-# No maturin here: `pip install ./python` gets the build backend from pyproject.toml in an
-# isolated build environment, as on a fresh machine.
-"$venv/bin/python" -m pip install --quiet numpy gymnasium pytest ray
+# The fresh-machine check: in the new venv only `pip install ./python` (the build backend,
+# maturin, comes from pyproject.toml in pip's isolated build environment; numpy and gymnasium
+# are the package's dependencies), then the README's Python example from the repo root.
 MATURIN_PEP517_ARGS="--profile dev" "$venv/bin/python" -m pip install --quiet "$here"
-(cd "$repo" && "$venv/bin/pytest" -q -p no:cacheprovider "$here/tests")
-# The README's Python example, as a user runs it from the repo root.
 (cd "$repo" && SAFESPEC_README_OUT="$(mktemp -d)" "$venv/bin/python" "$here/readme_example.py" README.md)
+# Then the test tools and ray, and the tests.
+"$venv/bin/python" -m pip install --quiet pytest ray
+(cd "$repo" && "$venv/bin/pytest" -q -p no:cacheprovider "$here/tests")
 echo "python/ci.sh: ok in $(( $(date +%s) - start )) s"
