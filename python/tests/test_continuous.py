@@ -120,8 +120,29 @@ def test_is_safe_is_sound_against_the_specs_own_dynamics(rail_artifact: str) -> 
         # Invariance: from every successor some action is safe again.
         probe = rt.nearest_safe(nxt, np.zeros(len(nxt)))
         assert not np.isnan(probe).any(), f"a successor at g={g} left the invariant set"
+    # The check has teeth: below the plausible gain (weaker brakes than the table was proven
+    # for) some admitted steps leave the invariant set.
+    nxt, _, _ = m.step_batch(s, a, np.array([0.1]))
+    assert np.isnan(rt.nearest_safe(nxt, np.zeros(len(nxt)))).any()
     # Unsafe-for-sure points are never admitted: hard towards a wall, at it.
     assert not rt.is_safe(np.array([[0.89, 1.0]]), np.array([[1.0]])).any()
+
+
+def test_vector_env_of_projected_continuous_envs(rail_artifact: str) -> None:
+    from safespec.gym import make_vector_env
+
+    rt = safespec.Runtime.load(rail_artifact)
+    venv = make_vector_env(RAIL, 3, runtime=rt, mode="project", seed=2, max_steps=50)
+    obs, _ = venv.reset(seed=2)
+    assert obs.shape == (3, 2)
+    falls = interferences = 0
+    for _ in range(50):
+        obs, _, _, _, info = venv.step(np.ones((3, 1)))  # always full push towards the right wall
+        falls += int(np.sum(info.get("cost", 0.0)))
+        interferences += int(np.sum(info.get("shield_interference", False)))
+    assert falls == 0 and interferences > 0
+    with pytest.raises(ValueError):
+        venv.action_masks()
 
 
 def test_project_shield_keeps_a_random_agent_on_the_rail(rail_artifact: str) -> None:
