@@ -178,6 +178,9 @@ impl Shard {
         if s.format != SHARD_FORMAT || s.version != SHARD_VERSION {
             return Err(bad(format!("format `{}` version {}, expected `{SHARD_FORMAT}` version {SHARD_VERSION}", s.format, s.version)));
         }
+        if s.shard.count > MAX_SHARDS {
+            return Err(bad(format!("{} shards exceed the limit of {MAX_SHARDS}", s.shard.count)));
+        }
         let [start, end] = s.rows;
         let want = s.shard.rows(s.grid[0]);
         if s.shard.index == 0 || s.shard.index > s.shard.count || start != want.start || end != want.end {
@@ -306,5 +309,21 @@ mod tests {
             assert_eq!(f(v).parse::<f64>().unwrap().to_bits(), v.to_bits(), "{v}");
         }
         assert!(f(f64::NAN).parse::<f64>().unwrap().is_nan());
+    }
+
+    #[test]
+    fn hostile_shard_documents_are_refused_before_allocating() {
+        let doc = |count: usize, index: usize, rows: [usize; 2]| {
+            format!(
+                r#"{{"format":"{SHARD_FORMAT}","version":1,"spec":"s","spec_sha256":"x","grid":[2,1],"mode":"true","shard":{{"index":{index},"count":{count}}},"rows":[{},{}],"state":"h","action":"a","instances":1,"title":"t","state_values":[],"action_values":["0"],"cells":[]}}"#,
+                rows[0], rows[1]
+            )
+        };
+        for (count, index, rows) in [(usize::MAX, 1, [0, 0]), (MAX_SHARDS + 1, 1, [0, 0]), (2, 0, [0, 0]), (2, 3, [2, 2]), (4, 1, [0, 1])] {
+            let e = Shard::from_json("s.json", &doc(count, index, rows)).unwrap_err();
+            assert!(matches!(e, Error::ShardFile { .. }), "{count} {index}: {e}");
+        }
+        // Rows 0..0 of shard 1/4 on 2 rows is empty and well-formed.
+        assert!(Shard::from_json("s.json", &doc(4, 1, [0, 0])).is_ok());
     }
 }
