@@ -186,3 +186,10 @@ def test_project_shield_refuses_masks_and_mismatches(rail_artifact: str, artifac
     env.reset()
     with pytest.raises(ValueError):
         env.action_masks()
+
+
+@pytest.mark.parametrize("name", ["cliff_grid", "braking_cart", "double_integrator", "egg_curling"])
+def test_envs_pass_gymnasiums_env_checker(name: str) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(SpecEnv(str(SPECS / f"{name}.safe"), max_steps=50), skip_render_check=True)
