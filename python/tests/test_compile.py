@@ -52,12 +52,9 @@ def test_compile_observations_narrow_like_the_cli(tmp_path: Path) -> None:
     obs.write_text("\n".join(rows) + "\n")
     spec = str(SPECS / "egg_curling.safe")
     run = subprocess.run([cli(), "compile", spec, "--observations", str(obs), "--cells", "16", "--out", str(tmp_path / "c.json"), "--format", "json"], capture_output=True, text=True)
-    if run.returncode != 0:
-        # The CLI refused the observations: so must the binding, with the same code.
-        with pytest.raises(safespec.SafespecError):
-            safespec.Spec.load(spec).compile(str(obs), cells=16)
-        return
+    assert run.returncode == 0, run.stderr
     theirs = json.loads(run.stdout)
+    assert "plausible p in [1.98" in theirs["summary"], "the observations narrowed the box"
     ours = safespec.Spec.load(spec).compile(str(obs), out=str(tmp_path / "p.json"), cells=16)
     ours.pop("artifact"), theirs.pop("artifact")
     assert ours == theirs
