@@ -60,9 +60,20 @@ class Spec:
         """``safespec verify SPEC --format json`` (discrete specs)."""
         return _json.loads(self._native.verify_json())
 
-    def classes(self, bound: Optional[float] = None) -> Dict[str, Any]:
-        """``safespec classes SPEC --format json [--bound B]`` (discrete specs)."""
-        return _json.loads(self._native.classes_json(bound))
+    def classes(
+        self,
+        bound: Optional[float] = None,
+        *,
+        observations: Optional[str] = None,
+        cells: Optional[int] = None,
+        refinements: int = 1,
+        mean_value: bool = False,
+    ) -> Dict[str, Any]:
+        """``safespec classes SPEC --format json``: for a discrete spec with ``--bound B``, for a
+        continuous one (the invariance classes) with ``--observations F --cells N
+        --refinements R --mean-value``."""
+        obs = None if observations is None else str(observations)
+        return _json.loads(self._native.classes_json(bound, obs, cells, refinements, mean_value))
 
     def compile(
         self,

@@ -99,7 +99,14 @@ class Spec:
     @property
     def is_discrete(self) -> bool: ...
     def verify_json(self) -> str: ...
-    def classes_json(self, bound: Optional[float] = None) -> str: ...
+    def classes_json(
+        self,
+        bound: Optional[float] = None,
+        observations: Optional[str] = None,
+        cells: Optional[int] = None,
+        refinements: int = 1,
+        mean_value: bool = False,
+    ) -> str: ...
     def compile_json(
         self,
         observations: Optional[str] = None,

@@ -71,13 +71,39 @@ impl Spec {
         json(&report)
     }
 
-    /// `safespec classes SPEC --format json [--bound B]` of a discrete spec, as JSON text.
-    #[pyo3(signature = (bound=None))]
-    fn classes_json(&self, py: Python<'_>, bound: Option<f64>) -> PyResult<String> {
-        self.discrete("classes")?;
-        let report =
-            py.detach(|| safespec_pipeline::discrete::classes(&self.spec, bound)).map_err(|e| pipeline_error(py, &self.spec.file, &e))?;
-        json(&report)
+    /// `safespec classes SPEC --format json [--bound B]` of a discrete spec, or of a continuous
+    /// one `[--observations F] [--cells N] [--refinements R] [--mean-value]` (the invariance
+    /// classes), as JSON text.
+    #[pyo3(signature = (bound=None, observations=None, cells=None, refinements=1, mean_value=false))]
+    fn classes_json(
+        &self,
+        py: Python<'_>,
+        bound: Option<f64>,
+        observations: Option<String>,
+        cells: Option<usize>,
+        refinements: usize,
+        mean_value: bool,
+    ) -> PyResult<String> {
+        let file = &self.spec.file;
+        if self.spec.is_discrete() {
+            if observations.is_some() || cells.is_some() {
+                return Err(PyValueError::new_err(format!("{file}: observations= and cells= are for continuous specs")));
+            }
+            let report = py.detach(|| safespec_pipeline::discrete::classes(&self.spec, bound)).map_err(|e| pipeline_error(py, file, &e))?;
+            return json(&report);
+        }
+        if bound.is_some() {
+            return Err(PyValueError::new_err(format!("{file}: bound= is for discrete specs (shields)")));
+        }
+        if cells == Some(0) {
+            return Err(PyValueError::new_err("cells=0: the grid needs at least one cell per axis"));
+        }
+        let settings =
+            safespec_compiler::invariance::InvarianceSettings { cells_per_axis: cells, refinements, mean_value, ..Default::default() };
+        let out = py
+            .detach(|| safespec_pipeline::invariance::classes(&self.spec, observations.as_deref(), &settings))
+            .map_err(|e| pipeline_error(py, file, &e))?;
+        json(&out.report)
     }
 
     /// `safespec compile SPEC [--observations F] [--bound B] [--cells N] [--invariant |

@@ -84,3 +84,22 @@ def test_spec_reports_equal_the_cli_json(tmp_path: Path) -> None:
             for k in [k for k in d if "time" in k or k.endswith("_ms") or k.endswith("_s")]:
                 d.pop(k)
         assert ours == theirs, cmd
+
+
+def test_continuous_classes_equal_the_cli_json() -> None:
+    import json
+    import subprocess
+
+    from conftest import cli
+
+    path = str(SPECS / "braking_cart.safe")
+    ours = safespec.Spec.load(path).classes(cells=16)
+    run = subprocess.run([cli(), "classes", path, "--cells", "16", "--format", "json"], capture_output=True, text=True)
+    assert run.returncode in (0, 1), run.stderr
+    theirs = json.loads(run.stdout)
+    for d in (ours, theirs):
+        for k in [k for k in d if "time" in k or k.endswith("_ms") or k.endswith("_s")]:
+            d.pop(k)
+    assert ours == theirs
+    with pytest.raises(ValueError):
+        safespec.Spec.load(path).classes(bound=0.1)
