@@ -126,7 +126,8 @@ class Shield(gym.Wrapper):
     action passes unchanged and ``info["shield_empty"]`` is True.
 
     ``dict_obs=True`` returns RLlib's observation dict ``{"observations": obs, "action_mask":
-    mask}`` (with a matching ``Dict`` observation space).
+    mask}`` (with a matching ``Dict`` observation space; the mask is float32, 1.0 where allowed,
+    as RLlib's action-masking modules read it).
     """
 
     def __init__(self, env: gym.Env, runtime: Runtime, mode: str = "mask", dict_obs: bool = False) -> None:
@@ -154,7 +155,8 @@ class Shield(gym.Wrapper):
         self._to_shield = np.array([shield_labels.index(l) for l in env_labels], dtype=np.int64)
         if dict_obs:
             self.observation_space = spaces.Dict(
-                {"observations": env.observation_space, "action_mask": spaces.MultiBinary(len(env_labels))}
+                # As RLlib's action-masking examples declare it: 1.0 allowed, 0.0 masked.
+                {"observations": env.observation_space, "action_mask": spaces.Box(0.0, 1.0, shape=(len(env_labels),), dtype=np.float32)}
             )
 
     def _init_continuous(self, env: gym.Env, runtime: Runtime, mode: str, dict_obs: bool) -> None:
@@ -188,7 +190,7 @@ class Shield(gym.Wrapper):
         if self.continuous:
             return obs
         if self.dict_obs:
-            return {"observations": obs, "action_mask": self._mask(obs).astype(np.int8)}
+            return {"observations": obs, "action_mask": self._mask(obs).astype(np.float32)}
         return obs
 
     def reset(self, **kwargs: Any) -> Tuple[Any, Dict[str, Any]]:
