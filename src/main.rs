@@ -58,6 +58,9 @@ enum Command {
     /// Shielded Q-learning over flipper configurations (`simulate traverse` specs) and a
     /// held-out comparison with the spec's fixed rule.
     Train(cmd::train::Args),
+    /// The language server (LSP over stdio) for editors: diagnostics, hover, definitions,
+    /// references, rename, completion, formatting, outline and `verify` code lenses.
+    Lsp(cmd::lsp::Args),
 }
 
 fn main() -> ExitCode {
@@ -86,6 +89,7 @@ fn main() -> ExitCode {
         Command::Pareto(a) => cmd::pareto::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Train(a) => cmd::train::run(a),
+        Command::Lsp(a) => cmd::lsp::run(a),
         Command::Compile(a) => cmd::compile::run(a),
         Command::Keygen(a) => cmd::keygen::run(a),
     };

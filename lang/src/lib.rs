@@ -18,6 +18,7 @@ pub mod nesting;
 pub mod parser;
 pub mod scenes;
 pub mod suggest;
+pub mod symbols;
 
 pub use diagnostics::{Code, Diagnostic, Severity};
 pub use model::Model;

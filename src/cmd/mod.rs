@@ -13,6 +13,7 @@ pub mod io;
 pub mod keygen;
 pub mod learn;
 pub mod limits;
+pub mod lsp;
 pub mod map;
 pub mod pareto;
 pub mod prune;

@@ -38,13 +38,46 @@ pub const DEFAULT_GRID: u32 = 16;
 /// Check a parsed spec. Returns the model when there are no errors, and every diagnostic
 /// (errors and warnings) in source order.
 pub fn check(spec: &ast::Spec) -> (Option<Model>, Vec<Diagnostic>) {
+    let d = check_detailed(spec);
+    (d.model, d.diagnostics)
+}
+
+/// The keys a `classifier { … }` block accepts.
+pub const CLASSIFIER_KEYS: [&str; 7] = ["kernel", "gamma", "c_unsafe", "c_safe", "fn_target", "exclusion_radius", "calibration"];
+/// The keys a `search { … }` block accepts.
+pub const SEARCH_KEYS: [&str; 5] = ["iterations", "trust_region", "regularization", "margin", "samples"];
+
+/// What [`check_detailed`] finds: [`check`]'s model and diagnostics, and the folded value of
+/// every constant that folded (for editors; the model has constants substituted).
+#[derive(Debug, Clone)]
+pub struct Detailed {
+    /// The model, present exactly when there are no errors.
+    pub model: Option<Model>,
+    /// Every diagnostic, as [`check`] returns them.
+    pub diagnostics: Vec<Diagnostic>,
+    /// `(name, value)` of each constant whose value folded, in declaration order; present even
+    /// when other parts of the spec have errors.
+    pub constants: Vec<(String, Value)>,
+}
+
+/// [`check`], keeping the folded constants too.
+pub fn check_detailed(spec: &ast::Spec) -> Detailed {
     let mut checker = Checker::new(spec);
     let model = checker.run();
+    let constants = checker
+        .consts
+        .iter()
+        .zip(&checker.const_vals)
+        .filter_map(|((name, _, _), v)| match v {
+            Lazy::Done(Some(v)) => Some((name.name.clone(), *v)),
+            _ => None,
+        })
+        .collect();
     let mut diags = checker.diags;
     diags.sort_by(|a, b| (a.span.start, a.code, &a.message).cmp(&(b.span.start, b.code, &b.message)));
     diags.dedup_by(|a, b| a.code == b.code && a.span.start == b.span.start && a.message == b.message);
     let ok = !diags.iter().any(Diagnostic::is_error);
-    (if ok { model } else { None }, diags)
+    Detailed { model: if ok { model } else { None }, diagnostics: diags, constants }
 }
 
 /// What a declared name stands for, with its index in the matching `Checker` list.

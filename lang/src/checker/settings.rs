@@ -173,7 +173,7 @@ impl<'a> Checker<'a> {
 
     /// The `classifier` block: kernel, γ, class weights, false-negative target, exclusion radius, calibration share.
     pub(super) fn classifier(&mut self, settings: &'a [ast::Setting], classifier: &mut Classifier) {
-        let keys = ["kernel", "gamma", "c_unsafe", "c_safe", "fn_target", "exclusion_radius", "calibration"];
+        let keys = super::CLASSIFIER_KEYS;
         let mut gamma = None;
         let mut linear = false;
         for s in self.settings_keys(settings, "classifier", &keys) {
@@ -242,7 +242,7 @@ impl<'a> Checker<'a> {
 
     /// The `search` block: iterations, trust region, regularisation, margin, samples.
     pub(super) fn search(&mut self, settings: &'a [ast::Setting], search: &mut Search) {
-        let keys = ["iterations", "trust_region", "regularization", "margin", "samples"];
+        let keys = super::SEARCH_KEYS;
         for s in self.settings_keys(settings, "search", &keys) {
             match s.key.name.as_str() {
                 "iterations" => {

@@ -1,0 +1,129 @@
+//! Hover: what a name is (kind, range, unit, `true` value, folded value, definition) or what a
+//! keyword means.
+
+use crate::analysis::Analysis;
+use crate::keywords;
+use crate::text::word_at;
+use safespec_lang::ast::{self, ItemKind};
+use safespec_lang::model::{Action, Domain};
+use safespec_lang::symbols::{Definition, SymbolKind};
+
+/// The hover text (markdown) and the span it describes, at byte `offset`.
+pub fn hover(a: &Analysis, offset: usize) -> Option<(String, ast::Span)> {
+    if let Some(i) = a.symbols.at(offset) {
+        let def = a.symbols.definitions.get(i)?;
+        let span = word_at(&a.text, offset).map_or(def.span, |w| w.1);
+        return Some((describe(a, def), span));
+    }
+    let (word, span) = word_at(&a.text, offset)?;
+    keywords::doc(word).map(|d| (format!("**{word}** — {d}"), span))
+}
+
+/// Markdown for a definition.
+fn describe(a: &Analysis, def: &Definition) -> String {
+    let mut out = format!("**{}** `{}`", def.kind.describe(), def.name);
+    let item = a.ast.as_ref().and_then(|s| s.items.iter().find(|i| i.span.start == def.item.start));
+    let model = a.model.as_ref();
+    let unit = |u: &Option<String>| u.as_ref().map(|u| format!("\n\nunit: `{u}`")).unwrap_or_default();
+    match def.kind {
+        SymbolKind::State => {
+            let state = model.and_then(|m| m.states.iter().find(|s| s.name == def.name));
+            match state {
+                Some(s) => {
+                    let ty = match &s.domain {
+                        Domain::Bool => "bool".to_string(),
+                        Domain::Int { lo, hi } => format!("int in [{lo}, {hi}]"),
+                        Domain::Real { lo, hi } => format!("real in [{lo}, {hi}]"),
+                        Domain::Enum(e) => {
+                            let variants = model.and_then(|m| m.enums.get(*e)).map(|t| t.variants.join(", ")).unwrap_or_default();
+                            format!("{{{variants}}}")
+                        }
+                    };
+                    out.push_str(&format!(": {ty}"));
+                    if let Some(v) = s.init {
+                        out.push_str(&format!("\n\ninitial value: `{}`", a.show_value(v)));
+                    }
+                    out.push_str(&unit(&s.unit));
+                }
+                None => out.push_str(&declared(a, item)),
+            }
+        }
+        SymbolKind::ActionVar => match model.and_then(|m| m.actions.iter().find(|x| x.name() == def.name)) {
+            Some(Action::Var { lo, hi, unit: u, .. }) => {
+                out.push_str(&format!(": real in [{lo}, {hi}]"));
+                out.push_str(&unit(u));
+            }
+            _ => out.push_str(&declared(a, item)),
+        },
+        SymbolKind::Param => match model.and_then(|m| m.params.iter().find(|p| p.name == def.name)) {
+            Some(p) => {
+                out.push_str(&format!(": real in [{}, {}]", p.lo, p.hi));
+                match p.true_value {
+                    Some(t) => out.push_str(&format!("\n\ntrue value: `{t}`")),
+                    None => out.push_str("\n\ntrue value: not given"),
+                }
+                out.push_str(&unit(&p.unit));
+            }
+            None => out.push_str(&declared(a, item)),
+        },
+        SymbolKind::Const => match a.constant(&def.name) {
+            Some(v) => out.push_str(&format!(" = `{}`", a.show_value(v))),
+            None => out.push_str(&format!("{}\n\n(its value does not fold: see the diagnostics)", declared(a, item))),
+        },
+        SymbolKind::Formula
+        | SymbolKind::Label
+        | SymbolKind::Unsafe
+        | SymbolKind::Goal
+        | SymbolKind::SafeRegion
+        | SymbolKind::CriticalRegion
+        | SymbolKind::Reward => {
+            let body = item.and_then(|i| match &i.kind {
+                ItemKind::Formula { value, .. } => Some(value.span),
+                ItemKind::Label { pred, .. }
+                | ItemKind::Unsafe { pred, .. }
+                | ItemKind::Goal { pred, .. }
+                | ItemKind::Region { pred, .. } => Some(pred.span),
+                _ => None,
+            });
+            match body {
+                Some(span) => out.push_str(&format!(" = `{}`", a.slice(span))),
+                None => out.push_str(&declared(a, item)),
+            }
+        }
+        SymbolKind::EnumValue => {
+            let owner = item.and_then(|i| match &i.kind {
+                ItemKind::State { name, .. } => Some(name.name.clone()),
+                _ => None,
+            });
+            if let Some(o) = owner {
+                out.push_str(&format!(" of state variable `{o}`"));
+            }
+        }
+        SymbolKind::ActionLabel => out.push_str(" (a discrete action)"),
+        SymbolKind::Theta => {
+            let init = item.and_then(|i| match &i.kind {
+                ItemKind::Policy { body: ast::PolicyBody::Params(items) } => items.iter().find_map(|pi| match pi {
+                    ast::PolicyItem::Theta(s) => s.iter().find(|s| s.key.name == def.name).map(|s| s.value.span),
+                    _ => None,
+                }),
+                _ => None,
+            });
+            if let Some(span) = init {
+                out.push_str(&format!("\n\ninitial value: `{}`", a.slice(span)));
+            }
+        }
+    }
+    out
+}
+
+/// The declaring item's text, for when the model is not available.
+fn declared(a: &Analysis, item: Option<&ast::Item>) -> String {
+    match item {
+        Some(i) => {
+            let text = a.slice(i.span);
+            let first = text.lines().next().unwrap_or("").trim();
+            format!("\n\n```safespec\n{first}\n```")
+        }
+        None => String::new(),
+    }
+}

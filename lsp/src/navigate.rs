@@ -1,0 +1,57 @@
+//! Go to definition, find references and rename (with validation).
+
+use crate::analysis::Analysis;
+use crate::keywords::RESERVED;
+use safespec_lang::ast::Span;
+use safespec_lang::symbols::SymbolKind;
+
+/// The span of the definition of the name at `offset`.
+pub fn definition(a: &Analysis, offset: usize) -> Option<Span> {
+    let i = a.symbols.at(offset)?;
+    a.symbols.definitions.get(i).map(|d| d.span)
+}
+
+/// The spans of every use of the name at `offset`, its declaration first when asked.
+pub fn references(a: &Analysis, offset: usize, include_declaration: bool) -> Vec<Span> {
+    let Some(i) = a.symbols.at(offset) else { return Vec::new() };
+    let decl = a.symbols.definitions.get(i).filter(|_| include_declaration).map(|d| d.span);
+    decl.into_iter().chain(a.symbols.uses(i)).collect()
+}
+
+/// The span of the renameable name at `offset`.
+pub fn prepare_rename(a: &Analysis, offset: usize) -> Option<Span> {
+    let i = a.symbols.at(offset)?;
+    let d = a.symbols.definitions.get(i)?;
+    let covers = |s: Span| s.start <= offset && offset <= s.end;
+    std::iter::once(d.span).chain(a.symbols.uses(i)).find(|s| covers(*s))
+}
+
+/// The edits renaming the name at `offset` to `new_name`, or why it cannot be renamed.
+pub fn rename(a: &Analysis, offset: usize, new_name: &str) -> Result<Vec<Span>, String> {
+    if !a.parsed() {
+        return Err("the spec has a syntax error: fix it before renaming".into());
+    }
+    let i = a.symbols.at(offset).ok_or("no declared name here")?;
+    let def = a.symbols.definitions.get(i).ok_or("no declared name here")?;
+    let mut chars = new_name.chars();
+    let valid = chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_') && chars.all(crate::text::is_word);
+    if !valid {
+        return Err(format!("`{new_name}` is not a name: a letter or `_`, then letters, digits or `_`"));
+    }
+    if RESERVED.contains(&new_name) || matches!(new_name, "F" | "U" | "Pmax" | "Pmin" | "Rmax" | "Rmin") {
+        return Err(format!("`{new_name}` is a keyword"));
+    }
+    if new_name == def.name {
+        return Ok(Vec::new());
+    }
+    let reward = def.kind == SymbolKind::Reward;
+    if let Some(other) = a.symbols.definitions.iter().find(|d| d.name == new_name && (d.kind == SymbolKind::Reward) == reward) {
+        return Err(format!("`{new_name}` is already declared (a {})", other.kind.describe()));
+    }
+    // A built-in function name would turn `x(` into a call only with a parenthesis; still refuse
+    // it so that the name never reads as one.
+    if safespec_lang::model::Func::from_name(new_name).is_some() {
+        return Err(format!("`{new_name}` is a built-in function"));
+    }
+    Ok(std::iter::once(def.span).chain(a.symbols.uses(i)).collect())
+}
