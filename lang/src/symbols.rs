@@ -421,20 +421,58 @@ mod tests {
         out
     }
 
+    /// `src` with comments and string literals blanked (same length, so offsets stay).
+    fn code_only(src: &str) -> String {
+        let mut out = String::with_capacity(src.len());
+        let (mut comment, mut string) = (false, false);
+        let mut chars = src.chars().peekable();
+        while let Some(c) = chars.next() {
+            if comment && c == '\n' {
+                comment = false;
+            }
+            if !comment && !string && c == '/' && chars.peek() == Some(&'/') {
+                comment = true;
+            }
+            if !comment && c == '"' {
+                string = !string;
+                out.push(' ');
+                continue;
+            }
+            let keep = if comment || string { ' ' } else { c };
+            if keep == ' ' {
+                out.extend(std::iter::repeat_n(' ', c.len_utf8()));
+            } else {
+                out.push(c);
+            }
+        }
+        out
+    }
+
+    /// In every shipped spec without a scene (whose argument keys may repeat names), each
+    /// declared name's declaration and uses are exactly its whole-word occurrences in the code.
     #[test]
     fn every_use_of_a_name_is_found() {
-        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/egg_table.safe")).unwrap();
-        let s = symbols(&src);
-        for name in ["eps", "egg", "on_table", "broken", "push_gently", "push_hard"] {
-            let d = s.definitions.iter().position(|d| d.name == name).unwrap();
-            let def = s.definitions[d].span.start;
-            let mut found: Vec<usize> = s.uses(d).map(|sp| sp.start).chain([def]).collect();
-            found.sort_unstable();
-            // Comments mention names too: keep only the occurrences outside `//` lines' tails.
-            let expected: Vec<usize> =
-                occurrences(&src, name).into_iter().filter(|&i| !src[..i].rsplit('\n').next().unwrap_or("").contains("//")).collect();
-            assert_eq!(found, expected, "{name}");
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "safe") {
+                continue;
+            }
+            let src = std::fs::read_to_string(&path).unwrap();
+            if src.contains("simulate ") || src.contains("/*") {
+                continue;
+            }
+            let s = symbols(&src);
+            let code = code_only(&src);
+            for (d, def) in s.definitions.iter().enumerate() {
+                let mut found: Vec<usize> = s.uses(d).map(|sp| sp.start).chain([def.span.start]).collect();
+                found.sort_unstable();
+                assert_eq!(found, occurrences(&code, &def.name), "{} in {}", def.name, path.display());
+            }
+            checked += 1;
         }
+        assert!(checked >= 5, "{checked} specs");
     }
 
     #[test]

@@ -199,7 +199,8 @@ fn keywords_into(items: &mut Vec<CompletionItem>, words: &[&str]) {
 
 fn keys_into(items: &mut Vec<CompletionItem>, keys: &[&str], detail: &str) {
     for k in keys {
-        items.push(item(k, CompletionItemKind::PROPERTY, detail, keywords::doc(k)));
+        let doc = keywords::setting_doc(k).or_else(|| keywords::doc(k));
+        items.push(item(k, CompletionItemKind::PROPERTY, detail, doc));
     }
 }
 

@@ -16,7 +16,30 @@ pub fn hover(a: &Analysis, offset: usize) -> Option<(String, ast::Span)> {
         return Some((describe(a, def), span));
     }
     let (word, span) = word_at(&a.text, offset)?;
+    if let Some(doc) = setting_doc(a, offset, word) {
+        return Some((doc, span));
+    }
     keywords::doc(word).map(|d| (format!("**{word}** — {d}"), span))
+}
+
+/// The documentation of a scene argument or a `classifier` / `search` key at `offset`.
+fn setting_doc(a: &Analysis, offset: usize, word: &str) -> Option<String> {
+    let spec = a.ast.as_ref()?;
+    let item = spec.items.iter().find(|i| i.span.start <= offset && offset <= i.span.end)?;
+    let (settings, block) = match &item.kind {
+        ItemKind::Simulate { scene, args } => {
+            let sig = safespec_lang::scenes::scene(&scene.name)?;
+            let arg = sig.args.iter().find(|x| x.name == word)?;
+            args.iter().find(|s| s.key.span.start <= offset && offset <= s.key.span.end)?;
+            let required = if arg.required { " (required)" } else { "" };
+            return Some(format!("**{}** argument `{word}`{required}: {}", sig.name, arg.doc));
+        }
+        ItemKind::Classifier { settings } => (settings, "classifier"),
+        ItemKind::Search { settings } => (settings, "search"),
+        _ => return None,
+    };
+    settings.iter().find(|s| s.key.span.start <= offset && offset <= s.key.span.end)?;
+    keywords::setting_doc(word).map(|d| format!("**{block}** setting `{word}`: {d}"))
 }
 
 /// Markdown for a definition.

@@ -151,3 +151,24 @@ pub const RESERVED: &[&str] = &[
     "maximize",
     "return",
 ];
+
+/// One line on each `classifier` and `search` setting.
+pub const SETTINGS: &[(&str, &str)] = &[
+    ("kernel", "`rbf` (default) or `linear`."),
+    ("gamma", "the RBF kernel width γ on standardised features (default: automatic)."),
+    ("c_unsafe", "the cost of misclassifying an unsafe point, C+ (default 50)."),
+    ("c_safe", "the cost of misclassifying a safe point, C− (default 1)."),
+    ("fn_target", "the allowed false-negative rate, in [0, 1) (default 0)."),
+    ("exclusion_radius", "simulated points closer than this (standardised units) to a real point are dropped (default 0)."),
+    ("calibration", "the share of data held out to calibrate the FN = 0 threshold, in (0, 1) (default 0.2)."),
+    ("iterations", "the number of QP steps of the search (default 10)."),
+    ("trust_region", "the trust-region radius r on ‖Δθ‖ (default 0.5)."),
+    ("regularization", "the step regularisation λ (default 1)."),
+    ("margin", "the required linearised safety margin m (default 0)."),
+    ("samples", "states sampled per iteration (default 32)."),
+];
+
+/// The documentation of setting `key`.
+pub fn setting_doc(key: &str) -> Option<&'static str> {
+    SETTINGS.iter().find(|(k, _)| *k == key).map(|(_, d)| *d)
+}

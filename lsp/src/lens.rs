@@ -41,15 +41,16 @@ impl Outcome {
             _ => "?",
         };
         let value = match (self.value, self.lower, self.upper) {
-            (Some(v), _, _) => format!(" — value {v}"),
-            (None, Some(l), Some(u)) => format!(" — in [{l}, {u}]"),
+            (Some(v), _, _) => format!(": value {v}"),
+            (None, Some(l), Some(u)) => format!(": value in [{l}, {u}]"),
             _ => String::new(),
         };
         let note = self.note.as_ref().map(|n| format!(" ({n})")).unwrap_or_default();
-        format!("{mark} {}{value}{note} · re-run", self.verdict)
+        format!("{mark} {} {}{value}{note} · re-run", self.verdict, self.formula)
     }
 }
 
+#[cfg(feature = "verify")]
 fn verdict(holds: Option<bool>) -> &'static str {
     match holds {
         Some(true) => "holds",
