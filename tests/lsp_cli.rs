@@ -370,3 +370,21 @@ fn golden_bad_specs_give_the_codes_of_check() {
     assert!(compared >= 60, "only {compared} golden specs compared");
     c.shutdown();
 }
+
+#[test]
+fn a_client_that_breaks_the_protocol_gets_exit_2_and_a_code() {
+    for input in ["this is not JSON-RPC\r\n\r\n", "Content-Length: 5\r\n\r\n{oops"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_safespec"))
+            .arg("lsp")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{input:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("safespec::E0610"), "{stderr}");
+    }
+}

@@ -150,3 +150,35 @@ fn declared(a: &Analysis, item: Option<&ast::Item>) -> String {
         None => String::new(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hover_at(src: &str, needle: &str) -> String {
+        let a = Analysis::new(src.to_string());
+        hover(&a, src.find(needle).unwrap()).map(|h| h.0).unwrap_or_default()
+    }
+
+    #[test]
+    fn hovers() {
+        let src = "spec s\nconst half = 1 / 2\nformula near = x > half\nparam g: real in [9, 10] true 9.8 unit \"m/s2\"\n\
+            state x: real in [0, 1] init 0.5 unit \"m\"\naction u: real in [-1, 1]\n\
+            dynamics { x' = x + g * u / 100 }\nunsafe near\nlabel far = x < 0.1\n";
+        assert!(hover_at(src, "half =").contains("= `0.5`"), "{}", hover_at(src, "half ="));
+        assert!(hover_at(src, "near =").contains("= `x > half`"));
+        let g = hover_at(src, "g:");
+        assert!(g.contains("[9, 10]") && g.contains("9.8") && g.contains("m/s2"), "{g}");
+        let x = hover_at(src, "x:");
+        assert!(x.contains("real in [0, 1]") && x.contains("0.5") && x.contains("`m`"), "{x}");
+        assert!(hover_at(src, "u:").contains("action variable"));
+        assert!(hover_at(src, "far").contains("= `x < 0.1`"));
+        assert!(hover_at(src, "dynamics").contains("next state"));
+    }
+
+    #[test]
+    fn constants_fold_even_when_the_spec_has_errors() {
+        let src = "spec s\nconst half = 1 / 2\nstate x: bool\nunsafe y\n";
+        assert!(hover_at(src, "half").contains("= `0.5`"));
+    }
+}

@@ -55,3 +55,53 @@ pub fn rename(a: &Analysis, offset: usize, new_name: &str) -> Result<Vec<Span>, 
     }
     Ok(std::iter::once(def.span).chain(a.symbols.uses(i)).collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SRC: &str = "spec s\nconst k = 2\nstate x: int in [0, k] init 0\naction go\n\
+        transitions { [go] x < k -> (x' = x + 1) }\nunsafe bad: x == k\nreward steps: 1\n\
+        verify { Rmin[steps](F bad) <= 3 }\n";
+
+    fn a() -> Analysis {
+        Analysis::new(SRC.to_string())
+    }
+
+    fn names(a: &Analysis, spans: &[Span]) -> Vec<String> {
+        spans.iter().map(|s| a.slice(*s).to_string()).collect()
+    }
+
+    #[test]
+    fn definition_and_references() {
+        let a = a();
+        let use_of_k = SRC.find("x < k").unwrap() + 4;
+        assert_eq!(definition(&a, use_of_k).map(|s| a.slice(s)), Some("k"));
+        assert_eq!(definition(&a, use_of_k).map(|s| s.start), SRC.find("k =").map(|i| i as usize));
+        let refs = references(&a, use_of_k, true);
+        assert_eq!(names(&a, &refs), vec!["k"; 4]);
+        assert_eq!(references(&a, use_of_k, false).len(), 3);
+        // `x'` resolves to `x`; the reward name to the reward.
+        let primed = SRC.find("x'").unwrap();
+        assert_eq!(definition(&a, primed).map(|s| s.start), SRC.find("x:"));
+        let reward_use = SRC.find("[steps]").unwrap() + 1;
+        assert_eq!(definition(&a, reward_use).map(|s| s.start), SRC.find("steps:"));
+    }
+
+    #[test]
+    fn rename_is_validated() {
+        let a = a();
+        let k = SRC.find("k =").unwrap();
+        assert_eq!(rename(&a, k, "limit").map(|v| v.len()), Ok(4));
+        assert!(rename(&a, k, "x").unwrap_err().contains("already declared"));
+        assert!(rename(&a, k, "state").unwrap_err().contains("keyword"));
+        assert!(rename(&a, k, "2k").unwrap_err().contains("not a name"));
+        assert!(rename(&a, k, "min").unwrap_err().contains("built-in"));
+        // A reward lives in its own namespace: `k` is free for it.
+        let steps = SRC.find("steps:").unwrap();
+        assert_eq!(rename(&a, steps, "k").map(|v| v.len()), Ok(2));
+        assert!(prepare_rename(&a, SRC.find("spec").unwrap()).is_none());
+        let broken = Analysis::new(SRC.replace("x == k", "x == "));
+        assert!(rename(&broken, k, "limit").unwrap_err().contains("syntax error"));
+    }
+}
