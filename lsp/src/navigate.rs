@@ -77,7 +77,7 @@ mod tests {
         let a = a();
         let use_of_k = SRC.find("x < k").unwrap() + 4;
         assert_eq!(definition(&a, use_of_k).map(|s| a.slice(s)), Some("k"));
-        assert_eq!(definition(&a, use_of_k).map(|s| s.start), SRC.find("k =").map(|i| i as usize));
+        assert_eq!(definition(&a, use_of_k).map(|s| s.start), SRC.find("k ="));
         let refs = references(&a, use_of_k, true);
         assert_eq!(names(&a, &refs), vec!["k"; 4]);
         assert_eq!(references(&a, use_of_k, false).len(), 3);
