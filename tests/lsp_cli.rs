@@ -348,12 +348,55 @@ fn a_session_over_stdio() {
     c.shutdown();
 }
 
+/// `(code, line, column, end line, end column)` of each diagnostic `safespec check
+/// --error-format json FILE` reports (1-based, columns in characters), sorted.
+fn check_located(path: &Path) -> Vec<(String, u64, u64, u64, u64)> {
+    let out = Command::new(env!("CARGO_BIN_EXE_safespec")).args(["check", "--error-format", "json"]).arg(path).output().unwrap();
+    let mut v: Vec<_> = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+        .filter(|j| j["code"].as_str().is_some_and(|c| !c.is_empty()))
+        .map(|j| {
+            let n = |k: &str| j[k].as_u64().unwrap();
+            (j["code"].as_str().unwrap().to_string(), n("line"), n("column"), n("end_line"), n("end_column"))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// The same tuple for LSP diagnostics (0-based lines, UTF-16 columns) on `text`.
+fn lsp_located(text: &str, diags: &[Value]) -> Vec<(String, u64, u64, u64, u64)> {
+    let lines: Vec<&str> = text.split('\n').collect();
+    let chars = |p: &Value| {
+        let (line, units) = (p["line"].as_u64().unwrap(), p["character"].as_u64().unwrap());
+        let l = lines.get(line as usize).copied().unwrap_or("");
+        let mut seen = 0;
+        let col = l.chars().take_while(|c| {
+            seen += c.len_utf16() as u64;
+            seen <= units
+        });
+        (line + 1, col.count() as u64 + 1)
+    };
+    let mut v: Vec<_> = diags
+        .iter()
+        .map(|d| {
+            let (l, c) = chars(&d["range"]["start"]);
+            let (el, ec) = chars(&d["range"]["end"]);
+            (d["code"].as_str().unwrap().to_string(), l, c, el, ec)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
 #[test]
-fn golden_bad_specs_give_the_codes_of_check() {
+fn golden_and_shipped_specs_give_the_diagnostics_of_check() {
     let mut c = Client::start();
     c.initialize();
-    let mut files: Vec<_> = std::fs::read_dir(root().join("tests/golden"))
-        .unwrap()
+    let mut files: Vec<_> = ["tests/golden", "specs"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(root().join(d)).unwrap())
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "safe"))
         .collect();
@@ -362,12 +405,13 @@ fn golden_bad_specs_give_the_codes_of_check() {
     for path in &files {
         // LSP carries text: a file that is not UTF-8 cannot be opened by an editor as a spec.
         let Ok(text) = std::fs::read_to_string(path) else { continue };
-        let uri = format!("file:///golden/{}", path.file_name().unwrap().to_string_lossy());
-        let got = codes_of(&c.open(&uri, &text));
-        assert_eq!(got, check_codes(path), "{}", path.display());
+        let uri = format!("file:///w/{compared}/{}", path.file_name().unwrap().to_string_lossy());
+        let got = c.open(&uri, &text);
+        assert_eq!(codes_of(&got), check_codes(path), "{}", path.display());
+        assert_eq!(lsp_located(&text, &got), check_located(path), "{}", path.display());
         compared += 1;
     }
-    assert!(compared >= 60, "only {compared} golden specs compared");
+    assert!(compared >= 70, "only {compared} specs compared");
     c.shutdown();
 }
 

@@ -49,4 +49,18 @@ fn main() {
     }
     let min = times.iter().copied().fold(f64::INFINITY, f64::min);
     println!("analyse {lines}-line spec + {count} diagnostic(s): median {:.2} ms, min {min:.2} ms over 30 runs", median(times));
+    // The language's own parse + check of the same text, interleaved runs: the server's
+    // overhead is the difference.
+    let (mut check, mut server) = (Vec::new(), Vec::new());
+    for _ in 0..30 {
+        let t = Instant::now();
+        let c = safespec_lang::check_source(&src);
+        check.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(c);
+        let t = Instant::now();
+        let a = safespec_lsp::Analysis::new(src.clone());
+        std::hint::black_box(safespec_lsp::diagnostics::to_lsp(&a, &uri));
+        server.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    println!("interleaved: lang check_source median {:.2} ms, server analysis median {:.2} ms", median(check), median(server));
 }

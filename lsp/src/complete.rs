@@ -21,6 +21,8 @@ enum Context {
     ItemStart,
     /// After `simulate `.
     SceneName,
+    /// After `Rmin[` or `Rmax[`: a reward name.
+    RewardName,
     /// In a block opened by these words (`["simulate", "step_descent"]`), at a key or value.
     Block { words: Vec<String>, at_value: bool },
     /// Elsewhere at top level (inside an expression).
@@ -39,6 +41,7 @@ pub fn complete(text: &str, offset: usize, names: Option<&Analysis>) -> Vec<Comp
                 items.push(item(s.name, CompletionItemKind::MODULE, "physics scene", None));
             }
         }
+        Context::RewardName => names_of(&mut items, names, |k| k == SymbolKind::Reward),
         Context::ItemStart => {
             keywords_into(&mut items, ITEM_KEYWORDS);
         }
@@ -114,6 +117,9 @@ fn context(before: &str) -> Context {
     }
     let current: String = code.chars().rev().take_while(|c| is_word(*c)).collect();
     let rest = code.get(..code.len() - current.len()).unwrap_or("");
+    if rest.ends_with("Rmin[") || rest.ends_with("Rmax[") {
+        return Context::RewardName;
+    }
     match open {
         Some(i) => {
             let head = code.get(..i).unwrap_or("");
@@ -253,6 +259,9 @@ mod tests {
         assert!(ens.contains(&"verdict".to_string()) && ens.contains(&"p".to_string()) && !ens.contains(&"x".to_string()));
         let expr = labels("spec s\nunsafe x > ");
         assert!(expr.contains(&"k".to_string()) && expr.contains(&"min".to_string()));
+        let a = Analysis::new("spec s\nstate x: bool\nreward steps: 1\n".into());
+        let rewards: Vec<String> = complete("verify { Rmin[st", 16, Some(&a)).into_iter().map(|c| c.label).collect();
+        assert_eq!(rewards, vec!["steps".to_string()]);
         // A brace inside a comment opens nothing.
         assert!(labels("spec s\n// search {\n").contains(&"verify".to_string()));
     }
