@@ -135,14 +135,19 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The codes `safespec check --error-format json FILE` reports, sorted.
+/// The codes `safespec check --error-format json FILE` reports, sorted: those of the JSON
+/// diagnostics and of a size limit (`error: safespec::E0530: …`, printed as text).
 fn check_codes(path: &Path) -> Vec<String> {
     let out = Command::new(env!("CARGO_BIN_EXE_safespec")).args(["check", "--error-format", "json"]).arg(path).output().unwrap();
-    let mut codes: Vec<String> = String::from_utf8_lossy(&out.stderr)
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let limits = stderr.lines().filter_map(|l| l.strip_prefix("error: ")?.split(": ").next().filter(|c| c.starts_with("safespec::E")));
+    let limits: Vec<String> = limits.map(str::to_string).collect();
+    let mut codes: Vec<String> = stderr
         .lines()
         .filter_map(|l| serde_json::from_str::<Value>(l).ok())
         .filter_map(|v| v["code"].as_str().map(str::to_string))
         .filter(|c| !c.is_empty())
+        .chain(limits)
         .collect();
     codes.sort();
     codes
@@ -231,6 +236,20 @@ fn a_session_over_stdio() {
     let uri = "file:///w/egg_table.safe";
     assert_eq!(codes_of(&c.open(uri, &egg)), check_codes(&egg_path));
     assert!(check_codes(&egg_path).is_empty());
+
+    // A spec that checks but asks for more ensemble instances than any command runs: the
+    // limit `safespec check` reports, on the spec's name.
+    let big = "spec big\nparam p: real in [0, 1]\nparam q: real in [0, 1]\nstate x: real in [0, 1]\n\
+        action u: real in [0, 1]\ndynamics { x' = x + p * q * u }\nunsafe x > 1\nensemble { p: grid 2000\n q: grid 2000 }\n";
+    let dir = std::env::temp_dir().join(format!("safespec-lsp-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("big.safe"), big).unwrap();
+    let diags = c.open("file:///w/big.safe", big);
+    let expected = check_codes(&dir.join("big.safe"));
+    assert_eq!(expected, vec!["safespec::E0530".to_string()]);
+    assert_eq!(codes_of(&diags), expected, "{diags:?}");
+    assert_eq!(diags[0]["range"]["start"], json!({"line": 0, "character": 5}));
+    std::fs::remove_dir_all(&dir).unwrap();
 
     // Hover: a constant's folded value, a state's domain, a keyword's documentation.
     let h = c.ok("textDocument/hover", at(uri, pos(&egg, "eps:", 0, 1)));
@@ -408,7 +427,8 @@ fn golden_and_shipped_specs_give_the_diagnostics_of_check() {
         let uri = format!("file:///w/{compared}/{}", path.file_name().unwrap().to_string_lossy());
         let got = c.open(&uri, &text);
         assert_eq!(codes_of(&got), check_codes(path), "{}", path.display());
-        assert_eq!(lsp_located(&text, &got), check_located(path), "{}", path.display());
+        let located: Vec<Value> = got.iter().filter(|d| d["code"] != "safespec::E0530").cloned().collect();
+        assert_eq!(lsp_located(&text, &located), check_located(path), "{}", path.display());
         compared += 1;
     }
     assert!(compared >= 70, "only {compared} specs compared");

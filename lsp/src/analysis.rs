@@ -24,6 +24,9 @@ pub struct Analysis {
     pub model: Option<Model>,
     /// The folded value of each constant that folded.
     pub constants: Vec<(String, Value)>,
+    /// A size past its limit in a spec that checks (`safespec::E0530`, which `safespec check`
+    /// reports too): its message, shown on the spec's name.
+    pub limit: Option<String>,
 }
 
 impl Analysis {
@@ -31,12 +34,20 @@ impl Analysis {
     pub fn new(text: String) -> Analysis {
         let index = LineIndex::new(&text);
         match safespec_lang::parser::parse(&text) {
-            Err(d) => {
-                Analysis { text, index, ast: None, symbols: Symbols::default(), diagnostics: vec![d], model: None, constants: Vec::new() }
-            }
+            Err(d) => Analysis {
+                text,
+                index,
+                ast: None,
+                symbols: Symbols::default(),
+                diagnostics: vec![d],
+                model: None,
+                constants: Vec::new(),
+                limit: None,
+            },
             Ok(spec) => {
                 let checked = safespec_lang::checker::check_detailed(&spec);
                 let symbols = symbols::collect(&spec);
+                let limit = checked.model.as_ref().and_then(|m| limit(&text, m));
                 Analysis {
                     text,
                     index,
@@ -45,6 +56,7 @@ impl Analysis {
                     diagnostics: checked.diagnostics,
                     model: checked.model,
                     constants: checked.constants,
+                    limit,
                 }
             }
         }
@@ -88,4 +100,17 @@ impl Analysis {
             .nth(e)?;
         variants.get(k).map(|v| v.name.clone())
     }
+}
+
+/// The pipeline's size limits on a checked model, as `safespec check` applies them.
+#[cfg(feature = "verify")]
+fn limit(text: &str, model: &Model) -> Option<String> {
+    let spec = safespec_pipeline::Spec { file: "spec".into(), source: text.to_string(), model: model.clone(), warnings: Vec::new() };
+    safespec_pipeline::limits::check_spec(&spec).err().map(|e| e.to_string())
+}
+
+/// Without the pipeline there are no limits to apply.
+#[cfg(not(feature = "verify"))]
+fn limit(_text: &str, _model: &Model) -> Option<String> {
+    None
 }

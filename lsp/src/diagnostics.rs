@@ -38,5 +38,19 @@ pub fn to_lsp(a: &Analysis, uri: &Uri) -> Vec<lsp_types::Diagnostic> {
                 ..lsp_types::Diagnostic::default()
             }
         })
+        .chain(a.limit.iter().map(|message| {
+            let at = a.ast.as_ref().map_or_else(Default::default, |s| s.name.span);
+            lsp_types::Diagnostic {
+                range: a.index.range(&a.text, at),
+                severity: Some(DiagnosticSeverity::ERROR),
+                code: Some(NumberOrString::String("safespec::E0530".into())),
+                source: Some("safespec".to_string()),
+                message: {
+                    let m = message.strip_prefix("safespec::E0530: ").unwrap_or(message);
+                    m.strip_prefix("spec:").map_or_else(|| m.to_string(), |rest| format!("line {rest}"))
+                },
+                ..lsp_types::Diagnostic::default()
+            }
+        }))
         .collect()
 }
