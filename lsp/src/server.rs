@@ -3,7 +3,7 @@
 use crate::analysis::Analysis;
 use crate::lens::{self, Outcome, VERIFY_COMMAND};
 use crate::{complete, diagnostics, hover, navigate, outline, text};
-use crossbeam_channel::RecvTimeoutError;
+use crossbeam_channel::{select, Sender};
 use lsp_server::{Connection, ErrorCode, Message, Notification, Request, RequestId, Response};
 use lsp_types::*;
 use serde::de::DeserializeOwned;
@@ -13,6 +13,9 @@ use std::time::{Duration, Instant};
 
 /// How long a change waits for the next one before it is analysed and diagnosed.
 pub const DEBOUNCE: Duration = Duration::from_millis(100);
+
+/// How long the loop sleeps when nothing is due (it wakes for every message anyway).
+const IDLE: Duration = Duration::from_secs(3600);
 
 /// What the server can do, as told to the client in `initialize`.
 pub fn capabilities() -> ServerCapabilities {
@@ -96,6 +99,16 @@ struct Server<'c> {
     docs: HashMap<String, Doc>,
     lens_refresh: bool,
     next_id: i32,
+    /// Where verification threads send their outcomes.
+    done: Sender<Verified>,
+}
+
+/// A finished `safespec.verify`: the request to answer and the text's version it ran on.
+struct Verified {
+    id: RequestId,
+    key: String,
+    version: i32,
+    result: Result<Vec<Outcome>, String>,
 }
 
 /// A failed request: its LSP error code and message.
@@ -116,35 +129,33 @@ pub fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send +
     let init: InitializeParams = serde_json::from_value(init).unwrap_or_default();
     let lens_refresh =
         init.capabilities.workspace.as_ref().and_then(|w| w.code_lens.as_ref()).and_then(|c| c.refresh_support).unwrap_or(false);
-    let mut server = Server { conn, docs: HashMap::new(), lens_refresh, next_id: 0 };
+    let (done, finished) = crossbeam_channel::unbounded();
+    let mut server = Server { conn, docs: HashMap::new(), lens_refresh, next_id: 0, done };
     loop {
-        let next_due = server.docs.values().filter_map(|d| d.due).min();
-        let msg = match next_due {
-            Some(due) => match conn.receiver.recv_deadline(due) {
-                Ok(m) => Some(m),
-                Err(RecvTimeoutError::Timeout) => None,
-                Err(RecvTimeoutError::Disconnected) => return Ok(()),
-            },
-            None => match conn.receiver.recv() {
-                Ok(m) => Some(m),
+        let wait = server.docs.values().filter_map(|d| d.due).min().map_or(IDLE, |due| due.saturating_duration_since(Instant::now()));
+        select! {
+            recv(conn.receiver) -> msg => match msg {
                 Err(_) => return Ok(()),
+                Ok(Message::Request(req)) => {
+                    if conn.handle_shutdown(&req)? {
+                        return Ok(());
+                    }
+                    server.request(req);
+                }
+                Ok(Message::Notification(n)) => {
+                    if n.method == "exit" {
+                        return Ok(());
+                    }
+                    server.notification(n);
+                }
+                Ok(Message::Response(_)) => {}
             },
-        };
-        match msg {
-            None => server.flush_due(),
-            Some(Message::Request(req)) => {
-                if conn.handle_shutdown(&req)? {
-                    return Ok(());
+            recv(finished) -> v => {
+                if let Ok(v) = v {
+                    server.verified(v);
                 }
-                server.request(req);
-            }
-            Some(Message::Notification(n)) => {
-                if n.method == "exit" {
-                    return Ok(());
-                }
-                server.notification(n);
-            }
-            Some(Message::Response(_)) => {}
+            },
+            default(wait) => server.flush_due(),
         }
     }
 }
@@ -220,16 +231,37 @@ impl Server<'_> {
 
     fn request(&mut self, req: Request) {
         let id = req.id.clone();
-        let result = self.answer(req);
-        let response = match result {
-            Ok(v) => Response::new_ok(id, v),
+        let response = match self.answer(req) {
+            Ok(None) => return,
+            Ok(Some(v)) => Response::new_ok(id, v),
             Err((code, message)) => Response::new_err(id, code, message),
         };
         self.send(response.into());
     }
 
-    fn answer(&mut self, req: Request) -> Result<Json, Failure> {
-        let json = |v: Result<Json, serde_json::Error>| v.map_err(|e| (ErrorCode::InternalError as i32, e.to_string()));
+    /// A verification finished: answer its request, keep the outcomes for the lenses if the
+    /// text is still the one verified, and ask the client to redraw the lenses.
+    fn verified(&mut self, v: Verified) {
+        let response = match v.result {
+            Ok(outcomes) => {
+                if let Some(d) = self.docs.get_mut(&v.key).filter(|d| d.version == v.version && d.due.is_none()) {
+                    d.verified = Some(outcomes.clone());
+                }
+                if self.lens_refresh {
+                    self.next_id += 1;
+                    let id = RequestId::from(format!("safespec-lens-{}", self.next_id));
+                    self.send(Request::new(id, "workspace/codeLens/refresh".into(), Json::Null).into());
+                }
+                Response::new_ok(v.id, outcomes)
+            }
+            Err(message) => Response::new_err(v.id, ErrorCode::RequestFailed as i32, message),
+        };
+        self.send(response.into());
+    }
+
+    /// The answer to `req`: `Ok(None)` when it is sent later (a verification).
+    fn answer(&mut self, req: Request) -> Result<Option<Json>, Failure> {
+        let json = |v: Result<Json, serde_json::Error>| v.map(Some).map_err(|e| (ErrorCode::InternalError as i32, e.to_string()));
         match req.method.as_str() {
             "textDocument/hover" => {
                 let p: HoverParams = params(req.params)?;
@@ -329,17 +361,15 @@ impl Server<'_> {
                 let uri: Uri = uri.parse().map_err(|_| failed("not a URI"))?;
                 let doc = self.doc(&uri)?;
                 let file = uri.path().as_str().rsplit('/').next().unwrap_or("spec").to_string();
-                let outcomes = lens::run_verify(&file, &doc.text).map_err(failed)?;
-                let key = uri.as_str().to_string();
-                if let Some(d) = self.docs.get_mut(&key) {
-                    d.verified = Some(outcomes.clone());
-                }
-                if self.lens_refresh {
-                    self.next_id += 1;
-                    let id = RequestId::from(format!("safespec-lens-{}", self.next_id));
-                    self.send(Request::new(id, "workspace/codeLens/refresh".into(), Json::Null).into());
-                }
-                json(serde_json::to_value(outcomes))
+                // Model checking may take a while: it runs on its own thread, and the answer
+                // (with the lenses' refresh) goes out when it is done; the loop keeps serving.
+                let job = Verified { id: req.id.clone(), key: uri.as_str().to_string(), version: doc.version, result: Err(String::new()) };
+                let (text, done) = (doc.text.clone(), self.done.clone());
+                std::thread::spawn(move || {
+                    let result = lens::run_verify(&file, &text);
+                    let _ = done.send(Verified { result, ..job });
+                });
+                Ok(None)
             }
             _ => Err((ErrorCode::MethodNotFound as i32, format!("unhandled method {}", req.method))),
         }
