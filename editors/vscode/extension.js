@@ -18,7 +18,7 @@ function activate(context) {
   context.subscriptions.push(
     vscode.workspace.onDidChangeConfiguration((e) => {
       if (e.affectsConfiguration('safespec.server')) {
-        vscode.commands.executeCommand('workbench.action.restartExtensionHost');
+        vscode.window.showInformationMessage('safespec: reload the window to start the server with the new settings.');
       }
     })
   );
