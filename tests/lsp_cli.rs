@@ -269,6 +269,8 @@ fn a_session_over_stdio() {
     let params = json!({"textDocument": {"uri": uri}, "position": pos(&egg, "egg:", 0, 0), "context": {"includeDeclaration": true}});
     let refs = c.ok("textDocument/references", params);
     assert_eq!(refs.as_array().unwrap().len(), word_count(&egg, "egg"), "{refs}");
+    let marks = c.ok("textDocument/documentHighlight", at(uri, pos(&egg, "egg:", 0, 0)));
+    assert_eq!(marks.as_array().unwrap().len(), word_count(&egg, "egg"), "{marks}");
 
     // Completion: names in scope inside an expression.
     let labels = |r: &Value| -> Vec<String> { r.as_array().unwrap().iter().map(|i| i["label"].as_str().unwrap().to_string()).collect() };

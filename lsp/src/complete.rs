@@ -23,6 +23,8 @@ enum Context {
     SceneName,
     /// After `Rmin[` or `Rmax[`: a reward name.
     RewardName,
+    /// After `[` in `transitions` or a reward structure: an action label.
+    ActionLabel,
     /// In a block opened by these words (`["simulate", "step_descent"]`), at a key or value.
     Block { words: Vec<String>, at_value: bool },
     /// Elsewhere at top level (inside an expression).
@@ -42,6 +44,7 @@ pub fn complete(text: &str, offset: usize, names: Option<&Analysis>) -> Vec<Comp
             }
         }
         Context::RewardName => names_of(&mut items, names, |k| k == SymbolKind::Reward),
+        Context::ActionLabel => names_of(&mut items, names, |k| k == SymbolKind::ActionLabel),
         Context::ItemStart => {
             keywords_into(&mut items, ITEM_KEYWORDS);
         }
@@ -124,6 +127,10 @@ fn context(before: &str) -> Context {
         Some(i) => {
             let head = code.get(..i).unwrap_or("");
             let words = head_words(head);
+            let in_commands = words.first().is_some_and(|w| w == "transitions" || w == "reward");
+            if in_commands && rest.trim_end_matches([' ', '\t']).ends_with('[') {
+                return Context::ActionLabel;
+            }
             let entry = code.get(i + 1..).unwrap_or("");
             let entry = entry.rsplit(['\n', ',', ';']).next().unwrap_or("");
             let at_value = entry.contains('=') || entry.contains(':');
@@ -213,7 +220,7 @@ fn keys_into(items: &mut Vec<CompletionItem>, keys: &[&str], detail: &str) {
 fn expression_words(items: &mut Vec<CompletionItem>) {
     keywords_into(items, &["if", "then", "else", "true", "false", "unsafe", "goal"]);
     for (_, name) in Func::ALL {
-        items.push(item(name, CompletionItemKind::FUNCTION, "built-in function", None));
+        items.push(item(name, CompletionItemKind::FUNCTION, "built-in function", keywords::builtin_doc(name)));
     }
 }
 
@@ -262,6 +269,9 @@ mod tests {
         let a = Analysis::new("spec s\nstate x: bool\nreward steps: 1\n".into());
         let rewards: Vec<String> = complete("verify { Rmin[st", 16, Some(&a)).into_iter().map(|c| c.label).collect();
         assert_eq!(rewards, vec!["steps".to_string()]);
+        let a = Analysis::new("spec s\nstate x: bool\naction go, stop\n".into());
+        let actions: Vec<String> = complete("transitions {\n  [", 17, Some(&a)).into_iter().map(|c| c.label).collect();
+        assert_eq!(actions, vec!["go".to_string(), "stop".to_string()]);
         // A brace inside a comment opens nothing.
         assert!(labels("spec s\n// search {\n").contains(&"verify".to_string()));
     }

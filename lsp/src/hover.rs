@@ -19,6 +19,10 @@ pub fn hover(a: &Analysis, offset: usize) -> Option<(String, ast::Span)> {
     if let Some(doc) = setting_doc(a, offset, word) {
         return Some((doc, span));
     }
+    let is_call = a.text.get(span.end..).is_some_and(|rest| rest.starts_with('('));
+    if let (true, Some(doc)) = (is_call, keywords::builtin_doc(word)) {
+        return Some((format!("**built-in** `{word}`: {doc}"), span));
+    }
     keywords::doc(word).map(|d| (format!("**{word}** — {d}"), span))
 }
 
@@ -174,6 +178,8 @@ mod tests {
         assert!(hover_at(src, "u:").contains("action variable"));
         assert!(hover_at(src, "far").contains("= `x < 0.1`"));
         assert!(hover_at(src, "dynamics").contains("next state"));
+        let call = "spec s\nstate x: real in [0, 1]\naction u: real in [0, 1]\ndynamics { x' = min(x + u, 1) }\nunsafe x > 1\n";
+        assert!(hover_at(call, "min(").contains("smallest"), "{}", hover_at(call, "min("));
     }
 
     #[test]

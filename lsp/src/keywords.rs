@@ -172,3 +172,24 @@ pub const SETTINGS: &[(&str, &str)] = &[
 pub fn setting_doc(key: &str) -> Option<&'static str> {
     SETTINGS.iter().find(|(k, _)| *k == key).map(|(_, d)| *d)
 }
+
+/// One line on each built-in function.
+pub const BUILTINS: &[(&str, &str)] = &[
+    ("min", "`min(a, b, …)`, the smallest argument."),
+    ("max", "`max(a, b, …)`, the largest argument."),
+    ("abs", "`abs(a)`, the absolute value."),
+    ("ln", "`ln(a)`, the natural logarithm."),
+    ("exp", "`exp(a)`, e to the power a."),
+    ("sqrt", "`sqrt(a)`, the square root."),
+    ("sin", "`sin(a)`, the sine (radians)."),
+    ("cos", "`cos(a)`, the cosine (radians)."),
+    ("floor", "`floor(a)`, the largest integer not above a (an int)."),
+    ("ceil", "`ceil(a)`, the smallest integer not below a (an int)."),
+    ("pow", "`pow(a, b)`, a to the power b."),
+    ("mod", "`mod(a, b)`, the remainder of integer division."),
+];
+
+/// The documentation of built-in function `name`.
+pub fn builtin_doc(name: &str) -> Option<&'static str> {
+    BUILTINS.iter().find(|(k, _)| *k == name).map(|(_, d)| *d)
+}

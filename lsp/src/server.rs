@@ -28,6 +28,7 @@ pub fn capabilities() -> ServerCapabilities {
         hover_provider: Some(HoverProviderCapability::Simple(true)),
         definition_provider: Some(OneOf::Left(true)),
         references_provider: Some(OneOf::Left(true)),
+        document_highlight_provider: Some(OneOf::Left(true)),
         rename_provider: Some(OneOf::Right(RenameOptions { prepare_provider: Some(true), work_done_progress_options: Default::default() })),
         completion_provider: Some(CompletionOptions {
             trigger_characters: Some(vec!["{".into(), "[".into(), " ".into()]),
@@ -283,6 +284,22 @@ impl Server<'_> {
                 let loc = navigate::definition(a, offset)
                     .map(|s| GotoDefinitionResponse::Scalar(Location { uri, range: a.index.range(&a.text, s) }));
                 json(serde_json::to_value(loc))
+            }
+            "textDocument/documentHighlight" => {
+                let p: DocumentHighlightParams = params(req.params)?;
+                let doc = self.doc(&p.text_document_position_params.text_document.uri)?;
+                let a = doc.features();
+                let offset = a.index.offset(&a.text, p.text_document_position_params.position);
+                let spans = navigate::references(a, offset, true);
+                let highlights: Vec<DocumentHighlight> = spans
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| DocumentHighlight {
+                        range: a.index.range(&a.text, *s),
+                        kind: Some(if i == 0 { DocumentHighlightKind::WRITE } else { DocumentHighlightKind::READ }),
+                    })
+                    .collect();
+                json(serde_json::to_value(highlights))
             }
             "textDocument/references" => {
                 let p: ReferenceParams = params(req.params)?;
