@@ -72,7 +72,7 @@ fn describe(a: &Analysis, def: &Definition) -> String {
                     }
                     out.push_str(&unit(&s.unit));
                 }
-                None => out.push_str(&declared(a, item)),
+                None => out.push_str(&from_syntax(a, item).unwrap_or_else(|| declared(a, item))),
             }
         }
         SymbolKind::ActionVar => match model.and_then(|m| m.actions.iter().find(|x| x.name() == def.name)) {
@@ -80,7 +80,7 @@ fn describe(a: &Analysis, def: &Definition) -> String {
                 out.push_str(&format!(": real in [{lo}, {hi}]"));
                 out.push_str(&unit(u));
             }
-            _ => out.push_str(&declared(a, item)),
+            _ => out.push_str(&from_syntax(a, item).unwrap_or_else(|| declared(a, item))),
         },
         SymbolKind::Param => match model.and_then(|m| m.params.iter().find(|p| p.name == def.name)) {
             Some(p) => {
@@ -91,7 +91,7 @@ fn describe(a: &Analysis, def: &Definition) -> String {
                 }
                 out.push_str(&unit(&p.unit));
             }
-            None => out.push_str(&declared(a, item)),
+            None => out.push_str(&from_syntax(a, item).unwrap_or_else(|| declared(a, item))),
         },
         SymbolKind::Const => match a.constant(&def.name) {
             Some(v) => out.push_str(&format!(" = `{}`", a.show_value(v))),
@@ -143,6 +143,38 @@ fn describe(a: &Analysis, def: &Definition) -> String {
     out
 }
 
+/// A state's, action's or parameter's description from its declaration, with constants
+/// folded, for when the spec has errors (and so no model).
+fn from_syntax(a: &Analysis, item: Option<&ast::Item>) -> Option<String> {
+    let v = |e: &ast::Expr| -> String {
+        match &e.kind {
+            ast::ExprKind::Var(name) => a.constant(name).map_or_else(|| name.clone(), |c| a.show_value(c)),
+            _ => a.slice(e.span).to_string(),
+        }
+    };
+    let unit = |u: &Option<String>| u.as_ref().map(|u| format!("\n\nunit: `{u}`")).unwrap_or_default();
+    Some(match &item?.kind {
+        ItemKind::State { ty, init, unit: u, .. } => {
+            let ty = match ty {
+                ast::VarType::Bool => "bool".to_string(),
+                ast::VarType::Int { lo, hi } => format!("int in [{}, {}]", v(lo), v(hi)),
+                ast::VarType::Real { lo, hi } => format!("real in [{}, {}]", v(lo), v(hi)),
+                ast::VarType::Enum { variants } => {
+                    format!("{{{}}}", variants.iter().map(|x| x.name.as_str()).collect::<Vec<_>>().join(", "))
+                }
+            };
+            let init = init.as_ref().map(|e| format!("\n\ninitial value: `{}`", v(e))).unwrap_or_default();
+            format!(": {ty}{init}{}", unit(u))
+        }
+        ItemKind::ActionVar { lo, hi, unit: u, .. } => format!(": real in [{}, {}]{}", v(lo), v(hi), unit(u)),
+        ItemKind::Param { lo, hi, true_value, unit: u, .. } => {
+            let truth = true_value.as_ref().map_or_else(|| "not given".to_string(), |t| format!("`{}`", v(t)));
+            format!(": real in [{}, {}]\n\ntrue value: {truth}{}", v(lo), v(hi), unit(u))
+        }
+        _ => return None,
+    })
+}
+
 /// The declaring item's text, for when the model is not available.
 fn declared(a: &Analysis, item: Option<&ast::Item>) -> String {
     match item {
@@ -184,7 +216,12 @@ mod tests {
 
     #[test]
     fn constants_fold_even_when_the_spec_has_errors() {
-        let src = "spec s\nconst half = 1 / 2\nstate x: bool\nunsafe y\n";
+        let src = "spec s\nconst half = 1 / 2\nconst top = 4\nstate x: bool\nstate n: int in [0, top] init 1\n\
+            param p: real in [0, half] true 0.25 unit \"kg\"\nunsafe y\n";
         assert!(hover_at(src, "half").contains("= `0.5`"));
+        let n = hover_at(src, "n:");
+        assert!(n.contains("int in [0, 4]") && n.contains("initial value: `1`"), "{n}");
+        let p = hover_at(src, "p:");
+        assert!(p.contains("real in [0, 0.5]") && p.contains("`0.25`") && p.contains("`kg`"), "{p}");
     }
 }
