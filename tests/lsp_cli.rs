@@ -232,6 +232,15 @@ fn a_session_over_stdio() {
         assert!(d["range"]["start"]["line"].is_u64(), "{d}");
     }
 
+    // Related locations: a duplicate points at the first declaration.
+    let dup = std::fs::read_to_string(root().join("tests/golden/E0101_duplicate_state.safe")).unwrap();
+    let diags = c.open("file:///w/dup.safe", &dup);
+    let d = diags.iter().find(|d| d["code"] == "safespec::E0101").expect("E0101");
+    let related = d["relatedInformation"].as_array().expect("related information");
+    assert_eq!(related[0]["message"], "first declared here", "{d}");
+    assert!(related[0]["location"]["range"]["start"]["line"].as_u64() < d["range"]["start"]["line"].as_u64(), "{d}");
+    assert_eq!(d["severity"], 1);
+
     // A good spec: no diagnostics, as `check` says `ok`.
     let uri = "file:///w/egg_table.safe";
     assert_eq!(codes_of(&c.open(uri, &egg)), check_codes(&egg_path));
