@@ -12,7 +12,7 @@
 //! lies inside. The plain model's `prob` array holds placeholder probabilities (one share per
 //! branch of a parametric command) that fix the structure only: read the intervals.
 //!
-//! The structure is built by the plain builder ([`super::build`]) on a copy of the model
+//! The structure is built by the plain builder ([`super::build()`]) on a copy of the model
 //! whose parametric probabilities are replaced by those placeholders; the intervals are then
 //! evaluated per reachable state ([`IntervalMdp::on_box`] again for any sub-box, which is what
 //! parameter-region refinement needs). Every reachable state's parametric distribution is
