@@ -225,8 +225,8 @@ impl Packed {
     /// value rises proves `T(U) ≤ U`, so `U` bounds the least fixpoint from above
     /// (Knaster–Tarski); then `hi` keeps the new bounds (never above the old ones) and the
     /// result is whether every position `met` its lower bound. Otherwise, after `max_sweeps`
-    /// sweeps (or at once when an exit's upper bound is infinite), `hi` is restored and the
-    /// result is false.
+    /// sweeps, after 16 sweeps without a new low in the number of rising values, or at once
+    /// when an exit's upper bound is infinite, `hi` is restored and the result is false.
     #[expect(clippy::indexing_slicing, reason = "layout checked by Packed::validate; the vectors have one entry per position")]
     pub fn optimistic(&self, lo: &[f64], hi: &mut [f64], eps: f64, max_sweeps: u64, met: impl Fn(f64, f64) -> bool) -> bool {
         debug_assert_eq!(lo.len(), self.len());
@@ -238,8 +238,12 @@ impl Packed {
         for (h, &l) in hi.iter_mut().zip(lo) {
             *h = (l + eps * l + 1e-15).min(*h).max(l);
         }
-        for _ in 0..max_sweeps {
-            let (mut decreasing, mut all_met) = (true, true);
+        // Positions that rose in the sweep with the fewest so far, and when that was: a guess
+        // whose rising set stops shrinking for `STALL` sweeps is given up early.
+        const STALL: u64 = 16;
+        let (mut fewest, mut fewest_at) = (usize::MAX, 0u64);
+        for sweep in 0..max_sweeps {
+            let (mut all_met, mut rising) = (true, 0usize);
             for pos in 0..self.len() {
                 let choices = Self::range(&self.choice_start, pos);
                 let mut best = self.choice_value(choices.start, hi, true);
@@ -249,15 +253,20 @@ impl Packed {
                         best = v;
                     }
                 }
-                decreasing &= best <= hi[pos];
+                rising += usize::from(best > hi[pos]);
                 all_met &= met(lo[pos], best);
                 hi[pos] = best;
             }
-            if decreasing {
+            if rising == 0 {
                 for ((h, &old), &l) in hi.iter_mut().zip(&saved).zip(lo) {
                     *h = h.min(old).max(l);
                 }
                 return all_met;
+            }
+            if rising < fewest {
+                (fewest, fewest_at) = (rising, sweep);
+            } else if sweep - fewest_at >= STALL {
+                break;
             }
         }
         hi.copy_from_slice(&saved);

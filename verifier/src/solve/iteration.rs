@@ -89,7 +89,9 @@ impl Problem<'_> {
         let mut method = Method::IntervalIteration;
         let has_upper = self.cost.is_none();
         let maximise = self.opt == OptDir::Max;
-        let mut next_guess = 8u64;
+        // A reward small enough for policy iteration gets that first (at `exact_after`): its
+        // certificate is much tighter than an optimistic guess.
+        let mut next_guess = if !has_upper && comp.nodes.len() <= self.opts.exact_limit { self.opts.exact_after + 1 } else { 8u64 };
         // How far the lower bound's last sweep may still move it (relative) before an upper
         // guess is tried.
         let mut guess_tol = 0.5 * eps;
@@ -196,12 +198,17 @@ impl Problem<'_> {
                 store(&packed, &lo, &hi, &pol, lower, upper, &mut sol.policy);
                 let exact = self.exact(comp, pos, lower, upper, sol);
                 (lo, hi, pol) = (packed.gather(lower), packed.gather(upper), packed.gather(&sol.policy));
-                if exact {
-                    sol.exact_components += 1;
-                    method = Method::PolicyIteration;
-                    break;
+                match exact {
+                    Some(true) => {
+                        sol.exact_components += 1;
+                        method = Method::PolicyIteration;
+                        break;
+                    }
+                    // A reward's policy iteration converged but an upper certificate failed:
+                    // a second run would find the same policy, so it is not repeated.
+                    Some(false) if !has_upper => exact_tries = 2,
+                    _ => exact_tries += 1,
                 }
-                exact_tries += 1;
             }
             if sweeps >= budget || (lower_settled && !may_exact) {
                 sol.unknown_components += 1;

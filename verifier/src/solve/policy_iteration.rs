@@ -25,6 +25,10 @@ pub(super) enum Side {
 /// ([`Problem::policy_bound`]).
 const SWITCH_GAIN: f64 = 1e-10;
 
+/// Components above this many nodes try the scaled certificate before the corrected one
+/// ([`Problem::certify`]): a check costs a sweep, a correction a direct solve.
+const SCALED_FIRST: usize = 10_000;
+
 #[expect(
     clippy::indexing_slicing,
     reason = "node indices < comp.nodes.len() = policy and value lengths; per-state vectors have one entry per state"
@@ -264,15 +268,23 @@ impl Problem<'_> {
                 }
             })
         };
-        // First the value scaled away from the fixpoint: with positive costs,
+        // The value scaled away from the fixpoint: with positive costs,
         // `T(x(1 + δ)) = (1 + δ)T(x) − δ·cost ≤ x(1 + δ)` once `δ·cost` covers the gap, for
         // every choice at once — which ties between choices can deny the correction below.
-        for delta in [1e-11, 1e-9, 1e-7] {
-            let y: Vec<f64> = match side {
-                Side::Lower => x.iter().map(|&xi| (xi - xi.abs() * delta).max(0.0)).collect(),
-                Side::Upper => x.iter().map(|&xi| (xi + xi.abs() * delta + 1e-300).min(cap)).collect(),
-            };
-            if y.iter().all(|v| !v.is_nan()) && holds(&y) {
+        // It costs one check per δ, the correction a direct solve per try: on a large
+        // component it goes first; on a small one last, as the correction is tighter.
+        let scaled = || {
+            [1e-14, 1e-12, 1e-10, 1e-8].into_iter().find_map(|delta| {
+                let y: Vec<f64> = match side {
+                    Side::Lower => x.iter().map(|&xi| (xi - xi.abs() * delta).max(0.0)).collect(),
+                    Side::Upper => x.iter().map(|&xi| (xi + xi.abs() * delta + 1e-300).min(cap)).collect(),
+                };
+                (y.iter().all(|v| !v.is_nan()) && holds(&y)).then_some(y)
+            })
+        };
+        let large = x.len() > SCALED_FIRST;
+        if large {
+            if let Some(y) = scaled() {
                 return Some(y);
             }
         }
@@ -280,7 +292,7 @@ impl Problem<'_> {
         for _attempt in 0..6 {
             let g: Vec<f64> = gap.iter().zip(x).map(|(&d, &xi)| scale * (d + 4.0 * f64::EPSILON * xi.abs()) + 1e-300).collect();
             self.policy_system(pos, policy, exits, Some(&g), sys);
-            let d = linear::solve(sys, &self.opts.direct)?;
+            let Some(d) = linear::solve(sys, &self.opts.direct) else { break };
             let y: Vec<f64> = match side {
                 Side::Lower => x.iter().zip(&d).map(|(&xi, &di)| (xi - di.max(0.0)).max(0.0)).collect(),
                 Side::Upper => x.iter().zip(&d).map(|(&xi, &di)| (xi + di.max(0.0)).min(cap)).collect(),
@@ -290,15 +302,20 @@ impl Problem<'_> {
             }
             scale *= 8.0;
         }
-        None
+        if large {
+            None
+        } else {
+            scaled()
+        }
     }
 
     /// Policy iteration with direct solves, once with the successors' lower bounds and (if
     /// they differ) once with their upper bounds; each result is certified on its side
     /// ([`Problem::certify`]) before it tightens the bounds. Returns whether the (proven)
-    /// bounds now meet within ε on the whole component.
-    pub(super) fn exact(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) -> bool {
-        let Some((xl, pol)) = self.policy_iteration(comp, pos, lower, None) else { return false };
+    /// bounds now meet within ε on the whole component, or `None` when policy iteration
+    /// itself failed (no converged policy, or values outside the proven bounds).
+    pub(super) fn exact(&self, comp: &Component, pos: &[u32], lower: &mut [f64], upper: &mut [f64], sol: &mut Solution) -> Option<bool> {
+        let (xl, pol) = self.policy_iteration(comp, pos, lower, None)?;
         let exits_differ = comp.nodes.iter().enumerate().any(|(i, _)| {
             self.node_choices(comp, i).iter().any(|&c| {
                 self.mdp.dist(c as usize).any(|(t, _)| {
@@ -307,14 +324,7 @@ impl Problem<'_> {
                 })
             })
         });
-        let (xh, pol_h) = if exits_differ {
-            match self.policy_iteration(comp, pos, upper, Some(&pol)) {
-                Some(r) => r,
-                None => return false,
-            }
-        } else {
-            (xl.clone(), pol.clone())
-        };
+        let (xh, pol_h) = if exits_differ { self.policy_iteration(comp, pos, upper, Some(&pol))? } else { (xl.clone(), pol.clone()) };
         // A result far outside the proven bounds means an ill-conditioned chain: refuse it
         // before spending a certification on it.
         for (i, &node) in comp.nodes.iter().enumerate() {
@@ -323,7 +333,7 @@ impl Problem<'_> {
             let tol = 1e-9 * ol.abs().max(oh.abs().min(1.0)) + 1e-15;
             let (a, b) = (xl[i], xh[i]);
             if !(a >= ol - tol && b <= oh + tol && a <= b + tol) {
-                return false;
+                return None;
             }
         }
         let mut sys = System::with_capacity(comp.nodes.len());
@@ -349,7 +359,7 @@ impl Problem<'_> {
             self.optimistic(comp, lower, upper, 32);
         }
         let eps = self.opts.epsilon;
-        comp.nodes.iter().all(|&s| met(lower[s as usize], upper[s as usize], eps))
+        Some(comp.nodes.iter().all(|&s| met(lower[s as usize], upper[s as usize], eps)))
     }
 
     /// Policy iteration on the component with exits valued by `fixed`, from `init` (else the
