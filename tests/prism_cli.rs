@@ -127,3 +127,37 @@ fn dtmc_warning_only_where_guards_overlap() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("nondeterministic choices"), "{err}");
 }
+
+/// Three modules of `n` commands each on one action, synchronised: a product standing for
+/// n^3 commands (one state builds only the one enabled combination).
+fn product_model(n: usize) -> String {
+    let mut m = String::from("mdp\n");
+    for i in 0..3 {
+        m += &format!("module m{i}\n x{i} : [0..{}] init 0;\n", n - 1);
+        for k in 0..n {
+            m += &format!(" [a] x{i}={k} -> (x{i}'={});\n", (k + 1) % n);
+        }
+        m += "endmodule\n";
+    }
+    m + "label \"back\" = x0=0 & x1=0 & x2=0;\n"
+}
+
+#[test]
+fn import_refuses_to_print_a_product_of_a_million_commands() {
+    // 101^3 = 1 030 301 combinations: refused before anything is printed.
+    let big = temp_file("product101.prism", &product_model(101));
+    let (code, out, err) = safespec(&["import", &big]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(out.is_empty(), "{out}");
+    assert!(err.contains("safespec::E0619") && err.contains("1030301 commands"), "{err}");
+    assert!(err.contains("verify --prism"), "{err}");
+    // The model itself is fine: built state by state (101 states on the cycle).
+    let (code, out, err) = safespec(&["verify", "--prism", &big, "--label", "back", "--format", "json"]);
+    assert!(code == 0 || code == 1, "{out}{err}");
+    assert!(out.contains("\"states\":101"), "{out}");
+    // A small product still prints, each combination a command.
+    let small = temp_file("product3.prism", &product_model(3));
+    let (code, out, err) = safespec(&["import", &small]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.matches("[a]").count(), 27, "{out}");
+}

@@ -358,6 +358,18 @@ pub enum Error {
         /// What does not fit.
         message: String,
     },
+    /// `import` would print a spec with more commands than it prints: a synchronised product
+    /// stands for every combination of its parts' commands, and its text grows with them.
+    #[error("{file}: safespec::E0619: the imported spec stands for {commands} commands, more than the {limit} `import` prints\n  help: check the model directly with `safespec verify --prism {file}` (its products are built state by state, never printed), or shrink the model's constants")]
+    #[diagnostic(code(safespec::E0619))]
+    ImportTooLarge {
+        /// The PRISM file.
+        file: String,
+        /// Commands the printed spec would hold (saturating).
+        commands: usize,
+        /// Most commands `import` prints.
+        limit: usize,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

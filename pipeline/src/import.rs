@@ -18,6 +18,9 @@ pub fn parse_consts(raw: &[String]) -> Result<Vec<(String, String)>> {
         .collect()
 }
 
+/// Most commands `import` prints ([`Translation::printable`]): about 10^8 bytes of text.
+pub const MAX_PRINTED_COMMANDS: usize = 1_000_000;
+
 /// A PRISM model translated into a spec.
 #[derive(Debug, Clone)]
 pub struct Translation {
@@ -35,6 +38,32 @@ impl Translation {
     /// A translation of `file` into `imported`.
     pub fn new(file: &str, imported: safespec_prism::Imported) -> Translation {
         Translation { file: file.to_string(), text: std::sync::OnceLock::new(), imported }
+    }
+
+    /// The commands the printed spec holds: plain commands plus every combination of each
+    /// synchronised product (saturating).
+    pub fn printed_commands(&self) -> usize {
+        self.imported
+            .spec
+            .items
+            .iter()
+            .map(|item| match &item.kind {
+                lang::ast::ItemKind::Transitions { commands, products } => {
+                    products.iter().fold(commands.len(), |n, p| n.saturating_add(p.len()))
+                }
+                _ => 0,
+            })
+            .fold(0usize, usize::saturating_add)
+    }
+
+    /// Refuse ([`Error::ImportTooLarge`]) a spec whose text would hold more than
+    /// [`MAX_PRINTED_COMMANDS`] commands, before printing it costs what it holds.
+    pub fn printable(&self) -> Result<()> {
+        let commands = self.printed_commands();
+        if commands > MAX_PRINTED_COMMANDS {
+            return Err(Error::ImportTooLarge { file: self.file.clone(), commands, limit: MAX_PRINTED_COMMANDS });
+        }
+        Ok(())
     }
 
     /// The spec, formatted.
@@ -56,6 +85,8 @@ impl Translation {
         if let Some(model) = model.filter(|_| !diagnostics.iter().any(lang::Diagnostic::is_error)) {
             return Ok(model);
         }
+        // Diagnostics located in the text need the text: refused when it is too large.
+        self.printable()?;
         let checked = lang::check_source(self.text());
         match checked.model {
             Some(model) if !checked.has_errors() => Ok(model),

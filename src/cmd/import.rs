@@ -55,6 +55,7 @@ fn go(args: &Args) -> Result<u8, Failure> {
         safespec_pipeline::io::refuse_overwrite(&[("--output", path.as_path())], &[("the PRISM model", args.file.as_str())])?;
     }
     let (t, model) = translate(&args.file, &args.consts, args.unsafe_label.as_deref(), args.goal_label.as_deref())?;
+    t.printable()?;
     t.check_text()?;
     if t.is_dtmc() {
         // The spec language has no DTMCs: where guards overlap, the spec's choices are
