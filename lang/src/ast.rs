@@ -353,6 +353,14 @@ pub enum VerdictSyntax {
     Sound,
     /// Safe if at least this fraction of instances is safe.
     Fraction(Expr),
+    /// `scenario eps ε confidence 1 − β`: safe only if every one of N i.i.d. instances is
+    /// safe, N from the scenario bound.
+    Scenario {
+        /// The violation level ε.
+        eps: Expr,
+        /// The confidence 1 − β.
+        confidence: Expr,
+    },
 }
 
 /// The policy as written.

@@ -112,6 +112,13 @@ pub enum Code {
     ParamProbabilitySum,
     /// E0603: an interval probability `[lo, hi]` whose lower end exceeds its upper end.
     ProbabilityInterval,
+    /// E0593: a scenario verdict's `eps` outside (0, 1).
+    ScenarioEps,
+    /// E0594: a scenario verdict's `confidence` outside (0, 1).
+    ScenarioConfidence,
+    /// E0595: a scenario verdict whose (ε, confidence) needs more instances than an ensemble
+    /// may have.
+    ScenarioTooMany,
     /// W0001: a declared name is never used.
     Unused,
     /// W0002: a `policy safe` property in a discrete spec, which carries no policy: only
@@ -121,7 +128,7 @@ pub enum Code {
 
 impl Code {
     /// Every code, in numeric order (for documentation and coverage tests).
-    pub const ALL: [Code; 49] = [
+    pub const ALL: [Code; 52] = [
         Code::Syntax,
         Code::Unreadable,
         Code::TooDeep,
@@ -169,6 +176,9 @@ impl Code {
         Code::ParamProbabilityRange,
         Code::ParamProbabilitySum,
         Code::ProbabilityInterval,
+        Code::ScenarioEps,
+        Code::ScenarioConfidence,
+        Code::ScenarioTooMany,
         Code::Unused,
         Code::PolicyNotGiven,
     ];
@@ -223,6 +233,9 @@ impl Code {
             Code::ParamProbabilityRange => "safespec::E0601",
             Code::ParamProbabilitySum => "safespec::E0602",
             Code::ProbabilityInterval => "safespec::E0603",
+            Code::ScenarioEps => "safespec::E0593",
+            Code::ScenarioConfidence => "safespec::E0594",
+            Code::ScenarioTooMany => "safespec::E0595",
             Code::Unused => "safespec::W0001",
             Code::PolicyNotGiven => "safespec::W0002",
         }

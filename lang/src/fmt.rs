@@ -274,6 +274,9 @@ impl Printer<'_> {
                                 VerdictSyntax::All => "all".to_string(),
                                 VerdictSyntax::Sound => "sound".to_string(),
                                 VerdictSyntax::Fraction(e) => format!("fraction >= {}", expr(e)),
+                                VerdictSyntax::Scenario { eps, confidence } => {
+                                    format!("scenario eps {} confidence {}", expr(eps), expr(confidence))
+                                }
                             };
                             (span, format!("verdict {v}"))
                         }

@@ -465,6 +465,101 @@ pub struct Ensemble {
     pub observation_noise: f64,
     /// Seed for every random choice. Default: 0.
     pub seed: u64,
+    /// A scenario certificate (`verdict scenario eps ε confidence 1 − β`): the instances are
+    /// `instances` i.i.d. uniform draws from the box instead of the per-parameter sampling, and
+    /// the verdict is [`Verdict::All`]. `None`: the per-parameter sampling, no certificate.
+    pub scenario: Option<Scenario>,
+}
+
+/// The largest instance count a scenario certificate may ask for.
+pub const SCENARIO_MAX_INSTANCES: u64 = 1 << 20;
+
+/// A scenario certificate's parameters.
+///
+/// For one fixed yes/no decision approved on all N i.i.d. instances, the probability that its
+/// violation probability exceeds ε is at most (1 − ε)^N ≤ e^(−εN), so N ≥ ln(1/β)/ε gives
+/// confidence 1 − β (the zero-violation case of Campi & Garatti 2008, "The exact feasibility
+/// of randomized solutions of uncertain convex programs"). With d decision variables chosen
+/// from the same instances, N ≥ (2/ε)(ln(1/β) + d) (Calafiore & Campi 2006, "The scenario
+/// approach to robust control design").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Scenario {
+    /// The violation level ε in (0, 1).
+    pub eps: f64,
+    /// The confidence 1 − β in (0, 1).
+    pub confidence: f64,
+    /// The instance count N = [`scenario_count`]`(eps, confidence, 0)`.
+    pub instances: u64,
+}
+
+impl Scenario {
+    /// β = 1 − confidence.
+    pub fn beta(&self) -> f64 {
+        1.0 - self.confidence
+    }
+
+    /// The certificate a decision approved on all of `used` instances (drawn i.i.d. as
+    /// declared) carries: β as declared, N = `used`, and ε = ln(1/β)/N, the smallest level the
+    /// zero-violation bound gives for that N (the declared ε when `used` = N; larger when
+    /// observations pruned instances away, since the kept draws are still i.i.d. uniform on
+    /// the consistent part of the box).
+    pub fn certificate(&self, used: usize) -> Certificate {
+        #[expect(clippy::cast_precision_loss, reason = "instance counts are far below 2^52")]
+        let n = used as f64;
+        let eps = if used == 0 { 1.0 } else { (-(self.beta().ln()) / n).min(1.0) };
+        Certificate { eps, beta: self.beta(), instances: used, declared_eps: self.eps }
+    }
+}
+
+/// The guarantee of a decision approved on all N i.i.d. instances: with confidence 1 − β its
+/// violation probability over the box's (uniform) distribution is at most ε.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Certificate {
+    /// The violation level ε the N instances give (ln(1/β)/N).
+    pub eps: f64,
+    /// β: the certificate fails with probability at most β.
+    pub beta: f64,
+    /// N: the instances the decision was approved on.
+    pub instances: usize,
+    /// The ε the spec asked for.
+    pub declared_eps: f64,
+}
+
+impl std::fmt::Display for Certificate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "scenario certificate: eps = {}, beta = {}, N = {} (a decision approved on all N i.i.d. uniform instances of the box is unsafe for at most eps of it with confidence 1 - beta; N >= ln(1/beta)/eps, Campi & Garatti 2008)",
+            short(self.eps),
+            short(self.beta),
+            self.instances
+        )
+    }
+}
+
+/// A number with at most 6 significant digits, trailing zeros dropped.
+fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = if v != 0.0 && v.abs() < 1e-3 { format!("{v:.3e}") } else { s };
+    if s.contains('e') {
+        return s;
+    }
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The smallest N with N ≥ ln(1/β)/ε (d = 0: one yes/no decision) or N ≥ (2/ε)(ln(1/β) + d)
+/// (d > 0 decision variables), β = 1 − confidence. `eps` and `confidence` must lie in (0, 1);
+/// otherwise, or when N would not fit a `u64`, `None`.
+pub fn scenario_count(eps: f64, confidence: f64, d: u32) -> Option<u64> {
+    let ok = |v: f64| v > 0.0 && v < 1.0;
+    if !ok(eps) || !ok(confidence) {
+        return None;
+    }
+    let ln_inv_beta = -(1.0 - confidence).ln();
+    let n = if d == 0 { ln_inv_beta / eps } else { 2.0 / eps * (ln_inv_beta + f64::from(d)) };
+    let n = n.ceil().max(1.0);
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, reason = "finite, positive and below 2^63 (checked)")]
+    (n.is_finite() && n < 9.0e18).then(|| n as u64)
 }
 
 /// Classifier kernels.

@@ -141,6 +141,9 @@ fn is_kw(rule: Rule) -> bool {
             | Rule::kw_bound
             | Rule::kw_kind
             | Rule::kw_require
+            | Rule::kw_scenario
+            | Rule::kw_eps
+            | Rule::kw_confidence
     )
 }
 
@@ -490,6 +493,12 @@ fn build_ensemble_item(p: Pair<'_, Rule>) -> R<EnsembleItem> {
             let verdict = match v.as_rule() {
                 Rule::v_all => VerdictSyntax::All,
                 Rule::v_sound => VerdictSyntax::Sound,
+                Rule::v_scenario => {
+                    let mut vi = inner(v);
+                    let eps = build_expr(next(&mut vi)?)?;
+                    let confidence = build_expr(next(&mut vi)?)?;
+                    VerdictSyntax::Scenario { eps, confidence }
+                }
                 _ => VerdictSyntax::Fraction(build_expr(next(&mut inner(v))?)?),
             };
             EnsembleItem::Verdict { verdict, span }

@@ -339,6 +339,10 @@ impl Collector {
                             }
                         }
                         ast::EnsembleItem::Verdict { verdict: ast::VerdictSyntax::Fraction(e), .. } => self.expr(e),
+                        ast::EnsembleItem::Verdict { verdict: ast::VerdictSyntax::Scenario { eps, confidence }, .. } => {
+                            self.expr(eps);
+                            self.expr(confidence);
+                        }
                         ast::EnsembleItem::Verdict { .. } => {}
                         ast::EnsembleItem::Perturb { count, radii, .. } => {
                             self.expr(count);

@@ -185,7 +185,12 @@ fn ensemble_item() -> impl Strategy<Value = EnsembleItem> {
         expr().prop_map(Sampling::Latin),
         expr().prop_map(Sampling::Sobol),
     ];
-    let verdict = prop_oneof![Just(VerdictSyntax::All), Just(VerdictSyntax::Sound), expr().prop_map(VerdictSyntax::Fraction)];
+    let verdict = prop_oneof![
+        Just(VerdictSyntax::All),
+        Just(VerdictSyntax::Sound),
+        expr().prop_map(VerdictSyntax::Fraction),
+        (expr(), expr()).prop_map(|(eps, confidence)| VerdictSyntax::Scenario { eps, confidence }),
+    ];
     let s = Span::default();
     prop_oneof![
         (ident(), sampling).prop_map(move |(param, sampling)| EnsembleItem::Sample { param, sampling, span: s }),

@@ -8,7 +8,7 @@ use safespec_lang::model::{Model, Verdict};
 
 /// Every parameter instance of the model's ensemble, in the compiler's instance order.
 pub fn instances(model: &Model) -> Result<Vec<Vec<f64>>, Error> {
-    sampling::instances(&model.ensemble.sampling, &ensemble::model_bounds(model), model.ensemble.seed)
+    sampling::model_instances(&model.ensemble, &ensemble::model_bounds(model))
         .map_err(|e| Error::Unsupported(format!("ensemble sampling: {e}")))
 }
 

@@ -155,7 +155,10 @@ pub fn compute_rows(model: &Model, n_state: usize, n_action: usize, mode: Mode, 
                 Verdict::Fraction(f) => format!("fraction >= {f}"),
                 _ => "all".to_string(),
             };
-            format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len())
+            match model.ensemble.scenario {
+                Some(s) => format!("{}: ensemble of {} i.i.d. uniform instances, verdict all; {}", model.name, insts.len(), s.certificate(insts.len())),
+                None => format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len()),
+            }
         }
     };
     Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title })

@@ -229,6 +229,10 @@ pub struct LearnReport {
     /// The last model.
     #[serde(rename = "final")]
     pub final_figures: Option<FinalFigures>,
+    /// The scenario certificate of each simulated "safe" label (ε, β, N), when the spec
+    /// declares `verdict scenario …`; absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<safespec_lang::model::Certificate>,
 }
 
 impl LearnReport {
@@ -267,6 +271,7 @@ impl LearnReport {
             })
             .collect();
         LearnReport {
+            certificate: None,
             spec: spec.to_string(),
             features: r.features.clone(),
             drive: r.mode,
@@ -329,5 +334,8 @@ pub fn learn(spec: &Spec, real_path: &str, opts: &LearnOptions, progress: &mut d
         other => Error::input(format!("{real_path}: {other}")),
     })?;
     let raw = learner.run(&operator, &settings, progress).map_err(|e| Error::input(e.to_string()))?;
-    Ok(Learned { report: LearnReport::new(&model.name, &raw, &settings), raw })
+    let mut report = LearnReport::new(&model.name, &raw, &settings);
+    report.certificate =
+        model.ensemble.scenario.map(|s| s.certificate(usize::try_from(s.instances).unwrap_or(usize::MAX)));
+    Ok(Learned { report, raw })
 }

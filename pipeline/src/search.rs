@@ -513,11 +513,14 @@ fn scene_search(spec: &Spec, opts: &SearchOptions) -> Result<SceneSearch> {
         real_evaluations: raw.real_evaluations,
         unsafe_executions: raw.unsafe_executions,
         margins: margins(classifier.is_some()),
-        check: format!(
-            "ensemble verdict `{}` over {} instances (not sound between instances)",
-            verdict_name(model.ensemble.verdict),
-            raw.instances
-        ),
+        check: match model.ensemble.scenario {
+            Some(s) => format!("ensemble verdict `all` over {} i.i.d. uniform instances; {}", raw.instances, s.certificate(raw.instances)),
+            None => format!(
+                "ensemble verdict `{}` over {} instances (not sound between instances)",
+                verdict_name(model.ensemble.verdict),
+                raw.instances
+            ),
+        },
     };
     let policy = ThetaPolicy { spec: spec.file.clone(), theta: named(&raw.theta_names, &raw.theta) };
     Ok(SceneSearch { report, policy, raw, names })

@@ -303,6 +303,9 @@ pub fn train(r: &TrainReport) -> String {
         "shield: {} decisions, {} interventions, {} fallbacks ({} to a pending verified plan, {} to the backup)",
         st.decisions, st.interventions, st.fallbacks, st.fallback_plan, st.fallback_backup
     );
+    if let Some(c) = &r.shield_definition.certificate {
+        let _ = writeln!(s, "shield approvals: each on all {} i.i.d. uniform instances; {c}", r.shield_definition.instances);
+    }
     let shielded = if r.shield == "on" { " + shield" } else { "" };
     let _ = writeln!(s, "held-out courses (learned = greedy Q{shielded}, rule = the spec's fixed rule, unshielded):");
     let _ = writeln!(

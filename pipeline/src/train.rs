@@ -8,6 +8,7 @@ use crate::spec::Spec;
 use safespec_physics::rl::learn::{self, Controller, Evaluation, ShieldStats, TrainOptions};
 use safespec_physics::rl::spec::Task;
 use safespec_physics::traverse::{Metrics, CONFIGS};
+use safespec_lang::model::Certificate;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -151,6 +152,10 @@ pub struct ShieldDefinition {
     pub plan: &'static str,
     /// Its limits.
     pub limits: Limits,
+    /// The scenario certificate of each approval (ε, β, N), when the spec declares
+    /// `verdict scenario …`; absent otherwise (then the instances are a sample, no guarantee).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<Certificate>,
 }
 
 /// What `train` reports.
@@ -272,6 +277,7 @@ pub fn train(spec: &Spec, settings: &TrainSettings) -> Result<Training> {
             verdict: verdict_name(shield.verdict),
             backup: CONFIGS.get(shield.backup).map_or("?", |c| c.name),
             horizon_periods: shield.horizon,
+            certificate: model.ensemble.scenario.map(|s| s.certificate(shield.instances.len())),
             plan: "candidate for at least one period, then at most one switch; fallback: pending verified plan, else backup",
             limits: Limits {
                 clearance_m: shield.strict.clearance,

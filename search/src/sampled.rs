@@ -275,7 +275,7 @@ pub fn run_with(
     classifier: Option<&safespec_runtime::svm::Svm>,
 ) -> Result<SampledReport, SearchError> {
     let settings = &StepSettings { max_halvings: settings.max_halvings.min(MAX_HALVINGS), ..*settings };
-    let instances = sampling::instances(&model.ensemble.sampling, &model_bounds(model), model.ensemble.seed)
+    let instances = sampling::model_instances(&model.ensemble, &model_bounds(model))
         .map_err(|e| SearchError::Unsupported(format!("ensemble sampling: {e}")))?;
     let n_instances = instances.len();
     let problem = SampledProblem::new(sim, model, instances)?;

@@ -150,7 +150,12 @@ fn go(a: &Args) -> Result<u8, Failure> {
             let n = learned.report.declared_safe_points;
             let regions =
                 if n > 0 { format!("declared safe regions: {n} known-safe training points (among sim safe)\n") } else { String::new() };
-            io::stdout(&format!("{regions}{}", safespec_pipeline::text::learn(&learned.raw)))
+            let cert = learned
+                .report
+                .certificate
+                .map(|c| format!("simulated labels: safe only on all {} i.i.d. uniform instances; {c}\n", c.instances))
+                .unwrap_or_default();
+            io::stdout(&format!("{regions}{cert}{}", safespec_pipeline::text::learn(&learned.raw)))
         }
     }
     Ok(if learned.violated() { exit::VIOLATED } else { exit::OK })

@@ -14,7 +14,7 @@ pub mod sound;
 use crate::expr::Interval;
 use crate::sim::{Outcome, SimError, Simulator};
 use rayon::prelude::*;
-use safespec_lang::model::{Model, Verdict};
+use safespec_lang::model::{Certificate, Model, Scenario, Verdict};
 use sound::{SoundLimits, SoundVerdict};
 
 pub use sampling::SamplingError;
@@ -45,6 +45,17 @@ pub struct Ensemble<'a> {
     pub verdict: Verdict,
     /// Limits of the sound verdict's bisection.
     pub limits: SoundLimits,
+    /// The spec's scenario certificate, when it declares one (then `instances` are i.i.d.
+    /// uniform draws and `verdict` is `all`).
+    pub scenario: Option<Scenario>,
+}
+
+impl Ensemble<'_> {
+    /// The certificate an approval on all current `instances` carries, when the spec declares
+    /// a scenario verdict.
+    pub fn certificate(&self) -> Option<Certificate> {
+        self.scenario.map(|s| s.certificate(self.instances.len()))
+    }
 }
 
 /// The ensemble's judgement of one (state, action).
@@ -80,8 +91,8 @@ pub fn combine(verdict: Verdict, safe: usize, n: usize) -> bool {
 impl<'a> Ensemble<'a> {
     /// The ensemble the spec declares, over `bounds` (the declared ranges, or a pruned box).
     pub fn new(sim: &'a dyn Simulator, model: &Model, bounds: Vec<Interval>) -> Result<Self, EnsembleError> {
-        let instances = sampling::instances(&model.ensemble.sampling, &bounds, model.ensemble.seed)?;
-        Ok(Ensemble { sim, bounds, instances, verdict: model.ensemble.verdict, limits: SoundLimits::default() })
+        let instances = sampling::model_instances(&model.ensemble, &bounds)?;
+        Ok(Ensemble { sim, bounds, instances, verdict: model.ensemble.verdict, limits: SoundLimits::default(), scenario: model.ensemble.scenario })
     }
 
     /// Every instance's outcome (in instance order; computed in parallel).

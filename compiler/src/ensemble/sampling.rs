@@ -123,6 +123,26 @@ fn finite_axis(s: Sampling, b: &Interval) -> Option<Vec<f64>> {
     Some(v)
 }
 
+/// The instances of a model's ensemble over `bounds`: with a scenario certificate
+/// ([`safespec_lang::model::Ensemble::scenario`]) its N i.i.d. uniform draws from the box
+/// ([`scenario_instances`]), otherwise the per-parameter sampling ([`instances`]).
+pub fn model_instances(ens: &safespec_lang::model::Ensemble, bounds: &[Interval]) -> Result<Vec<Vec<f64>>, SamplingError> {
+    match &ens.scenario {
+        Some(s) => scenario_instances(s.instances, bounds, ens.seed),
+        None => instances(&ens.sampling, bounds, ens.seed),
+    }
+}
+
+/// `n` instances drawn i.i.d. uniformly from the box `bounds` (each coordinate independently
+/// uniform on its interval; a point interval gives its value), deterministic for `seed`.
+pub fn scenario_instances(n: u64, bounds: &[Interval], seed: u64) -> Result<Vec<Vec<f64>>, SamplingError> {
+    if n > MAX_INSTANCES as u64 {
+        return Err(SamplingError::TooMany(u128::from(n)));
+    }
+    let mut rng = SplitMix64::new(seed, 0x5CE2_A410);
+    Ok((0..n).map(|_| bounds.iter().map(|b| lerp(b, rng.next_f64())).collect()).collect())
+}
+
 /// Instances (one parameter vector each) for `sampling` over the box `bounds`.
 pub fn instances(sampling: &[Sampling], bounds: &[Interval], seed: u64) -> Result<Vec<Vec<f64>>, SamplingError> {
     if sampling.len() != bounds.len() {

@@ -302,10 +302,10 @@ pub fn prune_with(
                     .ok_or_else(|| contradiction(k, o, render_box(sim, &b)))?;
             }
         }
-        let instances = sampling::instances(&model.ensemble.sampling, &b, model.ensemble.seed)?;
+        let instances = sampling::model_instances(&model.ensemble, &b)?;
         return Ok(Pruned { bounds: b, instances, method: PruneMethod::Box, observations: observations.len() });
     }
-    let mut instances = sampling::instances(&model.ensemble.sampling, bounds, model.ensemble.seed)?;
+    let mut instances = sampling::model_instances(&model.ensemble, bounds)?;
     for (k, o) in observations.iter().enumerate() {
         let n = instances.len();
         match (&gaussian, observations.get(..=k)) {

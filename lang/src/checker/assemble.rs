@@ -28,6 +28,7 @@ impl<'a> Checker<'a> {
             perturb_radius: vec![0.0; self.states.len()],
             observation_noise: 0.0,
             seed: 0,
+            scenario: None,
         };
         let mut classifier = Classifier {
             kernel: Kernel::Rbf { gamma: None },

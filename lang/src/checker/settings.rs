@@ -11,6 +11,46 @@ use crate::suggest::suggest_or;
 use std::collections::HashMap;
 
 impl<'a> Checker<'a> {
+    /// `verdict scenario eps ε confidence c`: both in (0, 1) (E0593, E0594) and an instance
+    /// count N within [`SCENARIO_MAX_INSTANCES`] (E0595).
+    fn scenario(&mut self, eps: &ast::Expr, confidence: &ast::Expr) -> Option<Scenario> {
+        let e = self.const_real(eps, "a scenario eps");
+        let c = self.const_real(confidence, "a scenario confidence");
+        let in_unit = |v: f64| v > 0.0 && v < 1.0;
+        if let Some(v) = e.filter(|v| !in_unit(*v)) {
+            self.error(
+                Code::ScenarioEps,
+                eps.span,
+                format!("scenario eps {v} must lie in (0, 1)"),
+                "not in (0, 1)",
+                "eps is the largest violation probability the certificate allows, e.g. 0.01",
+            );
+        }
+        if let Some(v) = c.filter(|v| !in_unit(*v)) {
+            self.error(
+                Code::ScenarioConfidence,
+                confidence.span,
+                format!("scenario confidence {v} must lie in (0, 1)"),
+                "not in (0, 1)",
+                "confidence is 1 - beta, the probability that the certificate holds, e.g. 0.999",
+            );
+        }
+        let (e, c) = (e.filter(|v| in_unit(*v))?, c.filter(|v| in_unit(*v))?);
+        match scenario_count(e, c, 0).filter(|n| *n <= SCENARIO_MAX_INSTANCES) {
+            Some(instances) => Some(Scenario { eps: e, confidence: c, instances }),
+            None => {
+                self.error(
+                    Code::ScenarioTooMany,
+                    eps.span.join(confidence.span),
+                    format!("scenario eps {e} confidence {c} needs more than {SCENARIO_MAX_INSTANCES} instances (N >= ln(1/beta)/eps)"),
+                    "too many instances",
+                    "raise eps or lower the confidence",
+                );
+                None
+            }
+        }
+    }
+
     /// The `ensemble` block: per-parameter sampling, the verdict rule, perturbations, observation noise, the seed.
     pub(super) fn ensemble(&mut self, items: &[ast::EnsembleItem], ensemble: &mut Ensemble) {
         let mut seen: HashMap<String, Span> = HashMap::new();
@@ -93,6 +133,10 @@ impl<'a> Checker<'a> {
                                 }
                                 None => Verdict::All,
                             },
+                            ast::VerdictSyntax::Scenario { eps, confidence } => {
+                                ensemble.scenario = self.scenario(eps, confidence);
+                                Verdict::All
+                            }
                         };
                     }
                 }

@@ -161,7 +161,10 @@ fn scene_policy(spec: &Spec, art: &Artifact, ens: &Ensemble<'_>, mut o: Outcome)
             }
         }
     }
-    if safe {
+    if let (true, Some(c)) = (safe, ens.certificate()) {
+        o.holds = Some(true);
+        o.note = format!("safe on all {n} i.i.d. uniform ensemble instances; {c}");
+    } else if safe {
         o.holds = Some(true);
         o.note = format!(
             "safe on {n} ensemble instances under verdict {} (physics scene: checked on instances, not proven between them)",
