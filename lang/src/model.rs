@@ -513,7 +513,7 @@ impl Scenario {
 
 /// The guarantee of a decision approved on all N i.i.d. instances: with confidence 1 − β its
 /// violation probability over the box's (uniform) distribution is at most ε.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Certificate {
     /// The violation level ε the N instances give (ln(1/β)/N).
     pub eps: f64,

@@ -54,6 +54,9 @@ pub struct Map {
     pub instances: usize,
     /// What the map shows, e.g. `step_descent: ensemble of 24 instances, verdict fraction >= 0.7`.
     pub title: String,
+    /// Each cell's scenario certificate (ε, β, N) when the spec declares `verdict scenario …`
+    /// and the map runs the ensemble; `None` otherwise.
+    pub certificate: Option<safespec_lang::model::Certificate>,
 }
 
 fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -161,7 +164,11 @@ pub fn compute_rows(model: &Model, n_state: usize, n_action: usize, mode: Mode, 
             }
         }
     };
-    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title })
+    let certificate = match mode {
+        Mode::Ensemble => model.ensemble.scenario.map(|s| s.certificate(insts.len())),
+        Mode::True => None,
+    };
+    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title, certificate })
 }
 
 impl Map {
@@ -236,6 +243,8 @@ impl Map {
             action_values: &'a [f64],
             safe: Vec<Vec<bool>>,
             reason: Vec<Vec<Option<&'a str>>>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            certificate: Option<safespec_lang::model::Certificate>,
         }
         let out = Out {
             state: &self.state,
@@ -244,6 +253,7 @@ impl Map {
             action_values: &self.action_values,
             safe: self.cells.iter().map(|r| r.iter().map(|c| c.safe).collect()).collect(),
             reason: self.cells.iter().map(|r| r.iter().map(|c| c.reason.as_deref()).collect()).collect(),
+            certificate: self.certificate,
         };
         let mut s = serde_json::to_string(&out).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"));
         s.push('\n');
@@ -266,6 +276,9 @@ impl Map {
             let _ = write!(s, " ({})", reasons.join(", "));
         }
         s.push('\n');
+        if let Some(c) = &self.certificate {
+            let _ = writeln!(s, "each safe cell: {c}");
+        }
         match self.nothing_safe_from() {
             Some(v) => {
                 let _ = writeln!(s, "no safe {} for {} >= {v}", self.action, self.state);
@@ -306,6 +319,7 @@ mod tests {
             cells,
             instances: 1,
             title: "t".into(),
+            certificate: None,
         }
     }
 

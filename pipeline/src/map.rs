@@ -106,6 +106,9 @@ pub struct Shard {
     pub instances: usize,
     /// The map's title.
     pub title: String,
+    /// The cells' scenario certificate, when the spec declares one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<safespec_lang::model::Certificate>,
     state_values: Vec<String>,
     action_values: Vec<String>,
     cells: Vec<Vec<ShardCell>>,
@@ -144,6 +147,7 @@ pub fn shard(spec: &Spec, grid: (usize, usize), use_true: bool, threads: Option<
         action: m.action,
         instances: m.instances,
         title: m.title,
+        certificate: m.certificate,
         state_values: m.state_values.iter().copied().map(f).collect(),
         action_values: m.action_values.iter().copied().map(f).collect(),
         cells: m
@@ -249,6 +253,7 @@ pub fn merge(spec: &Spec, grid: (usize, usize), use_true: bool, shards: &[(Strin
             cells: Vec::with_capacity(grid.0),
             instances: s.instances,
             title: s.title.clone(),
+            certificate: s.certificate,
         });
         if m.action_values.is_empty() {
             m.action_values = s.action_values.iter().map(|v| parse(path, v)).collect::<Result<_>>()?;
