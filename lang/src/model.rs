@@ -559,7 +559,7 @@ pub fn scenario_count(eps: f64, confidence: f64, d: u32) -> Option<u64> {
     let n = if d == 0 { ln_inv_beta / eps } else { 2.0 / eps * (ln_inv_beta + f64::from(d)) };
     let n = n.ceil().max(1.0);
     #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, reason = "finite, positive and below 2^63 (checked)")]
-    (n.is_finite() && n < 9.0e18).then(|| n as u64)
+    (n.is_finite() && n < 9.0e18).then_some(n as u64)
 }
 
 /// Classifier kernels.

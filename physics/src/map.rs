@@ -159,7 +159,12 @@ pub fn compute_rows(model: &Model, n_state: usize, n_action: usize, mode: Mode, 
                 _ => "all".to_string(),
             };
             match model.ensemble.scenario {
-                Some(s) => format!("{}: ensemble of {} i.i.d. uniform instances, verdict all; {}", model.name, insts.len(), s.certificate(insts.len())),
+                Some(s) => format!(
+                    "{}: ensemble of {} i.i.d. uniform instances, verdict all; {}",
+                    model.name,
+                    insts.len(),
+                    s.certificate(insts.len())
+                ),
                 None => format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len()),
             }
         }

@@ -335,7 +335,6 @@ pub fn learn(spec: &Spec, real_path: &str, opts: &LearnOptions, progress: &mut d
     })?;
     let raw = learner.run(&operator, &settings, progress).map_err(|e| Error::input(e.to_string()))?;
     let mut report = LearnReport::new(&model.name, &raw, &settings);
-    report.certificate =
-        model.ensemble.scenario.map(|s| s.certificate(usize::try_from(s.instances).unwrap_or(usize::MAX)));
+    report.certificate = model.ensemble.scenario.map(|s| s.certificate(usize::try_from(s.instances).unwrap_or(usize::MAX)));
     Ok(Learned { report, raw })
 }

@@ -5,10 +5,10 @@
 use crate::error::{Error, Result};
 use crate::names::verdict_name;
 use crate::spec::Spec;
+use safespec_lang::model::Certificate;
 use safespec_physics::rl::learn::{self, Controller, Evaluation, ShieldStats, TrainOptions};
 use safespec_physics::rl::spec::Task;
 use safespec_physics::traverse::{Metrics, CONFIGS};
-use safespec_lang::model::Certificate;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -92,7 +92,14 @@ impl<'a> Ensemble<'a> {
     /// The ensemble the spec declares, over `bounds` (the declared ranges, or a pruned box).
     pub fn new(sim: &'a dyn Simulator, model: &Model, bounds: Vec<Interval>) -> Result<Self, EnsembleError> {
         let instances = sampling::model_instances(&model.ensemble, &bounds)?;
-        Ok(Ensemble { sim, bounds, instances, verdict: model.ensemble.verdict, limits: SoundLimits::default(), scenario: model.ensemble.scenario })
+        Ok(Ensemble {
+            sim,
+            bounds,
+            instances,
+            verdict: model.ensemble.verdict,
+            limits: SoundLimits::default(),
+            scenario: model.ensemble.scenario,
+        })
     }
 
     /// Every instance's outcome (in instance order; computed in parallel).

@@ -75,7 +75,10 @@ impl<'e, 'a> Labeller<'e, 'a> {
         if self.proof {
             format!("unsafe when unsafe {truth}not proven safe for every parameter of the plausible box (interval arithmetic)")
         } else if let Some(c) = self.ens.certificate() {
-            format!("unsafe when unsafe {truth}on any of the {} i.i.d. uniform instances of the plausible box; {c}", self.ens.instances.len())
+            format!(
+                "unsafe when unsafe {truth}on any of the {} i.i.d. uniform instances of the plausible box; {c}",
+                self.ens.instances.len()
+            )
         } else {
             format!(
                 "unsafe when unsafe {truth}under the spec's verdict {} over {} ensemble instances of the plausible box (instances, not a proof between them)",
