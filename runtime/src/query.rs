@@ -216,9 +216,9 @@ impl Runtime {
                     let (s, a) = x.split_at_mut(state.len());
                     s.copy_from_slice(state);
                     a.copy_from_slice(action);
-                    return Ok(svm.is_safe(x));
+                    return Ok(svm.is_safe_fast(x));
                 }
-                Ok(svm.is_safe(&[state, action].concat()))
+                Ok(svm.is_safe_fast(&[state, action].concat()))
             }
             Function::Shield { labels, .. } => {
                 let [a] = action else { return Err(QueryError::Arity { what: "action", expected: 1, got: action.len() }) };

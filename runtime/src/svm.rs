@@ -13,6 +13,7 @@
 //! is a branch-free polynomial that the compiler vectorises. The trainer calibrates its threshold
 //! with this very function, so the threshold accounts for its (≤ 1e-14 relative) rounding.
 
+use crate::fast::Fast;
 use serde::{Deserialize, Serialize};
 
 /// File-format version written by this crate.
@@ -154,7 +155,7 @@ pub struct Svm {
 enum Eval {
     /// Centres in raw units, dimension-major (`dims[k][j]` = feature k of centre j), with
     /// per-feature weights γ / scale².
-    Rbf { dims: Vec<Vec<f64>>, weight: Vec<f64>, coef: Vec<f64>, bias: f64 },
+    Rbf { dims: Vec<Vec<f64>>, weight: Vec<f64>, coef: Vec<f64>, bias: f64, fast: Option<Box<Fast>> },
     /// `w · x + b` in raw units.
     Linear { w: Vec<f64>, b: f64 },
 }
@@ -219,7 +220,7 @@ impl Svm {
         }
         Ok(match &self.eval {
             Eval::Linear { w, b } => w.iter().zip(x).fold(*b, |acc, (wk, xk)| acc + wk * xk),
-            Eval::Rbf { dims, weight, coef, bias } => rbf_sum(dims, weight, coef, x) + bias,
+            Eval::Rbf { dims, weight, coef, bias, .. } => rbf_sum(dims, weight, coef, x) + bias,
         })
     }
 
@@ -227,6 +228,27 @@ impl Svm {
     /// query is never safe.
     pub fn is_safe(&self, x: &[f64]) -> bool {
         self.decision(x) < self.file.threshold
+    }
+
+    /// The same answer as [`Svm::is_safe`], always, computed faster for an RBF kernel: an f32
+    /// evaluation with a rigorous error bound decides every query that is not within the bound
+    /// of the threshold, and only those near it are evaluated in f64 (see [`Svm::prefilter`]).
+    pub fn is_safe_fast(&self, x: &[f64]) -> bool {
+        self.prefilter(x).unwrap_or_else(|| self.is_safe(x))
+    }
+
+    /// The f32 pre-filter alone: `Some(answer of is_safe)` when the f32 evaluation and its
+    /// error bound decide the query, `None` when the query lies too near the threshold (or the
+    /// kernel is linear, or the model's numbers do not suit f32) and f64 must decide. A
+    /// malformed query (wrong length, non-finite feature) is `Some(false)`, as in `is_safe`.
+    pub fn prefilter(&self, x: &[f64]) -> Option<bool> {
+        if x.len() != self.dim() || !x.iter().all(|v| v.is_finite()) {
+            return Some(false);
+        }
+        match &self.eval {
+            Eval::Rbf { fast: Some(f), .. } => f.prefilter(x),
+            _ => None,
+        }
     }
 }
 
@@ -311,7 +333,9 @@ fn precompute(file: &SvmFile) -> Eval {
                 })
                 .collect();
             let weight = inv.iter().map(|i| gamma * i * i).collect();
-            Eval::Rbf { dims, weight, coef: file.coef.clone(), bias: file.bias }
+            let fast = Fast::new(&file.centres, &file.coef, gamma, &file.scaling.offset, &file.scaling.scale, file.bias, file.threshold)
+                .map(Box::new);
+            Eval::Rbf { dims, weight, coef: file.coef.clone(), bias: file.bias, fast }
         }
     }
 }
