@@ -1,7 +1,8 @@
 //! RBF safety queries per second on one core: the f64 decision (`Svm::is_safe`) and the f32
 //! pre-filter with f64 fallback (`Svm::is_safe_fast`), in the same run, on random models of a
 //! few sizes (features d, centres n) and random queries around the centres; also the share of
-//! queries the pre-filter leaves to f64 and a check that both paths agree on every query.
+//! queries the pre-filter leaves to f64, the pre-filter alone (below 32 centres `is_safe_fast`
+//! uses f64 directly), and a check that both paths agree on every query.
 //!
 //! Run: `cargo bench -p safespec-runtime --bench rbf` (release build, one thread).
 
@@ -64,15 +65,17 @@ fn rate(queries: &[Vec<f64>], f: impl Fn(&[f64]) -> bool) -> (f64, usize) {
 
 fn main() {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    println!("{:>3} {:>5} {:>14} {:>14} {:>8} {:>10}", "d", "n", "f64 q/s", "f32+fb q/s", "speedup", "fallback");
+    println!("{:>3} {:>5} {:>14} {:>14} {:>8} {:>10} {:>14}", "d", "n", "f64 q/s", "fast q/s", "speedup", "fallback", "f32 alone q/s");
     for &(d, n) in &[(2, 16), (2, 64), (3, 64), (4, 128), (2, 256), (4, 512), (6, 1024)] {
         let m = model(&mut rng, d, n);
-        let queries: Vec<Vec<f64>> = (0..200_000usize.min(20_000_000 / n)).map(|_| (0..d).map(|_| rng.next() * 8.0 - 3.5).collect()).collect();
+        let queries: Vec<Vec<f64>> =
+            (0..200_000usize.min(20_000_000 / n)).map(|_| (0..d).map(|_| rng.next() * 8.0 - 3.5).collect()).collect();
         let (slow, safe64) = rate(&queries, |x| m.is_safe(x));
         let (fast, safe32) = rate(&queries, |x| m.is_safe_fast(x));
         assert_eq!(safe64, safe32, "the two paths disagree");
         assert!(queries.iter().all(|x| m.is_safe(x) == m.is_safe_fast(x)), "the two paths disagree");
         let fallback = queries.iter().filter(|x| m.prefilter(x).is_none()).count() as f64 / queries.len() as f64;
-        println!("{d:>3} {n:>5} {slow:>14.0} {fast:>14.0} {:>7.2}x {:>9.3}%", fast / slow, 100.0 * fallback);
+        let (pre, _) = rate(&queries, |x| m.prefilter(x).unwrap_or(false));
+        println!("{d:>3} {n:>5} {slow:>14.0} {fast:>14.0} {:>7.2}x {:>9.3}% {pre:>14.0}", fast / slow, 100.0 * fallback);
     }
 }

@@ -36,10 +36,10 @@
 //! factor 2 is slack for the rounding of computing `B` itself. A property test compares the
 //! pre-filter with the f64 answer on random models and on queries placed at the threshold.
 
-/// Centres per stack chunk (the centres are padded to a multiple of it).
+/// Centres per stack chunk.
 const CHUNK: usize = 64;
 
-/// Independent accumulators of the final sums.
+/// The centres are padded with zero coefficients to a multiple of this.
 const LANES: usize = 8;
 
 /// f32 unit roundoff, 2⁻²⁴.
@@ -84,7 +84,15 @@ pub(crate) struct Fast {
 impl Fast {
     /// Pre-filter data for an RBF expansion with standardised `centres`, or `None` when the
     /// numbers do not fit f32 comfortably (then every query is answered in f64).
-    pub(crate) fn new(centres: &[Vec<f64>], coef: &[f64], gamma: f64, offset: &[f64], scale: &[f64], bias: f64, threshold: f64) -> Option<Fast> {
+    pub(crate) fn new(
+        centres: &[Vec<f64>],
+        coef: &[f64],
+        gamma: f64,
+        offset: &[f64],
+        scale: &[f64],
+        bias: f64,
+        threshold: f64,
+    ) -> Option<Fast> {
         let d = offset.len();
         let n = coef.len();
         let fits = |v: f64| v.is_finite() && v.abs() < 1e30;
@@ -93,13 +101,12 @@ impl Fast {
         }
         #[expect(clippy::cast_possible_truncation, reason = "values below 1e30 (checked): f32 rounding is intended")]
         let to32 = |v: f64| v as f32;
-        let padded = n.div_ceil(CHUNK) * CHUNK;
+        let padded = n.div_ceil(LANES) * LANES;
         let pad = |mut v: Vec<f32>| {
             v.resize(padded, 0.0);
             v
         };
-        let cols: Vec<Vec<f32>> =
-            (0..d).map(|k| pad(centres.iter().map(|c| to32(c.get(k).copied().unwrap_or(0.0))).collect())).collect();
+        let cols: Vec<Vec<f32>> = (0..d).map(|k| pad(centres.iter().map(|c| to32(c.get(k).copied().unwrap_or(0.0))).collect())).collect();
         let c_max = (0..d).map(|k| centres.iter().map(|c| c.get(k).copied().unwrap_or(0.0).abs()).fold(0.0, f64::max)).collect();
         let coef32: Vec<f32> = pad(coef.iter().map(|v| to32(*v)).collect());
         Some(Fast {
@@ -141,13 +148,14 @@ impl Fast {
             *zk = z32;
         }
         let ea = self.gamma * ((d as f64 + 10.0) * U * n2 + (d as f64 + 16.0) * f64::EPSILON * m2);
-        if !(ea <= 1.0 / 256.0) || !z.iter().all(|v| v.is_finite()) {
+        if ea.is_nan() || ea > 1.0 / 256.0 || !z.iter().all(|v| v.is_finite()) {
             return None;
         }
         let (s32, t32) = self.sums(z.get(..d)?);
         let n = self.coef.len() as f64;
         let t_hat = f64::from(t32) / (1.0 - (n + 2.0) * 1.02 * U);
-        let g = ea.exp_m1();
+        // e^x − 1 ≤ x + x² for 0 ≤ x ≤ 1.
+        let g = ea * (1.0 + ea);
         let rho = (g + R32 + 1e-14 * (1.0 + g)) / (1.0 - R32);
         let b = 2.0 * (t_hat * (rho + (n + 3.0) * 1.02 * U + (n + 2.0) * f64::EPSILON * (1.0 + rho)) + 2.02 * E_M79 * self.abs_sum);
         let v = f64::from(s32) + self.bias;
@@ -166,39 +174,48 @@ impl Fast {
         }
     }
 
-    /// `(Σ coef_j e_j, Σ |coef_j| e_j)` in f32 with `e_j = exp32(−γ ‖z − c_j‖²)`. The centres
-    /// are padded to whole chunks with zero coefficients (which add exact zeros); sums run in
-    /// [`LANES`] independent lanes so that they vectorise.
+    /// `(Σ coef_j e_j, Σ |coef_j| e_j)` in f32 with `e_j = exp32(−γ ‖z − c_j‖²)`. Chunks of
+    /// [`CHUNK`] centres; each position of a chunk has its own accumulator (elementwise, so the
+    /// loops vectorise), summed at the end. Padding centres have coefficient 0 and add exact
+    /// zeros.
     fn sums(&self, z: &[f32]) -> (f32, f32) {
-        let mut s = [0.0f32; LANES];
-        let mut t = [0.0f32; LANES];
+        let mut s = [0.0f32; CHUNK];
+        let mut t = [0.0f32; CHUNK];
         let mut acc = [0.0f32; CHUNK];
         let g = self.gamma32;
-        for (i, (cchunk, achunk)) in self.coef.chunks_exact(CHUNK).zip(self.abs_coef.chunks_exact(CHUNK)).enumerate() {
-            let start = i * CHUNK;
+        let mut start = 0;
+        for (cchunk, achunk) in self.coef.chunks(CHUNK).zip(self.abs_coef.chunks(CHUNK)) {
+            let len = cchunk.len();
+            let acc = acc.get_mut(..len).unwrap_or_default();
             acc.fill(0.0);
             for (col, zk) in self.cols.iter().zip(z) {
-                let col = col.get(start..start + CHUNK).unwrap_or_default();
+                let col = col.get(start..start + len).unwrap_or_default();
                 for (a, c) in acc.iter_mut().zip(col) {
                     let dd = zk - c;
                     *a += dd * dd;
                 }
             }
-            for a in acc.iter_mut() {
-                *a = exp32(-g * *a);
+            for ((((a, c), ac), sl), tl) in acc.iter().zip(cchunk).zip(achunk).zip(s.iter_mut()).zip(t.iter_mut()) {
+                let e = exp32(-g * a);
+                *sl += c * e;
+                *tl += ac * e;
             }
-            for ((e8, c8), a8) in acc.chunks_exact(LANES).zip(cchunk.chunks_exact(LANES)).zip(achunk.chunks_exact(LANES)) {
-                for l in 0..LANES {
-                    let (e, c, ac) = (e8.get(l).copied().unwrap_or(0.0), c8.get(l).copied().unwrap_or(0.0), a8.get(l).copied().unwrap_or(0.0));
-                    if let (Some(sl), Some(tl)) = (s.get_mut(l), t.get_mut(l)) {
-                        *sl += c * e;
-                        *tl += ac * e;
-                    }
-                }
-            }
+            start += len;
         }
-        (s.iter().sum(), t.iter().sum())
+        (fold(&s), fold(&t))
     }
+}
+
+/// The sum of the [`CHUNK`] accumulators: first [`LANES`]-wide partial sums (elementwise,
+/// vectorised), then those.
+fn fold(v: &[f32; CHUNK]) -> f32 {
+    let mut lanes = [0.0f32; LANES];
+    for group in v.chunks_exact(LANES) {
+        for (l, x) in lanes.iter_mut().zip(group) {
+            *l += x;
+        }
+    }
+    lanes.iter().sum()
 }
 
 /// `exp(a)` in f32 for `a ≤ 0`, clamped below at −80: `a = k ln2 + r` (Cody–Waite split of ln 2,
@@ -207,8 +224,8 @@ impl Fast {
 #[inline(always)]
 pub(crate) fn exp32(a: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_145_751_953_125; // 0x3f317200: 15 significant bits
-    const LN2_LO: f32 = 1.428_606_765_330_187e-6;
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7200); // 0.693145751953125: 15 significant bits
+    const LN2_LO: f32 = f32::from_bits(0x35bf_be8e); // 1.4286068e-6 = ln 2 − LN2_HI, rounded
     const SHIFTER: f32 = 12_582_912.0; // 1.5 · 2^23: adding it rounds to an integer
     let a = a.clamp(A_MIN, 0.0);
     let shifted = a * LOG2E + SHIFTER;

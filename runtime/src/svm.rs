@@ -19,6 +19,9 @@ use serde::{Deserialize, Serialize};
 /// File-format version written by this crate.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// Models with fewer centres answer [`Svm::is_safe_fast`] in f64 directly.
+const FAST_MIN_CENTRES: usize = 32;
+
 /// Centres processed per stack chunk during evaluation.
 const CHUNK: usize = 32;
 
@@ -234,6 +237,10 @@ impl Svm {
     /// evaluation with a rigorous error bound decides every query that is not within the bound
     /// of the threshold, and only those near it are evaluated in f64 (see [`Svm::prefilter`]).
     pub fn is_safe_fast(&self, x: &[f64]) -> bool {
+        // Below a few dozen centres the f64 sum is as quick as the pre-filter's set-up.
+        if self.file.coef.len() < FAST_MIN_CENTRES {
+            return self.is_safe(x);
+        }
         self.prefilter(x).unwrap_or_else(|| self.is_safe(x))
     }
 
