@@ -54,6 +54,9 @@ pub struct Map {
     pub instances: usize,
     /// What the map shows, e.g. `step_descent: ensemble of 24 instances, verdict fraction >= 0.7`.
     pub title: String,
+    /// Each cell's scenario certificate (ε, β, N) when the spec declares `verdict scenario …`
+    /// and the map runs the ensemble; `None` otherwise.
+    pub certificate: Option<safespec_lang::model::Certificate>,
 }
 
 fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -155,10 +158,22 @@ pub fn compute_rows(model: &Model, n_state: usize, n_action: usize, mode: Mode, 
                 Verdict::Fraction(f) => format!("fraction >= {f}"),
                 _ => "all".to_string(),
             };
-            format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len())
+            match model.ensemble.scenario {
+                Some(s) => format!(
+                    "{}: ensemble of {} i.i.d. uniform instances, verdict all; {}",
+                    model.name,
+                    insts.len(),
+                    s.certificate(insts.len())
+                ),
+                None => format!("{}: ensemble of {} instances, verdict {rule}", model.name, insts.len()),
+            }
         }
     };
-    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title })
+    let certificate = match mode {
+        Mode::Ensemble => model.ensemble.scenario.map(|s| s.certificate(insts.len())),
+        Mode::True => None,
+    };
+    Ok(Map { state: sname, action: aname, state_values, action_values, cells: rows, instances: insts.len(), title, certificate })
 }
 
 impl Map {
@@ -233,6 +248,8 @@ impl Map {
             action_values: &'a [f64],
             safe: Vec<Vec<bool>>,
             reason: Vec<Vec<Option<&'a str>>>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            certificate: Option<safespec_lang::model::Certificate>,
         }
         let out = Out {
             state: &self.state,
@@ -241,6 +258,7 @@ impl Map {
             action_values: &self.action_values,
             safe: self.cells.iter().map(|r| r.iter().map(|c| c.safe).collect()).collect(),
             reason: self.cells.iter().map(|r| r.iter().map(|c| c.reason.as_deref()).collect()).collect(),
+            certificate: self.certificate,
         };
         let mut s = serde_json::to_string(&out).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"));
         s.push('\n');
@@ -263,6 +281,9 @@ impl Map {
             let _ = write!(s, " ({})", reasons.join(", "));
         }
         s.push('\n');
+        if let Some(c) = &self.certificate {
+            let _ = writeln!(s, "each safe cell: {c}");
+        }
         match self.nothing_safe_from() {
             Some(v) => {
                 let _ = writeln!(s, "no safe {} for {} >= {v}", self.action, self.state);
@@ -303,6 +324,7 @@ mod tests {
             cells,
             instances: 1,
             title: "t".into(),
+            certificate: None,
         }
     }
 
