@@ -97,10 +97,6 @@ fn refusals_are_coded() {
     let (code, _, err) = safespec(&["verify", "specs/cliff_grid.safe", "--robust", "uncoupled"]);
     assert_eq!(code, 2);
     assert!(err.contains("safespec::E0607"), "{err}");
-    let out = std::env::temp_dir().join(format!("safespec-robust-{}-a.json", std::process::id()));
-    let (code, _, err) = safespec(&["compile", "specs/cliff_grid_slip.safe", "-o", &out.to_string_lossy()]);
-    assert_eq!(code, 2);
-    assert!(err.contains("safespec::E0607") && !out.exists(), "{err}");
     // Fine for the checker (state-dependent, not surely outside [0, 1]), but 2 * 0.6 > 1 in a
     // reachable state: the interval builder says where.
     let bad = tmp_spec(

@@ -195,7 +195,16 @@ pub fn shield_table(mdp: &Mdp, allowed: &[bool], name: &str, bound: f64, worst_p
         })
         .collect();
     rows.sort_by(|a, b| a.state.cmp(&b.state));
-    Shield { name: name.into(), bound, bound_source: None, worst_pmax_unsafe, actions: mdp.actions.clone(), states: rows, policy: None }
+    Shield {
+        name: name.into(),
+        bound,
+        bound_source: None,
+        worst_pmax_unsafe,
+        actions: mdp.actions.clone(),
+        states: rows,
+        policy: None,
+        robust: None,
+    }
 }
 
 /// The choices a shield table allows in `mdp`: a choice is kept when its state has a row and

@@ -130,7 +130,12 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
             if opts.classifier.is_some() || opts.observations.is_some() || opts.observations_data.is_some() {
                 return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
             }
-            match discrete(spec, opts.bound, opts.policy_file.as_deref(), &mut data)? {
+            let made = if safespec_compiler::mdp::interval::is_parametric(model) {
+                robust_discrete(spec, opts)?
+            } else {
+                discrete(spec, opts.bound, opts.policy_file.as_deref(), &mut data)?
+            };
+            match made {
                 Ok((art, summary, b)) => {
                     shield_bound = Some(b);
                     (art, summary)
@@ -307,6 +312,27 @@ fn invariant_cells(per_axis: u32, d: usize) -> u128 {
 /// one) with the bound it was chosen for, or `Err((bound, reason))` when none meets the bound
 /// or the shield fails one of the shield block's `require` properties.
 type Discrete = std::result::Result<(Artifact, String, ShieldBound), (ShieldBound, String)>;
+
+/// The robust shield of a parametric discrete spec over the plausible box (`opts.plausible`,
+/// else the declared box), the box and the mode recorded ([`crate::robust::artifact`]).
+fn robust_discrete(spec: &Spec, opts: &Options) -> Result<Discrete> {
+    use crate::robust::artifact as ra;
+    ra::refuse_unsupported(spec, opts.policy_file.is_some())?;
+    let declared = safespec_compiler::mdp::interval::declared_box(&spec.model);
+    let bx: Vec<_> = match &opts.plausible {
+        Some(b) => declared
+            .iter()
+            .zip(b)
+            .map(|(d, i)| safespec_compiler::mdp::interval::ParamRange { name: d.name.clone(), lo: i.lo, hi: i.hi })
+            .collect(),
+        None => declared,
+    };
+    Ok(ra::shield(spec, &bx, opts.bound)?.map(|(shield, summary, b)| {
+        let mut vars = build::variables(&spec.model);
+        vars.actions.clear();
+        (empty(vars, Safety::Shield(shield), ra::box_ranges(&bx)), summary, b)
+    }))
+}
 
 fn discrete(spec: &Spec, bound: Option<f64>, policy_file: Option<&str>, data: &mut Vec<DataRef>) -> Result<Discrete> {
     let opts = SolveOptions::default();

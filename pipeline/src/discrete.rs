@@ -24,7 +24,7 @@ pub fn build_mdp(spec: &Spec) -> Result<Mdp> {
     if mdp::interval::is_parametric(&spec.model) {
         return Err(Error::Parametric {
             file: spec.file.clone(),
-            message: "its transition probabilities depend on parameters (or are intervals): only `verify`, `regions` and `classes` check parametric discrete specs so far (robust artifacts, `run` and the gate are not implemented yet)\n  help: `safespec verify SPEC` gives the worst case over the parameter box, `safespec classes SPEC` the classes and shields against the worst parameters, `safespec regions SPEC --property NAME` splits the box".into(),
+            message: "its transition probabilities depend on parameters (or are intervals): this command does not take parametric discrete specs yet\n  help: `safespec verify SPEC` gives the worst case over the parameter box, `safespec classes SPEC` the classes and shields against the worst parameters, `safespec regions SPEC --property NAME` splits the box, `compile` and `run` ship a robust shield".into(),
         });
     }
     mdp::build(&spec.model, &BuildOptions::default()).map_err(|source| match source {

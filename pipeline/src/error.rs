@@ -358,6 +358,27 @@ pub enum Error {
         /// What does not fit.
         message: String,
     },
+    /// A parametric discrete spec asks `compile` / `run` for something robust artifacts do
+    /// not provide yet (a `--policy` file, a shield `require`, `kind: best`).
+    #[error("{file}: safespec::E0608: {message}")]
+    #[diagnostic(code(safespec::E0608))]
+    RobustArtifact {
+        /// The spec file.
+        file: String,
+        /// What was refused and what to use instead.
+        message: String,
+    },
+    /// A discrete observation file (`prune`, `run --observations`) that cannot be read: not
+    /// `state…,action,next…` rows of the spec's variables, a state the model does not reach,
+    /// an action not enabled there, or a successor it cannot reach.
+    #[error("{path}: safespec::E0609: {message}\n  help: discrete observations are written by `safespec sample-observations SPEC`: a header `x,y,action,x_next,y_next` then one row per transition")]
+    #[diagnostic(code(safespec::E0609))]
+    DiscreteObservations {
+        /// The observation file, with `:line` where known.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

@@ -18,6 +18,7 @@ pub mod invariant;
 mod labels;
 pub mod plausible;
 mod policy;
+mod robust;
 mod shield;
 pub mod table;
 
@@ -424,6 +425,9 @@ fn derived_fields_match(spec: &Spec, path: &str, art: &Artifact) -> Result<()> {
 pub fn check(settings: &Settings, spec: &Spec, path: &str, rt: &Runtime) -> Result<Vec<Outcome>> {
     derived_fields_match(spec, path, rt.artifact())?;
     match spec.model.kind {
+        ModelKind::Discrete if safespec_compiler::mdp::interval::is_parametric(&spec.model) => {
+            robust::discrete(settings, spec, path, rt.artifact())
+        }
         ModelKind::Discrete => discrete(settings, spec, path, rt.artifact()),
         ModelKind::Continuous => continuous(settings, spec, path, rt),
     }
@@ -435,6 +439,12 @@ fn discrete(settings: &Settings, spec: &Spec, path: &str, art: &Artifact) -> Res
         return Err(Error::ArtifactMismatch { path: path.into(), what: "a discrete spec's artifact must carry a shield".into() });
     };
     shield::shield_matches(path, &m, shield)?;
+    if shield.robust.is_some() || !art.plausible.is_empty() {
+        return Err(Error::ArtifactMismatch {
+            path: path.into(),
+            what: "it records a parameter box or a robust mode, the spec's probabilities do not depend on parameters".into(),
+        });
+    }
     let props = properties(spec, &m)?;
     let opts = SolveOptions { epsilon: settings.epsilon, ..SolveOptions::default() };
     let probability = |r: PropertyResult, system: System| {

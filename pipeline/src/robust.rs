@@ -32,6 +32,8 @@ use serde::Serialize;
 
 pub use safespec_verifier::robust::Mode;
 
+pub mod artifact;
+
 /// Knobs of robust checking.
 #[derive(Debug, Clone, Copy)]
 pub struct RobustOptions {
@@ -365,7 +367,17 @@ fn overall(v: impl Iterator<Item = Option<bool>>) -> Option<bool> {
 
 /// Verify a parametric discrete spec's properties over its declared parameter box.
 pub fn verify(spec: &Spec, opts: &RobustOptions) -> Result<RobustReport> {
-    let imdp = build(spec)?;
+    verify_on(spec, None, opts)
+}
+
+/// [`verify`] over the box `bx` (inside the declared one, e.g. narrowed by observations)
+/// instead of the declared box when given.
+pub fn verify_on(spec: &Spec, bx: Option<&[ParamRange]>, opts: &RobustOptions) -> Result<RobustReport> {
+    let mut imdp = build(spec)?;
+    if let Some(bx) = bx {
+        imdp.intervals = artifact::on_box(&imdp, spec, bx)?;
+        imdp.params = bx.to_vec();
+    }
     let props = crate::discrete::properties(spec, &imdp.mdp)?;
     let mut results = Vec::with_capacity(props.len());
     for ir in &props {

@@ -194,6 +194,27 @@ pub enum KindReport {
         #[serde(skip_serializing_if = "Vec::is_empty")]
         regions: Vec<crate::regions::RegionCheck>,
     },
+    /// A parametric discrete spec (probabilities depending on parameters): judged and
+    /// shielded against the worst parameters of the box.
+    Robust {
+        /// The artifact gate.
+        gate: Option<GateSummary>,
+        /// Reachable states.
+        states: usize,
+        /// The parameter box the shield and its guarantee hold for (declared, or narrowed by
+        /// observations).
+        parameters: Vec<crate::robust::Range>,
+        /// The properties' worst cases over the declared box (coupled, as `verify` judges).
+        properties: Vec<crate::robust::RobustResult>,
+        /// Robust classes counted.
+        classes: ClassCounts,
+        /// The chosen robust shield.
+        shield: Option<String>,
+        /// Choices the shield allows.
+        allowed_choices: Option<usize>,
+        /// The shield bound and where it came from.
+        bound: ShieldBound,
+    },
     /// Expression dynamics.
     Expressions {
         /// The artifact gate.
@@ -383,8 +404,95 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
     Ok((Some(summary), Some(art)))
 }
 
+/// `run` on a parametric discrete spec: robust verification (as `verify`), robust classes and
+/// shield over the box, then compile and gate as for every spec.
+fn robust_run(r: &mut Run<'_>, bx: Option<Vec<safespec_compiler::mdp::interval::ParamRange>>) -> Result<KindReport> {
+    use safespec_verifier::robust::classes as rc;
+    let spec = r.spec;
+    r.progress("building the interval MDP");
+    let imdp = crate::robust::build(spec)?;
+    let m = &imdp.mdp;
+    r.row(
+        "build",
+        true,
+        format!("{} states, {} choices, {} transitions (interval MDP)", m.num_states(), m.num_choices(), m.num_transitions()),
+    );
+    r.progress("model checking the properties over the parameter box");
+    let report = crate::robust::verify(spec, &crate::robust::RobustOptions::new(SolveOptions::default()))?;
+    for p in &report.properties {
+        let val = match &p.quantity {
+            Some(q) => crate::text::quantity(q),
+            None => p.note.clone().unwrap_or_default(),
+        };
+        r.row(
+            "verify",
+            p.holds == Some(true),
+            format!(
+                "{}: {} = {val} (worst case over {}, {})",
+                p.name,
+                p.formula,
+                crate::robust::box_words(&report.parameters),
+                p.mode.as_str()
+            ),
+        );
+    }
+    r.progress("deriving robust safety classes and shields");
+    let bx = bx.unwrap_or_else(|| imdp.params.clone());
+    let iv = crate::robust::artifact::on_box(&imdp, spec, &bx)?;
+    let props = crate::discrete::properties(spec, m)?;
+    let (unsafe_set, goal) = safespec_verifier::classes::unsafe_and_goal(m);
+    let bound = crate::shield::bound_of(spec, &props, &unsafe_set, r.opts.bound);
+    let im = safespec_verifier::robust::IntervalModel { mdp: m, intervals: &iv };
+    let c = rc::classify(&im, &unsafe_set, goal.as_deref(), spec.model.delta, bound.value, &Default::default());
+    let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
+    let counts = ClassCounts { unsafe_: count(Class::Unsafe), critical: count(Class::Critical), safe: count(Class::Safe) };
+    let kind = spec.model.shield.as_ref().and_then(|s| s.kind);
+    let best = match kind {
+        None => rc::recommended(&c),
+        Some(k) => c.shields.iter().find(|s| s.name == k.name() && s.meets_bound),
+    };
+    let parameters = crate::robust::ranges(&bx);
+    r.row(
+        "classes",
+        best.is_some(),
+        format!(
+            "{} unsafe, {} critical, {} safe (δ = {}, against the worst parameters in {}); shield `{}` for Pmax(F unsafe) <= {}: {}",
+            counts.unsafe_,
+            counts.critical,
+            counts.safe,
+            spec.model.delta,
+            crate::robust::box_words(&parameters),
+            crate::shield::kind_name(kind),
+            bound.describe(),
+            best.map_or("none meets the bound".to_string(), |s| format!(
+                "`{}` (worst Pmax(F unsafe) ≤ {}, {} of {} choices allowed)",
+                s.name,
+                crate::text::numbers(&[(s.worst_pmax_unsafe.upper, crate::text::Round::Up)], &[bound.value]).concat(),
+                s.allowed_choices,
+                s.allowed_choices + s.blocked_choices
+            ))
+        ),
+    );
+    let (shield, allowed_choices) = (best.map(|s| s.name.clone()), best.map(|s| s.allowed_choices));
+    let plausible = (bx != imdp.params).then(|| bx.iter().map(|p| safespec_compiler::expr::Interval::new(p.lo, p.hi)).collect());
+    let (gate, _) = gate_stage(r, &Options { bound: r.opts.bound, plausible, ..Options::default() }, None)?;
+    Ok(KindReport::Robust {
+        gate,
+        states: m.num_states(),
+        parameters,
+        properties: report.properties,
+        classes: counts,
+        shield,
+        allowed_choices,
+        bound,
+    })
+}
+
 fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let spec = r.spec;
+    if safespec_compiler::mdp::interval::is_parametric(&spec.model) {
+        return robust_run(r, None);
+    }
     r.progress("building the explicit MDP");
     let opts = SolveOptions::default();
     let a = Analysis::new(spec, r.opts.bound, &opts)?;

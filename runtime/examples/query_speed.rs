@@ -77,6 +77,7 @@ fn shield() -> Option<Runtime> {
         actions: vec!["n".into(), "e".into(), "s".into(), "w".into()],
         states,
         policy: None,
+        robust: None,
     };
     artifact(vec![range("x", 0.0, 99.0), range("y", 0.0, 99.0)], Vec::new(), Safety::Shield(s))
 }

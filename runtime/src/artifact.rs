@@ -122,6 +122,12 @@ pub struct Shield {
     /// Absent in artifacts without one (so older artifacts load unchanged).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<TablePolicy>,
+    /// Parametric specs: the robust semantics the shield's guarantee was proven in
+    /// (`uncoupled`: every state–action distribution anywhere in its hull over the artifact's
+    /// `plausible` box, so the guarantee holds for every parameter value in it). Absent for
+    /// specs without parameters in their probabilities (so older artifacts load unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<String>,
 }
 
 /// A stationary policy over a discrete spec's states: per state, the actions it takes with

@@ -101,6 +101,7 @@ fn shield() -> (Artifact, String) {
             ShieldRow { state: vec![1, 0], allowed: vec![0] },
         ],
         policy: None,
+        robust: None,
     };
     let mut a = base(
         Safety::Shield(s),

@@ -18,6 +18,7 @@ fn artifact(policy: Option<TablePolicy>) -> Artifact {
         actions: vec!["dash".into(), "walk".into(), "wait".into()],
         states: vec![ShieldRow { state: vec![0], allowed: vec![0, 1] }, ShieldRow { state: vec![1], allowed: vec![1, 2] }],
         policy,
+        robust: None,
     };
     Artifact {
         format: String::new(),
