@@ -127,11 +127,12 @@ pub fn build(spec: &Spec, opts: &Options) -> Result<Compilation> {
     let mut shield_bound = None;
     let (mut art, summary) = match model.kind {
         ModelKind::Discrete => {
-            if opts.classifier.is_some() || opts.observations.is_some() || opts.observations_data.is_some() {
-                return Err(Error::input("`--classifier` and `--observations` apply to continuous specs only"));
+            let parametric = safespec_compiler::mdp::interval::is_parametric(model);
+            if opts.classifier.is_some() || (!parametric && (opts.observations.is_some() || opts.observations_data.is_some())) {
+                return Err(Error::input("`--classifier` and `--observations` apply to continuous specs (and `--observations` to discrete specs with parameters in their probabilities) only"));
             }
-            let made = if safespec_compiler::mdp::interval::is_parametric(model) {
-                robust_discrete(spec, opts)?
+            let made = if parametric {
+                robust_discrete(spec, opts, &mut data)?
             } else {
                 discrete(spec, opts.bound, opts.policy_file.as_deref(), &mut data)?
             };
@@ -314,19 +315,31 @@ fn invariant_cells(per_axis: u32, d: usize) -> u128 {
 type Discrete = std::result::Result<(Artifact, String, ShieldBound), (ShieldBound, String)>;
 
 /// The robust shield of a parametric discrete spec over the plausible box (`opts.plausible`,
-/// else the declared box), the box and the mode recorded ([`crate::robust::artifact`]).
-fn robust_discrete(spec: &Spec, opts: &Options) -> Result<Discrete> {
+/// else the box the observations prune the declared one to at
+/// [`crate::robust::prune::DEFAULT_CONFIDENCE`], else the declared box), the box and the mode
+/// recorded ([`crate::robust::artifact`]), the observations in the provenance.
+fn robust_discrete(spec: &Spec, opts: &Options, data: &mut Vec<DataRef>) -> Result<Discrete> {
     use crate::robust::artifact as ra;
+    use crate::robust::prune;
     ra::refuse_unsupported(spec, opts.policy_file.is_some())?;
     let declared = safespec_compiler::mdp::interval::declared_box(&spec.model);
-    let bx: Vec<_> = match &opts.plausible {
-        Some(b) => declared
+    let observed = match (&opts.observations_data, &opts.observations) {
+        (Some(o), _) => Some((o.file.clone(), String::from_utf8_lossy(&o.bytes).into_owned())),
+        (None, Some(path)) => Some((path.clone(), crate::io::read_text(path)?)),
+        (None, None) => None,
+    };
+    let bx: Vec<_> = match (&opts.plausible, &observed) {
+        (Some(b), _) => declared
             .iter()
             .zip(b)
             .map(|(d, i)| safespec_compiler::mdp::interval::ParamRange { name: d.name.clone(), lo: i.lo, hi: i.hi })
             .collect(),
-        None => declared,
+        (None, Some((file, text))) => prune::prune_text(spec, file, text, prune::DEFAULT_CONFIDENCE)?.pruned,
+        (None, None) => declared,
     };
+    if let Some((file, text)) = &observed {
+        data.push(DataRef { role: OBSERVATIONS_ROLE.into(), file: file.clone(), sha256: sha256_hex(text.as_bytes()) });
+    }
     Ok(ra::shield(spec, &bx, opts.bound)?.map(|(shield, summary, b)| {
         let mut vars = build::variables(&spec.model);
         vars.actions.clear();

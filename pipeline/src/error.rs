@@ -379,6 +379,23 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// `prune --confidence` outside (0, 1).
+    #[error("safespec::E0597: --confidence {value}: expected a number strictly between 0 and 1 (e.g. 0.99)")]
+    #[diagnostic(code(safespec::E0597))]
+    PruneConfidence {
+        /// The value given.
+        value: f64,
+    },
+    /// Discrete observations that no parameter value of the declared box explains at the
+    /// stated confidence (the data contradict the model, or a rare chance at level 1 − confidence).
+    #[error("{file}: safespec::E0598: {message}\n  help: check that the observations come from this system; a higher --confidence keeps more of the box")]
+    #[diagnostic(code(safespec::E0598))]
+    PruneEmpty {
+        /// The spec file.
+        file: String,
+        /// What contradicts what.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.

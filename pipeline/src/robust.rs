@@ -33,6 +33,7 @@ use serde::Serialize;
 pub use safespec_verifier::robust::Mode;
 
 pub mod artifact;
+pub mod prune;
 
 /// Knobs of robust checking.
 #[derive(Debug, Clone, Copy)]

@@ -327,8 +327,10 @@ impl Run<'_> {
 /// Run the whole pipeline on `spec`; `progress` receives one line per stage started.
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &mut dyn FnMut(&str)) -> Result<RunOutput> {
     let model = &spec.model;
-    if model.kind == ModelKind::Discrete && opts.observations.is_some() {
-        return Err(Error::input("`--observations` applies to continuous specs only: a discrete spec has no parameters to prune"));
+    if model.kind == ModelKind::Discrete && opts.observations.is_some() && !safespec_compiler::mdp::interval::is_parametric(model) {
+        return Err(Error::input(
+            "`--observations` applies to continuous specs and to discrete specs with parameters in their probabilities: this one has no parameters to prune",
+        ));
     }
     let mut r = Run { spec, opts, rows: Vec::new(), artifact: None, picture: None, observations: None, progress };
     r.row(
@@ -406,9 +408,13 @@ fn gate_stage(r: &mut Run<'_>, opts: &Options, heldout_grid: Option<u32>) -> Res
 
 /// `run` on a parametric discrete spec: robust verification (as `verify`), robust classes and
 /// shield over the box, then compile and gate as for every spec.
-fn robust_run(r: &mut Run<'_>, bx: Option<Vec<safespec_compiler::mdp::interval::ParamRange>>) -> Result<KindReport> {
+fn robust_run(r: &mut Run<'_>) -> Result<KindReport> {
     use safespec_verifier::robust::classes as rc;
     let spec = r.spec;
+    let observed = match &r.opts.observations {
+        Some(path) => Some(crate::io::read_text(path)?),
+        None => None,
+    };
     r.progress("building the interval MDP");
     let imdp = crate::robust::build(spec)?;
     let m = &imdp.mdp;
@@ -436,21 +442,52 @@ fn robust_run(r: &mut Run<'_>, bx: Option<Vec<safespec_compiler::mdp::interval::
             ),
         );
     }
-    r.progress("deriving robust safety classes and shields");
-    let bx = bx.unwrap_or_else(|| imdp.params.clone());
-    let iv = crate::robust::artifact::on_box(&imdp, spec, &bx)?;
     let props = crate::discrete::properties(spec, m)?;
     let (unsafe_set, goal) = safespec_verifier::classes::unsafe_and_goal(m);
     let bound = crate::shield::bound_of(spec, &props, &unsafe_set, r.opts.bound);
-    let im = safespec_verifier::robust::IntervalModel { mdp: m, intervals: &iv };
-    let c = rc::classify(&im, &unsafe_set, goal.as_deref(), spec.model.delta, bound.value, &Default::default());
+    let kind = spec.model.shield.as_ref().and_then(|s| s.kind);
+    let classify = |bx: &[safespec_compiler::mdp::interval::ParamRange]| -> Result<rc::RobustClassification> {
+        let iv = crate::robust::artifact::on_box(&imdp, spec, bx)?;
+        let im = safespec_verifier::robust::IntervalModel { mdp: m, intervals: &iv };
+        Ok(rc::classify(&im, &unsafe_set, goal.as_deref(), spec.model.delta, bound.value, &Default::default()))
+    };
+    let choose = |c: &rc::RobustClassification| -> Option<safespec_verifier::classes::ShieldReport> {
+        match kind {
+            None => rc::recommended(c).cloned(),
+            Some(k) => c.shields.iter().find(|s| s.name == k.name() && s.meets_bound).cloned(),
+        }
+    };
+    let mut bx = imdp.params.clone();
+    if let (Some(text), Some(path)) = (&observed, &r.opts.observations) {
+        // The box and the shield as the data arrive: after the first 1/8, 1/4, 1/2 and all of
+        // the observations (each prefix pruned at the default confidence on its own).
+        r.progress("pruning the parameter box with the observations");
+        let lines: Vec<&str> = text.lines().collect();
+        let rows = lines.len().saturating_sub(1);
+        let mut cuts: Vec<usize> = [8, 4, 2, 1].iter().map(|d| rows / d).filter(|&n| n > 0).collect();
+        cuts.dedup();
+        for n in cuts {
+            let prefix = lines.get(..=n).map(|l| l.join("\n")).unwrap_or_default();
+            let p = crate::robust::prune::prune_text(spec, path, &prefix, crate::robust::prune::DEFAULT_CONFIDENCE)?;
+            let c = classify(&p.pruned)?;
+            let shown = choose(&c).map_or("no shield meets the bound".to_string(), |s| {
+                format!("shield `{}` allows {} of {} choices", s.name, s.allowed_choices, s.allowed_choices + s.blocked_choices)
+            });
+            r.row(
+                "prune",
+                true,
+                format!("after {n} observations: {} (confidence {}); {shown}", crate::robust::box_words(&p.parameters), p.confidence),
+            );
+            bx = p.pruned;
+        }
+        r.observations = Some(text.clone());
+    }
+    r.progress("deriving robust safety classes and shields");
+    let c = classify(&bx)?;
     let count = |k: Class| c.classes.iter().filter(|x| **x == k).count();
     let counts = ClassCounts { unsafe_: count(Class::Unsafe), critical: count(Class::Critical), safe: count(Class::Safe) };
-    let kind = spec.model.shield.as_ref().and_then(|s| s.kind);
-    let best = match kind {
-        None => rc::recommended(&c),
-        Some(k) => c.shields.iter().find(|s| s.name == k.name() && s.meets_bound),
-    };
+    let best = choose(&c);
+    let best = best.as_ref();
     let parameters = crate::robust::ranges(&bx);
     r.row(
         "classes",
@@ -474,8 +511,9 @@ fn robust_run(r: &mut Run<'_>, bx: Option<Vec<safespec_compiler::mdp::interval::
         ),
     );
     let (shield, allowed_choices) = (best.map(|s| s.name.clone()), best.map(|s| s.allowed_choices));
-    let plausible = (bx != imdp.params).then(|| bx.iter().map(|p| safespec_compiler::expr::Interval::new(p.lo, p.hi)).collect());
-    let (gate, _) = gate_stage(r, &Options { bound: r.opts.bound, plausible, ..Options::default() }, None)?;
+    let plausible = observed.is_some().then(|| bx.iter().map(|p| safespec_compiler::expr::Interval::new(p.lo, p.hi)).collect());
+    let observations_data = observed.map(|t| gate::Observations { file: OBSERVATIONS_FILE.into(), bytes: t.into_bytes() });
+    let (gate, _) = gate_stage(r, &Options { bound: r.opts.bound, plausible, observations_data, ..Options::default() }, None)?;
     Ok(KindReport::Robust {
         gate,
         states: m.num_states(),
@@ -491,7 +529,7 @@ fn robust_run(r: &mut Run<'_>, bx: Option<Vec<safespec_compiler::mdp::interval::
 fn discrete_run(r: &mut Run<'_>) -> Result<KindReport> {
     let spec = r.spec;
     if safespec_compiler::mdp::interval::is_parametric(&spec.model) {
-        return robust_run(r, None);
+        return robust_run(r);
     }
     r.progress("building the explicit MDP");
     let opts = SolveOptions::default();

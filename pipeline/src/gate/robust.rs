@@ -28,15 +28,23 @@ fn justified_box(spec: &Spec, path: &str, art: &Artifact, settings: &Settings) -
     let want = match recorded {
         None => declared,
         Some(r) => {
-            let _ = settings;
-            return Err(Error::PlausibleUnjustified {
-                path: path.into(),
-                what: format!(
-                    "the artifact was built from observations `{}`; re-pruning discrete observations is not supported yet",
-                    r.file
-                ),
-                help: "compile without observations".into(),
-            });
+            let Some(obs) = &settings.observations else {
+                return Err(Error::PlausibleUnjustified {
+                    path: path.into(),
+                    what: format!("the artifact was built from observations `{}`, none were given", r.file),
+                    help: format!("pass them: `safespec verify SPEC --artifact {path} --observations {}`", r.file),
+                });
+            };
+            let got = safespec_runtime::artifact::sha256_hex(&obs.bytes);
+            if got != r.sha256 {
+                return Err(Error::PlausibleUnjustified {
+                    path: path.into(),
+                    what: format!("{} has SHA-256 {got}, the artifact records {}", obs.file, r.sha256),
+                    help: "pass the exact observation file the artifact was compiled from".into(),
+                });
+            }
+            let text = String::from_utf8_lossy(&obs.bytes);
+            crate::robust::prune::prune_text(spec, &obs.file, &text, crate::robust::prune::DEFAULT_CONFIDENCE)?.pruned
         }
     };
     if art.plausible != box_ranges(&want) {
