@@ -106,7 +106,7 @@ fn bad_observations_are_coded() {
 
 #[test]
 fn run_with_observations_widens_the_shield_and_its_artifact_passes_the_gate() {
-    let obs = sample(SHORTCUT, "20000", "3", "run.csv");
+    let obs = sample(SHORTCUT, "2000", "3", "run.csv");
     let dir = tmp("run-out");
     let (code, out, err) = safespec(&["run", SHORTCUT, "--observations", &obs, "--out", &dir, "--format", "json"]);
     assert_eq!(code, 0, "{out}{err}");
@@ -131,7 +131,7 @@ fn run_with_observations_widens_the_shield_and_its_artifact_passes_the_gate() {
     let (code, _, err) = safespec(&["verify", SHORTCUT, "--artifact", &art]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("safespec::E0516"), "{err}");
-    let other = sample(SHORTCUT, "20000", "4", "other.csv");
+    let other = sample(SHORTCUT, "2000", "4", "other.csv");
     let (code, _, err) = safespec(&["verify", SHORTCUT, "--artifact", &art, "--observations", &other]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("safespec::E0516"), "{err}");

@@ -18,7 +18,8 @@ const DEFAULT_CELLS: u32 = 256;
 pub struct Args {
     /// The spec to compile.
     pub spec: String,
-    /// Narrow the plausible parameters by these observed transitions first (CSV or JSON).
+    /// Narrow the plausible parameters by these observed transitions first (CSV or JSON; a
+    /// parametric discrete spec: `sample-observations`' CSV, pruned at confidence 0.99).
     #[arg(long, value_name = "FILE")]
     pub observations: Option<String>,
     /// Use this NP-SVM model (`safespec classifier train` / `learn --out`) as the safety

@@ -49,7 +49,9 @@ pub struct Args {
     pub table: super::table::Table,
     /// Observations of the real system (CSV: state columns, action columns, `NAME_next`
     /// columns; as `prune` and `compile --observations` read) that prune the plausible box
-    /// before the run (continuous specs only). With `--out DIR`, DIR/observations.csv holds
+    /// before the run (continuous specs; discrete specs with parameters in their probabilities
+    /// read `sample-observations`' `state…,action,next…` CSV, pruned after 1/8, 1/4, 1/2 and
+    /// all of the rows to show the robust shield growing). With `--out DIR`, DIR/observations.csv holds
     /// this file's rows (its exact bytes when the search executes nothing, else followed by
     /// the real executions' rows), the file whose SHA-256 the artifact's provenance records.
     #[arg(long, value_name = "CSV")]

@@ -89,11 +89,12 @@ pub struct Args {
     /// With --artifact: no falsification search (the other checks still run).
     #[arg(long, requires = "artifact")]
     pub no_falsify: bool,
-    /// With --artifact (continuous specs): the observations the artifact's plausible box was
+    /// With --artifact: the observations the artifact's plausible box was
     /// pruned with (`compile --observations FILE`, or `run --out DIR`'s `DIR/observations.csv`).
     /// A box narrower than the declared one is accepted only with this file: its SHA-256 must be
     /// the one in the artifact's provenance and re-pruning it must give a box inside the
-    /// artifact's (else `safespec::E0516`, exit 2).
+    /// artifact's (else `safespec::E0516`, exit 2). Parametric discrete specs: re-pruning it
+    /// (at confidence 0.99) must give exactly the artifact's box.
     #[arg(long, value_name = "FILE", requires = "artifact")]
     pub observations: Option<String>,
     /// With --artifact: when every check holds (verdict `holds`), sign the artifact file's exact

@@ -269,7 +269,10 @@ fn iterate(
     while sweeps < budget {
         sweeps += 1;
         let mut change = 0.0f64;
-        for s in 0..n {
+        // Backwards: states are numbered in exploration order from the initial states, so
+        // successors mostly come later and a backward Gauss–Seidel sweep carries values
+        // from the targets towards the start in one pass (any order is sound).
+        for s in (0..n).rev() {
             if fixed(s) {
                 continue;
             }
@@ -448,7 +451,17 @@ fn bound_round(
     };
     let mut upper = vec![1.0; n];
     let mut method = Method::IntervalIteration;
+    let eps = opts.solve.epsilon;
     for (plain, dir, gives_upper, gives_lower) in solves {
+        // A lower-only solve is skipped when the robust iteration's proven lower bounds already
+        // meet the upper bounds at the initial states (the upper-giving solve comes first).
+        let met = mdp.initial.iter().all(|&s| {
+            let (l, h) = (lower[s as usize], upper[s as usize]);
+            h - l <= eps * (h + l) || h - l <= 1e-15
+        });
+        if !gives_upper && met {
+            continue;
+        }
         if plain.validate().is_err() {
             continue;
         }
