@@ -130,7 +130,7 @@ fn bad_observations_exit_2_with_their_line() {
     assert!(err.contains("outside.csv:2") && err.contains("x=99"), "{err}");
     let (code, _, err) = safespec(&["run", "specs/cliff_grid.safe", "--observations", "docs/guide/egg_observations.csv"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("continuous specs only"), "{err}");
+    assert!(err.contains("no parameters to prune"), "{err}");
     let (code, _, err) = safespec(&["run", "specs/egg_curling.safe", "--observations", b, "--out", dir.to_str().unwrap()]);
     std::fs::rename(&bad, dir.join("observations.csv")).unwrap();
     let kept = dir.join("observations.csv");
