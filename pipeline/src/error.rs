@@ -370,6 +370,44 @@ pub enum Error {
         /// Most commands `import` prints.
         limit: usize,
     },
+    /// A parametric discrete spec asks `compile` / `run` for something robust artifacts do
+    /// not provide yet (a `--policy` file, a shield `require`, `kind: best`).
+    #[error("{file}: safespec::E0608: {message}")]
+    #[diagnostic(code(safespec::E0608))]
+    RobustArtifact {
+        /// The spec file.
+        file: String,
+        /// What was refused and what to use instead.
+        message: String,
+    },
+    /// A discrete observation file (`prune`, `run --observations`) that cannot be read: not
+    /// `state…,action,next…` rows of the spec's variables, a state the model does not reach,
+    /// an action not enabled there, or a successor it cannot reach.
+    #[error("{path}: safespec::E0609: {message}\n  help: discrete observations are written by `safespec sample-observations SPEC`: a header `x,y,action,x_next,y_next` then one row per transition")]
+    #[diagnostic(code(safespec::E0609))]
+    DiscreteObservations {
+        /// The observation file, with `:line` where known.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// `prune --confidence` outside (0, 1).
+    #[error("safespec::E0597: --confidence {value}: expected a number strictly between 0 and 1 (e.g. 0.99)")]
+    #[diagnostic(code(safespec::E0597))]
+    PruneConfidence {
+        /// The value given.
+        value: f64,
+    },
+    /// Discrete observations that no parameter value of the declared box explains at the
+    /// stated confidence (the data contradict the model, or a rare chance at level 1 − confidence).
+    #[error("{file}: safespec::E0598: {message}\n  help: check that the observations come from this system; a higher --confidence keeps more of the box")]
+    #[diagnostic(code(safespec::E0598))]
+    PruneEmpty {
+        /// The spec file.
+        file: String,
+        /// What contradicts what.
+        message: String,
+    },
 }
 
 /// A translated PRISM model whose spec text does not check.
