@@ -110,47 +110,8 @@ pub fn doc(word: &str) -> Option<&'static str> {
     KEYWORDS.iter().find(|(k, _)| *k == word).map(|(_, d)| *d)
 }
 
-/// Reserved words (never names), as the grammar's `keyword` rule lists them.
-pub const RESERVED: &[&str] = &[
-    "spec",
-    "const",
-    "formula",
-    "state",
-    "action",
-    "param",
-    "delta",
-    "transitions",
-    "dynamics",
-    "simulate",
-    "reward",
-    "unsafe",
-    "goal",
-    "label",
-    "ensemble",
-    "classifier",
-    "search",
-    "policy",
-    "objective",
-    "start",
-    "verify",
-    "init",
-    "true",
-    "false",
-    "in",
-    "real",
-    "int",
-    "bool",
-    "if",
-    "then",
-    "else",
-    "unit",
-    "theta",
-    "noise",
-    "tabular",
-    "minimize",
-    "maximize",
-    "return",
-];
+/// Reserved words (never names): the grammar's `keyword` rule, as `lang` lists it.
+pub use safespec_lang::parser::KEYWORDS as RESERVED;
 
 /// One line on each `classifier` and `search` setting.
 pub const SETTINGS: &[(&str, &str)] = &[

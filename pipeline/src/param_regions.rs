@@ -36,28 +36,9 @@ pub enum Target {
     Coverage(f64),
 }
 
-/// A region's verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Verdict {
-    /// The property holds for every parameter value in the region.
-    Holds,
-    /// The property is violated for every parameter value in the region.
-    Violated,
-    /// Neither proven.
-    Unknown,
-}
-
-impl Verdict {
-    /// The word printed for it.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Verdict::Holds => "holds",
-            Verdict::Violated => "violated",
-            Verdict::Unknown => "unknown",
-        }
-    }
-}
+/// A region's verdict: the property holds (is violated) for every parameter value in it, or
+/// neither is proven. The gate's verdict type, whose words are the same.
+pub use crate::gate::Verdict;
 
 /// One region.
 #[derive(Debug, Clone, Serialize)]

@@ -165,6 +165,22 @@ impl Packed {
         }
     }
 
+    /// The optimal value at `pos` on values `x` (exits at their upper bounds when `hi`), each
+    /// choice rounded outward ([`Packed::choice_value`]), and its packed choice; the first
+    /// optimal choice wins ties.
+    fn best_choice(&self, pos: usize, x: &[f64], hi: bool) -> (f64, usize) {
+        // Every position has a choice (Packed::validate): start from the first.
+        let choices = Self::range(&self.choice_start, pos);
+        let mut best = (self.choice_value(choices.start, x, hi), choices.start);
+        for c in choices.skip(1) {
+            let v = self.choice_value(c, x, hi);
+            if if self.maximise { v > best.0 } else { v < best.0 } {
+                best = (v, c);
+            }
+        }
+        best
+    }
+
     /// The values of `v` (indexed by state, one per MDP state) in position order.
     #[expect(clippy::indexing_slicing, reason = "positions hold MDP states; v has one entry per state")]
     pub fn gather<T: Copy>(&self, v: &[T]) -> Vec<T> {
@@ -194,16 +210,7 @@ impl Packed {
         debug_assert_eq!(x.len(), self.len());
         let mut stats = SweepStats::default();
         for pos in 0..self.len() {
-            // Every position has a choice (Packed::validate): start from the first.
-            let choices = Self::range(&self.choice_start, pos);
-            let mut best = (self.choice_value(choices.start, x, hi), choices.start);
-            for c in choices.skip(1) {
-                let v = self.choice_value(c, x, hi);
-                if if self.maximise { v > best.0 } else { v < best.0 } {
-                    best = (v, c);
-                }
-            }
-            let (v, c) = best;
+            let (v, c) = self.best_choice(pos, x, hi);
             let old = x[pos];
             let v = if hi { v.min(old) } else { v.max(old) };
             // Without a floor, values are probabilities or costs: at least 0.
@@ -245,14 +252,7 @@ impl Packed {
         for sweep in 0..max_sweeps {
             let (mut all_met, mut rising) = (true, 0usize);
             for pos in 0..self.len() {
-                let choices = Self::range(&self.choice_start, pos);
-                let mut best = self.choice_value(choices.start, hi, true);
-                for c in choices.skip(1) {
-                    let v = self.choice_value(c, hi, true);
-                    if if self.maximise { v > best } else { v < best } {
-                        best = v;
-                    }
-                }
+                let (best, _) = self.best_choice(pos, hi, true);
                 rising += usize::from(best > hi[pos]);
                 all_met &= met(lo[pos], best);
                 hi[pos] = best;
